@@ -42,6 +42,9 @@ class CameraSourceConfig:
     side_by_side: bool = False
     # Frames grabbed and dropped before each capture (drivers buffer frames that lag the head).
     flush_grabs: int = field(default=1, metadata=bounds(ge=0, le=10))
+    # Folder with left.yaml and right.yaml (ROS camera_info, from `devlearn calibrate stereo`), relative to
+    # the config file: frames are rectified with it and the head reports its rectified camera model.
+    calibration: Path | None = None
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,7 @@ from .cameras import CameraSource, OpenCVStereoSource, StaticCameraSource
 from .chain import PositionChain
 from .config import SerialConfig
 from .devices import DynamixelWheels, EmulatedPlayground, OperatorPlayground, SerialArm, SerialHead
+from .rectify import rectifying_source
 
 log = logging.getLogger("backends.serial")
 
@@ -51,6 +52,10 @@ def load_config(path: Path) -> tuple[RobotDescription, SerialConfig, dict]:
     config = build(SerialConfig, data["serial"], source=str(path), key="serial")
     if config.calibration is not None and not config.calibration.is_absolute():
         config = dataclasses.replace(config, calibration=(path.parent / config.calibration).resolve())
+    stereo = config.cameras.calibration
+    if stereo is not None and not stereo.is_absolute():
+        cameras = dataclasses.replace(config.cameras, calibration=(path.parent / stereo).resolve())
+        config = dataclasses.replace(config, cameras=cameras)
     return description, config, data
 
 
@@ -131,11 +136,15 @@ class SerialRobot(Robot):
         )
         cam_cfg = description.camera
         self.cameras = cameras or self._build_cameras()
+        camera_model = cam_cfg.model()
+        if config.cameras.calibration is not None:
+            # Rectified frames and the calibration's rectified model (backends/serial/rectify.py).
+            self.cameras, camera_model = rectifying_source(self.cameras, config.cameras.calibration, cam_cfg)
         self.head = SerialHead(
             description.specs("head"),
             self.chain,
             self.cameras,
-            cam_cfg.model(),
+            camera_model,
             self.clock,
             self.lifecycle,
             self.counters,
