@@ -1,8 +1,9 @@
 """``devlearn calibrate``: one subcommand per calibration target.
 
 ``stereo`` calibrates the camera pair from chessboard shots; ``synthetic`` renders such shots with a
-known camera model, to check the pipeline (and a setup) against ground truth. A ``servos`` target
-will join them once the serial backend is merged: add an ``_add_servos(targets)`` beside the others.
+known camera model, to check the pipeline (and a setup) against ground truth; ``stereo --capture``
+shoots the pairs with the robot's own head first. ``servos`` records each servo's zero, direction
+and range; ``export-sim`` writes the simulator's ideal camera model in the same camera_info files.
 Errors a user can fix raise ``robot_hal.ConfigError``; devlearn's CLI prints them in one line, exit 2.
 """
 
@@ -22,6 +23,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     targets = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
     _add_stereo(targets)
     _add_synthetic(targets)
+    from .servo_cli import add_servos
+
+    add_servos(targets)
+    _add_export_sim(targets)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -39,8 +44,10 @@ def _add_stereo(targets) -> None:
     p = targets.add_parser("stereo", help="calibrate the stereo cameras from chessboard image pairs",
                            description="Calibrate both cameras and the pair from chessboard shots; writes "
                                        "left.yaml and right.yaml (ROS camera_info) and report.png.")
-    p.add_argument("--left", type=Path, required=True, metavar="DIR", help="folder of left-camera images")
-    p.add_argument("--right", type=Path, required=True, metavar="DIR",
+    p.add_argument("--left", type=Path, metavar="DIR",
+                   help="folder of left-camera images (with --capture: where the captures go; default "
+                        "OUT/capture/left)")
+    p.add_argument("--right", type=Path, metavar="DIR",
                    help="folder of right-camera images, paired with the left ones by name or number")
     _add_board_arguments(p, required=True)
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR",
@@ -53,6 +60,22 @@ def _add_stereo(targets) -> None:
                         "(default: %(default)s)")
     p.add_argument("--k3", action="store_true", help="also fit the third radial coefficient (wide lenses)")
     p.add_argument("--no-report", action="store_true", help="skip report.png")
+    capture = p.add_argument_group("capture with the robot's own head")
+    capture.add_argument("--capture", action="store_true",
+                         help="take the pairs with the robot's cameras first, whenever both see the board")
+    capture.add_argument("--backend", default="sim", choices=("sim", "serial"),
+                         help="robot to capture with (default: %(default)s; sim shows it a chessboard)")
+    capture.add_argument("--config", type=Path, default=None, metavar="FILE",
+                         help="robot TOML (default: the backend's shipped one)")
+    capture.add_argument("--pairs", type=int, default=15, help="pairs to capture (default: %(default)s)")
+    capture.add_argument("--timeout", type=float, default=180.0, metavar="S",
+                         help="give up after this many seconds (default: %(default)s)")
+    capture.add_argument("--period", type=float, default=0.5, metavar="S",
+                         help="serial: seconds between captures, to move the board (default: %(default)s)")
+    capture.add_argument("--resolution", default=None, metavar="WxH",
+                         help="sim only: render the captures at this size (default: 640x480; same field "
+                              "of view, so the model scales to the native size)")
+    capture.add_argument("--seed", type=int, default=0, help="sim: seed of the board poses (default: 0)")
     p.set_defaults(func=run_stereo)
 
 
@@ -68,10 +91,30 @@ def run_stereo(args: argparse.Namespace) -> int:
     if not 0.0 <= args.alpha <= 1.0:
         raise ConfigError(f"--alpha {args.alpha}: expected a value between 0 and 1")
     start = time.monotonic()
-    result = calibrate_folders(args.left, args.right, board, min_pairs=args.min_pairs, fix_k3=not args.k3,
+    nominal = None
+    if args.capture:
+        from .stereo_capture import capture_to_folders, open_robot, parse_resolution
+
+        if args.pairs < args.min_pairs:
+            raise ConfigError(f"--pairs {args.pairs}: fewer than --min-pairs {args.min_pairs}")
+        left = args.left or args.out / "capture" / "left"
+        right = args.right or args.out / "capture" / "right"
+        robot = open_robot(args.backend, args.config, parse_resolution(args.resolution), args.seed)
+        nominal = capture_to_folders(robot, board, args.pairs, left, right, seed=args.seed,
+                                     timeout_s=args.timeout, period_s=args.period)
+    elif args.left is None or args.right is None:
+        raise ConfigError("calibrate stereo: give --left DIR and --right DIR, or --capture")
+    else:
+        left, right = args.left, args.right
+    result = calibrate_folders(left, right, board, min_pairs=args.min_pairs, fix_k3=not args.k3,
                                alpha=args.alpha)
     for line in result.summary():
         print(line)
+    if nominal is not None:
+        from .stereo_capture import compare_lines
+
+        for line in compare_lines(nominal, result, args.backend):
+            print(line)
     for warning in result.warnings:
         print(f"warning: {warning}")
     for path in write_outputs(args.out, result, args.name, report=not args.no_report):
@@ -127,4 +170,32 @@ def run_synthetic(args: argparse.Namespace) -> int:
           f"rotation left->right {rig.rotation} rad (Rodrigues)")
     print(f"check: devlearn calibrate stereo --left {left} --right {right} --board {board.cols}x{board.rows} "
           f"--square {board.square:g}")
+    return 0
+
+
+def _add_export_sim(targets) -> None:
+    p = targets.add_parser("export-sim", help="write the simulator's ideal camera model as camera_info files",
+                           description="Write left.yaml and right.yaml (ROS camera_info) of the sim's ideal "
+                                       "rectified stereo pair, so tools and the serial backend's rectifier "
+                                       "read the same format on both backends.")
+    p.add_argument("--config", type=Path, default=None, metavar="FILE",
+                   help="sim robot TOML (default: config/sim.toml)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="folder for left.yaml and right.yaml")
+    p.add_argument("--name", default="sim", help="camera_name prefix in the files (default: %(default)s)")
+    p.set_defaults(func=run_export_sim)
+
+
+def run_export_sim(args: argparse.Namespace) -> int:
+    from robot_hal import RobotDescription
+    from robot_hal.configfile import load
+
+    from .camera_info import save_stereo_model
+
+    # Only the [robot] table is needed: the sim cameras are the description's ideal pinholes.
+    path = args.config if args.config is not None else Path(__file__).resolve().parents[1] / "config" / "sim.toml"
+    description = load(RobotDescription, Path(path), section="robot")
+    model = description.camera.model()
+    for written in save_stereo_model(args.out, model, args.name):
+        print(f"wrote {written}")
+    print(f"{model.left.width}x{model.left.height}, f {model.left.fx:.3f} px, baseline {model.baseline:g} m")
     return 0

@@ -1,0 +1,275 @@
+"""Servo calibration: each joint's zero offset, direction and range, recorded with torque off.
+
+For every position joint (head, then arm) the operator
+1. puts the joint in its zero pose: the tool reads the zero ticks;
+2. moves it some way in its positive direction (the convention the robot description uses, as the
+   prompt says): the sign of the tick change is the joint's direction;
+3. moves it through its whole range: the tool samples present position all along and keeps the
+   extremes, which become the servo's position limits (a little inside the mechanical stops).
+
+Samples are unwrapped across the 0/4095 seam (a jump of more than half a turn between two samples is
+a wrap, not a motion), so a range that crosses it is seen and warned about: position mode cannot
+cross it. Other warnings: a reversed direction (sign -1, which the file records) and one that
+differs from the previous calibration, a range that does not cover the joint limits of ``[robot]``.
+
+The result is the serial backend's own ``ServoCalibration`` (a frozen dataclass), written as the JSON
+or TOML file ``[serial] calibration`` names. The operator is an interface: ``servo_cli`` prompts a
+person; ``ScriptedEmulatorOperator`` positions the servos of the emulator, for tests.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+from backends.serial.calibration import RAD_PER_TICK, TICKS_PER_REV, ServoCalibration, save_calibration
+from robot_hal import ARM_JOINTS, HEAD_JOINTS, ConfigError, JointSpec
+
+JOINTS = HEAD_JOINTS + ARM_JOINTS
+# The positive move must change the reading by at least this much to tell the direction (~3.5 deg).
+MIN_DIRECTION_TICKS = 40
+# Servo limits sit this far inside the extremes the operator reached, off the mechanical stops (~1.1 deg).
+STOP_MARGIN_TICKS = 12
+# Reads averaged (median) for the zero pose and the positive pose.
+POSE_READS = 5
+
+# What zero and positive mean for each joint: the conventions of the robot description and the sim.
+HINTS = {
+    "pan": ("head looking straight ahead", "turn the head to the left (counter-clockwise seen from above)"),
+    "tilt": ("head looking level, at the horizon", "tilt the head up"),
+    "shoulder": ("arm pointing straight ahead", "swing the arm to the left (counter-clockwise from above)"),
+    "elbow": ("upper arm horizontal", "pitch the upper arm down, toward the floor"),
+    "wrist": ("hand in line with the upper arm", "fold the hand down"),
+    "gripper": ("fingers fully closed", "open the fingers"),
+}
+
+
+class TickReader(Protocol):
+    def read_ticks(self) -> dict[str, int]:
+        """Present position (raw ticks) of every position joint."""
+
+
+class Operator(Protocol):
+    def hold(self, joint: str, instruction: str) -> None:
+        """Return once the joint is where ``instruction`` says (a person presses Enter)."""
+
+    def move(self, joint: str, instruction: str, sample: Callable[[], None]) -> None:
+        """Return once the move ``instruction`` describes is done; call ``sample()`` all along (every
+        few tens of milliseconds), so no part of the motion goes unseen."""
+
+
+@dataclass(frozen=True)
+class JointRecord:
+    """What was measured for one joint, ticks unwrapped relative to the zero reading."""
+
+    name: str
+    zero: int  # raw ticks at the zero pose (0..4095)
+    positive: float  # unwrapped ticks at the positive pose
+    low: float  # unwrapped extremes over the positive move and the sweep
+    high: float
+    samples: int
+
+
+@dataclass(frozen=True)
+class ServoCalibrationResult:
+    calibrations: dict[str, ServoCalibration]
+    records: dict[str, JointRecord]
+    warnings: tuple[str, ...]
+
+    def summary(self) -> list[str]:
+        lines = []
+        for name, cal in self.calibrations.items():
+            if name not in self.records:
+                continue
+            lo, hi = sorted((cal.to_radians(cal.min_ticks), cal.to_radians(cal.max_ticks)))
+            lines.append(f"{name:<8} id {cal.id:<3} zero {cal.zero_ticks:>5} ticks  sign {cal.sign:+d}  "
+                         f"limits {cal.min_ticks}..{cal.max_ticks} ticks = [{lo:+.3f}, {hi:+.3f}] rad  "
+                         f"({self.records[name].samples} samples)")
+        return lines
+
+
+class _Unwrapper:
+    """Continuous ticks from readings that wrap at 4096: each step is taken as the shortest way round."""
+
+    def __init__(self, start: int):
+        self.value = float(start)
+        self.last = start
+
+    def update(self, raw: int) -> float:
+        step = (raw - self.last + TICKS_PER_REV // 2) % TICKS_PER_REV - TICKS_PER_REV // 2
+        self.last = raw
+        self.value += step
+        return self.value
+
+
+def _median_read(reader: TickReader, name: str) -> int:
+    return int(round(statistics.median(reader.read_ticks()[name] for _ in range(POSE_READS))))
+
+
+def record_joint(reader: TickReader, operator: Operator, name: str, tries: int = 3) -> JointRecord:
+    zero_hint, positive_hint = HINTS[name]
+    operator.hold(name, f"{name}: put it in its zero pose ({zero_hint})")
+    zero = _median_read(reader, name)
+    unwrap = _Unwrapper(zero)
+    extremes = [float(zero), float(zero)]
+    count = 0
+
+    def sample() -> None:
+        nonlocal count
+        value = unwrap.update(reader.read_ticks()[name])
+        extremes[0], extremes[1] = min(extremes[0], value), max(extremes[1], value)
+        count += 1
+
+    positive = float(zero)
+    for attempt in range(tries):
+        again = "" if attempt == 0 else f" (it moved only {positive - zero:+.0f} ticks: move it further)"
+        operator.move(name, f"{name}: from zero, {positive_hint}, a quarter of its range or so{again}", sample)
+        sample()
+        positive = unwrap.value
+        if abs(positive - zero) >= MIN_DIRECTION_TICKS:
+            break
+    else:
+        raise ConfigError(f"servo calibration: {name}: moved only {positive - zero:+.0f} ticks toward positive "
+                          f"(need {MIN_DIRECTION_TICKS}); is servo {name} the one that turned?")
+    operator.move(name, f"{name}: now move it slowly through its whole range, to both ends", sample)
+    sample()
+    return JointRecord(name, zero, positive, extremes[0], extremes[1], count)
+
+
+def fit_joint(record: JointRecord, dxl_id: int, spec: JointSpec, previous: ServoCalibration | None
+              ) -> tuple[ServoCalibration, list[str]]:
+    """The calibration a record implies, and what the operator should hear about it."""
+    name, warnings = record.name, []
+    sign = 1 if record.positive > record.zero else -1
+    low, high = record.low + STOP_MARGIN_TICKS, record.high - STOP_MARGIN_TICKS
+    if low >= high:
+        raise ConfigError(f"servo calibration: {name}: the range moved through ({record.high - record.low:.0f} "
+                          "ticks) is too small; move the joint to both ends of its range")
+    if low < 0 or high > TICKS_PER_REV - 1:
+        warnings.append(f"{name}: its range ({low:.0f}..{high:.0f} ticks) crosses the servo's 0/4095 seam, which "
+                        f"position mode cannot cross; the limits are cut at the seam. Turn the horn so the zero "
+                        f"pose reads near 2048 (it reads {record.zero}) and calibrate again")
+        low, high = max(low, 0.0), min(high, TICKS_PER_REV - 1.0)
+    cal = ServoCalibration(name, dxl_id, sign, record.zero, int(math.ceil(low)), int(math.floor(high)))
+    if sign < 0:
+        warnings.append(f"{name}: the servo counts down in the joint's positive direction (mounted reversed); "
+                        "recorded as sign -1")
+    if previous is not None and previous.sign != sign:
+        warnings.append(f"{name}: direction is the opposite of the previous calibration (sign was "
+                        f"{previous.sign:+d}): was the servo remounted, or moved the wrong way?")
+    reach = sorted((cal.to_radians(cal.min_ticks), cal.to_radians(cal.max_ticks)))
+    if reach[0] > spec.lower + RAD_PER_TICK or reach[1] < spec.upper - RAD_PER_TICK:
+        warnings.append(f"{name}: it moved over [{reach[0]:+.3f}, {reach[1]:+.3f}] rad, less than its limits "
+                        f"[{spec.lower:+.3f}, {spec.upper:+.3f}] in [robot]; narrow those limits or move it "
+                        "to both ends")
+    return cal, warnings
+
+
+def calibrate_servos(reader: TickReader, operator: Operator, ids: Mapping[str, int],
+                     specs: Mapping[str, JointSpec], previous: Mapping[str, ServoCalibration] | None = None,
+                     joints: tuple[str, ...] = JOINTS, on_joint: Callable[[str], None] | None = None,
+                     ) -> ServoCalibrationResult:
+    """Record and fit every joint in ``joints``; entries of ``previous`` for other servos (wheels) are kept."""
+    previous = dict(previous or {})
+    calibrations = {n: c for n, c in previous.items() if n not in joints}
+    records, warnings = {}, []
+    for name in joints:
+        if on_joint is not None:
+            on_joint(name)
+        record = record_joint(reader, operator, name)
+        cal, notes = fit_joint(record, ids[name], specs[name], previous.get(name))
+        records[name], calibrations[name] = record, cal
+        warnings += notes
+    return ServoCalibrationResult(calibrations, records, tuple(warnings))
+
+
+def write_calibration(path: Path, calibrations: Mapping[str, ServoCalibration]) -> Path:
+    """JSON (``.json``) or TOML (any other suffix), in the layout ``backends.serial.calibration`` reads."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix.lower() == ".json":
+            save_calibration(path, calibrations)
+        else:
+            lines = ["# Servo calibration written by `devlearn calibrate servos`: ticks, 4096 per turn.", ""]
+            for name, c in calibrations.items():
+                lines += [f"[{name}]", f"id = {c.id}", f"sign = {c.sign}", f"zero_ticks = {c.zero_ticks}",
+                          f"min_ticks = {c.min_ticks}", f"max_ticks = {c.max_ticks}", ""]
+            path.write_text("\n".join(lines))
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot write the calibration ({e.strerror})") from None
+    return path
+
+
+class ScriptedEmulatorOperator:
+    """Scripted answers for the servo emulator: plays an operator who knows each joint's true calibration.
+
+    ``truth`` maps joint -> ``ServoCalibration`` of how the joint is really mounted (zero ticks, sign),
+    ``ranges`` joint -> (lower, upper) rad the joint can physically reach. With torque off the emulated
+    servos are moved by setting their position directly, in steps, sampling after each, as a hand would.
+    """
+
+    def __init__(self, emulator, truth: Mapping[str, ServoCalibration],
+                 ranges: Mapping[str, tuple[float, float]], steps: int = 24):
+        self.emulator = emulator
+        self.truth = dict(truth)
+        self.ranges = dict(ranges)
+        self.steps = steps
+        self.phase: dict[str, int] = {}
+        self.prompts: list[str] = []
+
+    def _put(self, joint: str, radians: float) -> None:
+        ticks = self.truth[joint].zero_ticks + self.truth[joint].sign * radians / RAD_PER_TICK
+        with self.emulator.lock:
+            servo = self.emulator.servo(self.truth[joint].id)
+            if servo.torque_enabled:
+                raise ConfigError(f"scripted operator: servo {servo.dxl_id} ({joint}) has torque on; "
+                                  "it cannot be moved by hand")
+            # Present position is reported modulo one turn, as a servo in position mode does.
+            servo.position = float(round(ticks) % TICKS_PER_REV)
+            servo.advance(self.emulator.clock())
+
+    def _path(self, joint: str, start: float, end: float, sample: Callable[[], None]) -> None:
+        for i in range(1, self.steps + 1):
+            self._put(joint, start + (end - start) * i / self.steps)
+            sample()
+
+    def hold(self, joint: str, instruction: str) -> None:
+        self.prompts.append(instruction)
+        self._put(joint, 0.0)
+
+    def move(self, joint: str, instruction: str, sample: Callable[[], None]) -> None:
+        self.prompts.append(instruction)
+        lower, upper = self.ranges[joint]
+        phase = self.phase.get(joint, 0)
+        self.phase[joint] = phase + 1
+        if phase == 0:  # the positive move: a quarter of the way to the upper end
+            self._path(joint, 0.0, 0.25 * upper, sample)
+        else:  # the sweep: up to the upper end, down to the lower end, back to zero
+            self._path(joint, 0.25 * upper, upper, sample)
+            self._path(joint, upper, lower, sample)
+            self._path(joint, lower, 0.0, sample)
+
+
+def read_answers(path: Path) -> tuple[dict[str, dict], str]:
+    """A scripted-answers file (JSON or TOML): joint -> {zero_ticks, sign, lower, upper} (rad) of the truth."""
+    from robot_hal.configfile import read_toml
+
+    try:
+        data = json.loads(path.read_text()) if path.suffix.lower() == ".json" else read_toml(path)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such answers file") from None
+    except json.JSONDecodeError as e:
+        raise ConfigError(f"{path}: not valid JSON ({e})") from None
+    unknown = sorted(set(data) - set(JOINTS))
+    if unknown:
+        raise ConfigError(f"{path}: {unknown[0]}: unknown joint (expected {', '.join(JOINTS)})")
+    for name, entry in data.items():
+        missing = [k for k in ("zero_ticks", "sign", "lower", "upper") if k not in entry]
+        if missing:
+            raise ConfigError(f"{path}: {name}.{missing[0]}: missing")
+    return data, str(path)
