@@ -14,9 +14,11 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
-from robot_hal import ConfigError
+from robot_hal import ARM_JOINTS, HEAD_JOINTS, ConfigError
 
-from .servos import JOINTS
+# The joints calibrated, head first (as calibration.servos.JOINTS; not imported, so that parsing the
+# command line does not load the serial backend).
+JOINTS = HEAD_JOINTS + ARM_JOINTS
 
 SAMPLE_PERIOD_S = 0.02
 
@@ -146,9 +148,10 @@ def run_servos(args: argparse.Namespace) -> int:
         missing = [n for n in joints if n not in answers]
         if missing:
             raise ConfigError(f"{source}: {missing[0]}: missing (every calibrated joint needs an answer)")
-    # Read raw ticks with a neutral calibration: what the old file says must not colour the new one.
-    robot = SerialRobot(description, dataclasses.replace(config, calibration=None), can_table=data.get("can"),
-                        source=str(path))
+    # Ticks are read raw, so the old file cannot colour the new one; it is kept for the connect only
+    # (which writes the servos' position limits), so a run that stops early leaves those as they were.
+    session = config if previous else dataclasses.replace(config, calibration=None)
+    robot = SerialRobot(description, session, can_table=data.get("can"), source=str(path))
     if answers is not None:
         truth = {n: ServoCalibration(n, config.servos[n].id, int(a["sign"]), int(a["zero_ticks"]))
                  for n, a in answers.items()}
@@ -163,7 +166,7 @@ def run_servos(args: argparse.Namespace) -> int:
     try:
         robot.connect()  # read only: torque off on every servo, never enabled here
         result = calibrate_servos(SerialTickReader(robot), operator, ids, specs, previous, joints,
-                                  on_joint=lambda n: print(f"-- {n} (servo {ids[n]})"))
+                                  on_joint=lambda n: print(f"-- {n} (servo {ids[n]})"), progress=print)
     finally:
         robot.close()  # torque off again, whatever happened
     for line in result.summary():

@@ -111,10 +111,12 @@ def _median_read(reader: TickReader, name: str) -> int:
     return int(round(statistics.median(reader.read_ticks()[name] for _ in range(POSE_READS))))
 
 
-def record_joint(reader: TickReader, operator: Operator, name: str, tries: int = 3) -> JointRecord:
+def record_joint(reader: TickReader, operator: Operator, name: str, tries: int = 3,
+                 progress: Callable[[str], None] = lambda line: None) -> JointRecord:
     zero_hint, positive_hint = HINTS[name]
     operator.hold(name, f"{name}: put it in its zero pose ({zero_hint})")
     zero = _median_read(reader, name)
+    progress(f"   zero pose reads {zero} ticks")
     unwrap = _Unwrapper(zero)
     extremes = [float(zero), float(zero)]
     count = 0
@@ -132,12 +134,14 @@ def record_joint(reader: TickReader, operator: Operator, name: str, tries: int =
         sample()
         positive = unwrap.value
         if abs(positive - zero) >= MIN_DIRECTION_TICKS:
+            progress(f"   positive move: {positive - zero:+.0f} ticks, so sign {1 if positive > zero else -1:+d}")
             break
     else:
         raise ConfigError(f"servo calibration: {name}: moved only {positive - zero:+.0f} ticks toward positive "
                           f"(need {MIN_DIRECTION_TICKS}); is servo {name} the one that turned?")
     operator.move(name, f"{name}: now move it slowly through its whole range, to both ends", sample)
     sample()
+    progress(f"   range {extremes[0]:.0f}..{extremes[1]:.0f} ticks (unwrapped), {count} samples")
     return JointRecord(name, zero, positive, extremes[0], extremes[1], count)
 
 
@@ -173,7 +177,7 @@ def fit_joint(record: JointRecord, dxl_id: int, spec: JointSpec, previous: Servo
 def calibrate_servos(reader: TickReader, operator: Operator, ids: Mapping[str, int],
                      specs: Mapping[str, JointSpec], previous: Mapping[str, ServoCalibration] | None = None,
                      joints: tuple[str, ...] = JOINTS, on_joint: Callable[[str], None] | None = None,
-                     ) -> ServoCalibrationResult:
+                     progress: Callable[[str], None] = lambda line: None) -> ServoCalibrationResult:
     """Record and fit every joint in ``joints``; entries of ``previous`` for other servos (wheels) are kept."""
     previous = dict(previous or {})
     calibrations = {n: c for n, c in previous.items() if n not in joints}
@@ -181,7 +185,7 @@ def calibrate_servos(reader: TickReader, operator: Operator, ids: Mapping[str, i
     for name in joints:
         if on_joint is not None:
             on_joint(name)
-        record = record_joint(reader, operator, name)
+        record = record_joint(reader, operator, name, progress=progress)
         cal, notes = fit_joint(record, ids[name], specs[name], previous.get(name))
         records[name], calibrations[name] = record, cal
         warnings += notes

@@ -104,7 +104,8 @@ def test_synthetic_renders_pairs(tmp_path, capsys):
 
 
 def test_importing_calibration_pulls_in_no_backend():
-    code = ("import sys, calibration.cli, calibration.stereo, calibration.report, calibration.synthetic; "
+    code = ("import sys, argparse, calibration.cli, calibration.stereo, calibration.report, calibration.synthetic; "
+            "calibration.cli.add_arguments(argparse.ArgumentParser()); "
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('backends', 'devlearn')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
