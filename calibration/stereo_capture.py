@@ -67,9 +67,17 @@ def presenter_for(robot: Robot, board: Chessboard, seed: int, period_s: float) -
 
 
 def clear_old_pairs(folder: Path) -> int:
-    """Remove the ``pair_NNN.png`` files an earlier capture left (only those: they are ours)."""
+    """Remove the ``pair_NNN.png`` files an earlier capture left (only those: they are ours). Other
+    images there would be calibrated with the new pairs, so they are refused."""
+    from .stereo import IMAGE_SUFFIXES
+
     removed = 0
     if folder.is_dir():
+        others = sorted(p.name for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES
+                        and not re.fullmatch(r"pair_\d{3}\.png", p.name))
+        if others:
+            raise ConfigError(f"{folder}: already holds other images ({others[0]}, ...); captures need an "
+                              "empty folder or one of an earlier capture")
         for path in folder.glob("pair_[0-9][0-9][0-9].png"):
             path.unlink()
             removed += 1

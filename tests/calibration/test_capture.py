@@ -136,3 +136,26 @@ def test_serial_capture_without_cameras_is_a_one_line_error(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert "stereo capture on the serial robot: only 0 of 8 pairs" in err and "in 0.5 s" in err
+
+
+def test_missing_camera_device_is_one_line(tmp_path, capsys):
+    from backends.serial import DEFAULT_CONFIG
+
+    config = tmp_path / "robot.toml"
+    cameras = 'kind = "opencv"\nleft = "/dev/video97"\nright = "/dev/video98"'
+    config.write_text(DEFAULT_CONFIG.read_text().replace('kind = "static-test-double"', cameras))
+    code = main(["calibrate", "stereo", "--capture", "--backend", "serial", "--config", str(config),
+                 "--board", "9x6", "--square", "0.025", "--out", str(tmp_path / "out")])
+    assert code == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("devlearn: HalConnectionError: camera '/dev/video97': cannot open") and "\n" not in err
+
+
+def test_capture_refuses_a_folder_of_other_images(tmp_path, capsys):
+    left = tmp_path / "mine"
+    left.mkdir()
+    (left / "holiday.jpg").write_bytes(b"not really")
+    code = main(["calibrate", "stereo", "--capture", "--left", str(left), "--board", "9x6", "--square", "0.025",
+                 "--resolution", "160x120", "--out", str(tmp_path / "out")])
+    assert code == 2
+    assert f"{left}: already holds other images (holiday.jpg, ...)" in capsys.readouterr().err
