@@ -23,6 +23,9 @@ from robot_hal import ConfigError, Robot, StereoFrame
 from .board import Chessboard, find_corners, match_order
 from .stereo import DUPLICATE_PX
 
+# Every this many captures, one that missed the board says how the search goes (the operator sees progress).
+STILL_LOOKING_EVERY = 20
+
 
 class BoardPresenter(ABC):
     """Whoever holds the board: changes the view before each capture."""
@@ -113,6 +116,9 @@ def capture_pairs(robot: Robot, board: Chessboard, count: int, presenter: BoardP
             note = note_l or note_r or note
             if left is None or right is None:
                 seen_one += (left is None) != (right is None)
+                if attempts % STILL_LOOKING_EVERY == 0:
+                    progress(f"still looking: {len(kept_images)}/{count} pairs after {attempts} captures"
+                             + (f" (board seen by one camera only in {seen_one})" if seen_one else ""))
                 continue
             corners = (left, match_order(left, right))
             if not _differs(corners, kept_corners):
