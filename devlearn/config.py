@@ -103,8 +103,18 @@ class GraspConfig:
     lift_elbow: float = -0.5
     # Putting a toy down, the wrist folds in steps of this (rad) until it stalls on the floor.
     lower_step: float = field(default=0.04, metadata=bounds(gt=0))
-    # ... and stops when the touch force exceeds its resting level by this factor (the floor pushes back).
+    # ... and stops when one step raises the touch force by this factor: the floor pushes back. (The
+    # force also creeps up as the hand turns toward the floor, so the rise is step to step.)
     floor_force_rise: float = field(default=1.12, metadata=bounds(gt=1))
+    # Letting go of a toy on the floor, the grip first loosens by this much and waits this long.
+    loosen: float = field(default=0.06, metadata=bounds(ge=0))
+    settle_s: float = field(default=0.6, metadata=bounds(ge=0))
+    # Leaving or approaching a toy on the floor, the hand moves this far (rad) in elbow and back in
+    # wrist at once: its pitch stays, so it rises almost straight up instead of sweeping the toy.
+    retreat: float = field(default=0.3, metadata=bounds(ge=0))
+    # A grasp goes this much higher in elbow (rad) than the joints it is given (where a toy was put
+    # down, pressed into the floor), so the open fingers close above the floor, not dragging on it.
+    clearance: float = field(default=0.02, metadata=bounds(ge=0))
     # A grasp counts when touch holds after the lift; the sim oracle also checks the toy rose this high.
     min_lift: float = field(default=0.05, metadata=bounds(gt=0))
 

@@ -92,7 +92,7 @@ def grasp_at(L: Learner, q: dict[str, float], game: str = "simple") -> GraspAtte
     lift, and let touch say whether the toy is held."""
     g = L.cfg.grasp
     arm = L.body.arm
-    q = dict(q, gripper=g.open_gripper)
+    q = dict(q, gripper=g.open_gripper, elbow=q["elbow"] - g.clearance)
     above = q["elbow"] + g.approach_elbow
     # Raise, swing over, point the hand down, descend: one joint group at a time, so the hand never
     # sweeps low across the toy.
@@ -117,10 +117,10 @@ def reach_and_grasp(L: Learner, P_unit: np.ndarray, game: str = "simple") -> Gra
 
 def lower_to_floor(L: Learner, limit: float) -> bool:
     """Fold the wrist down in small steps, up to ``limit``, until the held toy meets the floor: the
-    floor pushes the toy into the fingers and the grip's touch force rises above its resting level."""
+    floor pushes the toy into the fingers and one step raises the grip's touch force sharply."""
     arm = L.body.arm
     g = L.cfg.grasp
-    resting = L.robot.arm.tactile().force
+    before = L.robot.arm.tactile().force
     while True:
         q = arm.read()["wrist"]
         if q >= limit - 1e-3:
@@ -129,8 +129,9 @@ def lower_to_floor(L: Learner, limit: float) -> bool:
         touch = L.robot.arm.tactile()
         if not touch.contact:
             return False
-        if touch.force > g.floor_force_rise * resting:
+        if touch.force > g.floor_force_rise * before:
             return True
+        before = touch.force
 
 
 def park_arm(L: Learner, away_from: float = 0.0) -> None:
@@ -143,12 +144,19 @@ def park_arm(L: Learner, away_from: float = 0.0) -> None:
 
 
 def release(L: Learner, put_down: dict[str, float] | None = None) -> None:
-    """Open the hand, lift it straight up and clear of the toy (the wrist stays folded, so the fingers
-    do not sweep through the toy), and park the arm away from it."""
+    """Let go of a toy on the floor without flicking it away: loosen the grip and let the toy settle
+    (a toy squeezed into the floor springs out when the fingers open at once), open the hand, lift it
+    almost straight up (elbow up, wrist folded by as much: the hand keeps its pitch, so the fingers
+    do not sweep the toy), and park the arm away from the toy."""
     g = L.cfg.grasp
     arm = L.body.arm
+    now = arm.read()
+    arm.move({"gripper": now["gripper"] + g.loosen}, timeout=1.0)
+    L.clock.sleep(g.settle_s)
     arm.move({"gripper": g.open_gripper}, timeout=2.0)
-    q = put_down or L.robot.arm.read()
+    q = put_down or now
+    wrist = min(arm.specs["wrist"].upper, now["wrist"] + g.retreat)
+    arm.move({"elbow": now["elbow"] - (wrist - now["wrist"]), "wrist": wrist}, timeout=3.0)
     arm.move({"elbow": arm.specs["elbow"].lower}, timeout=3.0)
     park_arm(L, q["shoulder"])
 
