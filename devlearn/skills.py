@@ -181,6 +181,13 @@ def approach(L: Learner, fix: Fixation) -> tuple[Fixation, int]:
     return fix, steps
 
 
+def clear_view(L: Learner, fix: Fixation) -> Fixation:
+    """Swing the parked arm to the side away from the toy and fixate again: an arm on the toy's side
+    can hide part of it from one eye, which shifts that eye's blob and so the disparity."""
+    park_arm(L, fix.P[0])  # pan and shoulder are both positive to the left
+    return L.eyes.fixate()
+
+
 def play_round(L: Learner, game: str) -> GraspAttempt:
     """One round of a game: find a toy, drive to it if it is out of reach, grasp it."""
     fix = find_toy(L)
@@ -191,6 +198,9 @@ def play_round(L: Learner, game: str) -> GraspAttempt:
         fix, steps = approach(L, fix)
         if not fix.ok:
             return GraspAttempt(game, False, False, False, None, None, steps, "toy lost while approaching")
+    fix = clear_view(L, fix)
+    if not fix.ok:
+        return GraspAttempt(game, False, False, False, None, None, steps, "toy lost while clearing the view")
     P = L.visual.normalise(fix.P)
     if not in_reach(L, P):
         return GraspAttempt(game, False, False, False, [float(v) for v in P], None, steps, "toy not in reach")
