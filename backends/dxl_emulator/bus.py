@@ -7,8 +7,13 @@ replies are written when the last byte would have left a real servo. Servos whos
 from the one the host set on the port do not answer (they would only see framing errors).
 
 Faults for tests: ``faults`` (dropped / corrupted bytes or whole status packets, seeded),
-``set_hardware_error``, ``unplug`` / ``plug``, ``block`` (an obstacle in the servo's way); two servos
-given the same id collide on the wire.
+``set_hardware_error``, ``unplug`` / ``plug`` (also scheduled: ``unplug_at``), ``block`` (an obstacle
+in the servo's way); two servos given the same id collide on the wire.
+
+Time: ``clock`` is the emulator's timeline (the servos move on it); ``time_scale`` says how many of
+its seconds pass per wall second, so the modelled wire time is slept as ``wire_time / time_scale``
+wall seconds and stays the same length on the emulator's timeline. The digital twin (backends/twin)
+reads and blocks the servos under ``lock``.
 
 Not modelled: profile acceleration (motion is at constant profile velocity), the current and PWM
 control modes (accepted, no motion), temperature and supply dynamics (fixed values you can set),
@@ -93,8 +98,13 @@ class DxlBusEmulator:
         sleep: bool = True,
         faults: Faults | None = None,
         clock: Callable[[], float] = time.monotonic,
+        time_scale: float = 1.0,
     ):
+        if not time_scale > 0:
+            raise ValueError(f"emulator: time_scale must be positive, got {time_scale}")
         self.clock = clock
+        self.time_scale = float(time_scale)
+        self.unplug_at: dict[int, float] = {}  # servo id -> emulator time at which it is unplugged
         now = clock()
         # In chain order. Two servos may share an id (a classic bring-up mistake): their replies collide.
         self.chain: list[EmulatedServo] = [EmulatedServo(spec, now) for spec in servos]
@@ -164,12 +174,23 @@ class DxlBusEmulator:
         with self.lock:
             self.servo(dxl_id).set_hardware_error(bits, self.clock())
 
-    def block(self, dxl_id: int, at_ticks: float | None) -> None:
-        """Put an obstacle at ``at_ticks`` (None removes it): the servo stops there and pushes."""
+    def block(self, dxl_id: int, at_ticks: float | None, side: int = 0, load: int | None = None,
+              now: float | None = None) -> None:
+        """Put an obstacle at ``at_ticks`` (None removes it): the servo stops there and pushes.
+
+        ``side`` +1 / -1 stops only motion toward higher / lower ticks (0: both ways); a servo already
+        beyond a one-sided obstacle is put back on it (the world holds it there). ``load`` imposes the
+        present current while it pushes (raw units, capped at its current limit)."""
         with self.lock:
             servo = self.servo(dxl_id)
-            servo.advance(self.clock())
-            servo.obstacle = at_ticks
+            servo.advance(self.clock() if now is None else now)
+            servo.obstacle = None if at_ticks is None else float(at_ticks)
+            servo.obstacle_side = side if at_ticks is not None else 0
+            servo.load = load if at_ticks is not None else None
+            if servo.obstacle is not None and side and (servo.position - servo.obstacle) * side > 0:
+                servo.position = servo.obstacle
+                servo.velocity = 0.0
+                servo.advance(servo.t)  # republish the present values
 
     def snapshot(self) -> dict[int, dict[str, int]]:
         """Every servo's torque, mode, goal/present values now (for assertions)."""
@@ -262,7 +283,7 @@ class DxlBusEmulator:
         start = time.monotonic()
         for due, out in schedule:
             if self.sleep and self.wire_time:
-                delay = start + due - time.monotonic()
+                delay = start + due / self.time_scale - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
             try:
@@ -290,6 +311,11 @@ class DxlBusEmulator:
 
     def _handle(self, packet: p.Packet, baud: int) -> list[tuple[EmulatedServo, bytes]]:
         now = self.clock()
+        for dxl_id, at in list(self.unplug_at.items()):
+            if now >= at:
+                del self.unplug_at[dxl_id]
+                self.servo(dxl_id).unplugged = True
+                log.warning("emulator: servo %d unplugged (scheduled at %.2f s)", dxl_id, at)
         listening = self._listening(baud)
         by_id: dict[int, list[EmulatedServo]] = {}
         for s in listening:

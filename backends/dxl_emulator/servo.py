@@ -4,7 +4,10 @@ Motion is advanced lazily to the time of each packet (``advance(now)``), so the 
 time without a thread of its own. Position mode moves toward the goal at the profile velocity (the
 no-load speed when it is 0); velocity mode turns at the goal velocity with the position integrating
 (multi-turn). A blocked servo (a gripper closed on a toy) stops at the obstacle and its present current
-rises with the remaining position error, up to the current limit, which is how touch is sensed.
+rises with the remaining position error, up to the current limit, which is how touch is sensed. An
+obstacle may be one-sided (it stops motion only in one direction: a gripper closed on a toy can
+still open), and the world may impose the present current (the digital twin sets it from the
+contact forces its physics measures).
 """
 
 from __future__ import annotations
@@ -53,6 +56,9 @@ class EmulatedServo:
         self.voltage = spec.voltage
         self.temperature = spec.temperature
         self.obstacle: float | None = None  # ticks: the servo cannot pass this position
+        # +1: the obstacle stops motion toward higher ticks only, -1: toward lower ticks, 0: both ways.
+        self.obstacle_side = 0
+        self.load: int | None = None  # present current imposed by the world while blocked (raw units)
         self.unplugged = False
         self.registered: tuple[int, bytes] | None = None
         self.t = now
@@ -214,12 +220,24 @@ class EmulatedServo:
         else:
             self.velocity = 0.0
             return
-        if self.obstacle is not None:
-            lo, hi = sorted((self.position, target))
-            if lo <= self.obstacle <= hi and target != self.obstacle:
-                target = self.obstacle
-                self.velocity = 0.0
+        if self.obstacle is not None and self._crosses_obstacle(target):
+            target = self.obstacle
+            self.velocity = 0.0
         self.position = target
+
+    def _crosses_obstacle(self, target: float) -> bool:
+        lo, hi = sorted((self.position, target))
+        if not lo <= self.obstacle <= hi or target == self.obstacle:
+            return False
+        side = self.obstacle_side
+        return side == 0 or (target - self.obstacle) * side > 0
+
+    def pushing(self) -> bool:
+        """At the obstacle with the goal beyond it: the motor pushes against it."""
+        if self.obstacle is None or abs(self.position - self.obstacle) >= 0.5:
+            return False
+        error = self.get("goal_position") - self.get("homing_offset") - self.position
+        return abs(error) > 1 and (self.obstacle_side == 0 or error * self.obstacle_side > 0)
 
     def _publish(self, now: float) -> None:
         present = self.position + self.get("homing_offset")
@@ -240,8 +258,10 @@ class EmulatedServo:
         if self.mode in (ct.POSITION, ct.EXTENDED_POSITION, ct.CURRENT_POSITION):
             error = self.get("goal_position") - self.get("homing_offset") - self.position
             sign = math.copysign(1.0, error) if error else 1.0
-            if self.obstacle is not None and abs(self.position - self.obstacle) < 0.5 and abs(error) > 1:
-                return int(sign * min(self.get("current_limit"), STALL_CURRENT_PER_TICK * abs(error)))
+            if self.pushing():
+                limit = self.get("current_limit")
+                push = STALL_CURRENT_PER_TICK * abs(error) if self.load is None else abs(self.load)
+                return int(sign * min(limit, push))
         elif self.velocity:
             sign = math.copysign(1.0, self.velocity)
         return int(sign * (MOVING_CURRENT if abs(self.velocity) > 1e-6 else HOLDING_CURRENT))

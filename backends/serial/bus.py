@@ -29,6 +29,8 @@ log = logging.getLogger("backends.serial")
 # replies to the failed request are not taken for replies to the retry.
 DRAIN_QUIET_S = 0.002
 DRAIN_MAX_S = 0.05
+# How long one read of the port may block waiting for bytes (s); well below the SDK's packet timeout.
+READ_POLL_S = 0.0005
 
 
 def _signed(value: int, size: int) -> int:
@@ -71,6 +73,10 @@ class ServoBus:
         if not lock_port(port):
             port.closePort()
             raise HalConnectionError(f"servo bus {self.port_name}: cannot open ({BUSY_HINT})")
+        # The SDK polls a non-blocking port while it waits for a status packet, spinning a core and,
+        # in-process with an emulator or the digital twin, starving their threads of the GIL. A short
+        # read timeout makes each poll wait in the OS instead; the SDK's own packet timeout still rules.
+        port.ser.timeout = READ_POLL_S
         self.port = port
 
     def close(self) -> None:

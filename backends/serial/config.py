@@ -34,8 +34,9 @@ class ServoConfig:
 
 @dataclass(frozen=True)
 class CameraSourceConfig:
-    # "opencv": real cameras; "static-test-double": a fixed test pattern, for tests and bus-only bring-up.
-    kind: Literal["opencv", "static-test-double"] = "opencv"
+    # "opencv": real cameras; "twin": the emulated robot's view rendered by its digital twin (needs
+    # port = "emulator"); "static-test-double": a fixed test pattern, for tests and bus-only bring-up.
+    kind: Literal["opencv", "twin", "static-test-double"] = "opencv"
     # Two devices (left, right indices or paths), or one side-by-side device split in two halves.
     left: int | str = 0
     right: int | str | None = 1
@@ -49,6 +50,9 @@ class EmulatorFaultConfig:
     drop_byte_rate: float = field(default=0.0, metadata=bounds(ge=0.0, le=1.0))
     corrupt_byte_rate: float = field(default=0.0, metadata=bounds(ge=0.0, le=1.0))
     corrupt_packet_rate: float = field(default=0.0, metadata=bounds(ge=0.0, le=1.0))
+    # Unplug this servo (its id; -1: none) this many emulated seconds after the emulator was built.
+    unplug_id: int = field(default=-1, metadata=bounds(ge=-1, le=252))
+    unplug_after_s: float = field(default=0.0, metadata=bounds(ge=0.0))
 
 
 @dataclass(frozen=True)
@@ -59,8 +63,12 @@ class EmulatorConfig:
     # Supply voltage (V) and temperature (deg C) the emulated servos report.
     voltage: float = field(default=12.0, metadata=bounds(gt=0.0, le=30.0))
     temperature: int = field(default=32, metadata=bounds(ge=-20, le=120))
-    # Gripper opening (rad) at which the fingers meet a toy the emulated caretaker put between them.
-    toy_gripper_rad: float = 0.4
+    # Emulated seconds per wall second, for servos, wheels, the backend's clock and the twin alike
+    # (backends/dxl_emulator/clock.py): timeouts, the deadman and the watchdog keep their meaning.
+    time_scale: float = field(default=1.0, metadata=bounds(gt=0.0, le=100.0))
+    # When set, every servo's final state (torque, goals, present values) is written here as JSON when
+    # the emulator stops, after the backend's torque-off: evidence for run-level safety tests.
+    final_state: Path | None = None
     faults: EmulatorFaultConfig = EmulatorFaultConfig()
 
 

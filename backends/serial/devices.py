@@ -9,6 +9,7 @@ from collections.abc import Callable, Mapping, Sequence
 from robot_hal import (
     Arm,
     Clock,
+    HalError,
     JointSpec,
     Lifecycle,
     Playground,
@@ -131,9 +132,15 @@ class DynamixelWheels(WheelBase):
         self.return_delay_us = return_delay_us
         self._origin: dict[str, int] = {}
         self._last_contact = -math.inf
+        self._maybe_tripped = False
 
     def _touch(self) -> None:
-        self._last_contact = self.clock.now()
+        """A transaction with the wheel servos: after a silence near the watchdog's time it may have fired
+        (a read does not clear it), so the next velocity command checks it first."""
+        now = self.clock.now()
+        if now - self._last_contact > 0.8 * self.watchdog_units * 0.02:
+            self._maybe_tripped = True
+        self._last_contact = now
 
     def connect(self) -> None:
         for name, dxl_id in self.ids.items():
@@ -153,6 +160,7 @@ class DynamixelWheels(WheelBase):
             self.bus.write(dxl_id, "torque_enable", 1)
             self.bus.write(dxl_id, "bus_watchdog", self.watchdog_units)
         self._touch()
+        self._maybe_tripped = False  # just armed
 
     def torque_off(self) -> list[BaseException]:
         errors: list[BaseException] = []
@@ -160,12 +168,13 @@ class DynamixelWheels(WheelBase):
             lost = dxl_id in self.bus.lost  # one try only, and no second error for it
             retries = 0 if lost else None
             try:
+                # Clearing the watchdog first lets a servo whose watchdog fired accept the zero goal.
+                self.bus.write(dxl_id, "bus_watchdog", 0, check_alert=False, retries=retries)
                 self.bus.write(dxl_id, "goal_velocity", 0, check_alert=False, retries=retries)
-            except Exception as e:  # noqa: BLE001 - a watchdog-tripped servo refuses goals; torque off still
+            except Exception as e:  # noqa: BLE001 - torque off must still be tried
                 log.debug("wheel %d: zero velocity refused (%s)", dxl_id, e)
             try:
                 self.bus.write(dxl_id, "torque_enable", 0, check_alert=False, retries=retries)
-                self.bus.write(dxl_id, "bus_watchdog", 0, retries=retries)
             except Exception as e:  # noqa: BLE001
                 log.error("torque off: %s", e)
                 if not lost:
@@ -181,12 +190,10 @@ class DynamixelWheels(WheelBase):
                 log.info("wheel servo %d: bus watchdog had fired; re-armed", dxl_id)
 
     def _write_velocities(self, velocities: dict[str, float]) -> None:
-        if (
-            self.lifecycle.state == "enabled"
-            and any(velocities.values())
-            and self.clock.now() - self._last_contact > 0.8 * self.watchdog_units * 0.02
-        ):
+        self._touch()
+        if self.lifecycle.state == "enabled" and any(velocities.values()) and self._maybe_tripped:
             self._rearm_watchdog()
+            self._maybe_tripped = False
         values = {
             self.ids[n]: self.cal[n].rad_s_to_velocity(v, ct.VELOCITY_UNIT_RPM) for n, v in velocities.items()
         }
@@ -218,45 +225,66 @@ class DynamixelWheels(WheelBase):
         return WheelOdometry(positions, velocities, self.clock.now())
 
 
+# How long the grasp reflex may take to close on a toy held between the fingers (s), and how long
+# the squeeze builds up before the toy is let go (the sim's caretaker waits the same).
+GRASP_REFLEX_S = 1.0
+SETTLE_S = 0.1
+
+
 class OperatorPlayground(Playground):
     """On the real robot a person is the caretaker: each action is a prompt, answered by ``prompt``
-    (the CLI passes one that waits for Enter). Without a prompt the request is only logged."""
+    (a callable that returns once the person confirms; the terminal one waits for Enter).
 
-    def __init__(self, regions: Mapping[str, Region], prompt: Callable[[str], None] | None = None):
+    While the person reaches in, the arm, head and wheels are held still (wheels stopped, joints
+    commanded to where they are: torque on, no motion). ``place_in_gripper`` opens the hand first and
+    closes it on the toy afterwards, as the simulated caretaker does, and raises HalError when the
+    gripper did not feel the toy. Without a robot (no ``parts``) the requests are only prompted."""
+
+    def __init__(self, regions: Mapping[str, Region], prompt: Callable[[str], None] | None = None,
+                 parts=None):
         self.regions = dict(regions)
         self.prompt = prompt or (lambda text: log.warning("operator: %s", text))
+        self.parts = parts  # the robot: .arm, .head, .base, .clock, .lifecycle
+
+    def _hold_still(self) -> None:
+        r = self.parts
+        if r is None or r.lifecycle.state != "enabled":
+            return
+        r.base.stop()
+        r.head.hold()
+        r.arm.hold()
+
+    def _ask(self, text: str) -> None:
+        self._hold_still()
+        self.prompt(text)
 
     def place_in_gripper(self) -> None:
-        self.prompt("put one toy between the open fingers of the gripper")
+        r = self.parts
+        if r is None:
+            self._ask("put one toy between the open fingers of the gripper")
+            return
+        r.lifecycle.require_enabled("playground.place_in_gripper")
+        grip = r.arm.specs["gripper"]
+        r.arm.move({"gripper": grip.upper}, timeout=2.0)
+        self._ask("hold one toy between the open fingers of the gripper, then confirm: it closes on the toy")
+        r.arm._write_goals({"gripper": grip.lower})  # the reflex: close fully, stall on the toy
+        waited = 0.0
+        while waited < GRASP_REFLEX_S and not r.arm.tactile().contact:
+            r.clock.sleep(0.02)
+            waited += 0.02
+        r.clock.sleep(2 * SETTLE_S)
+        if not r.arm.tactile().contact:
+            raise HalError("playground.place_in_gripper: the gripper did not close on the toy")
 
     def scatter(self, n: int, region: Region) -> int:
-        self.prompt(
+        self._ask(
             f"place {n} toy(s) on the floor {region.r_min:.2f}-{region.r_max:.2f} m in front of the robot, "
-            f"bearing {region.bearing_min:+.2f} to {region.bearing_max:+.2f} rad"
+            f"bearing {region.bearing_min:+.2f} to {region.bearing_max:+.2f} rad (0 = straight ahead, + = left)"
         )
         return n
 
     def remove_toys(self) -> None:
-        self.prompt("take every toy away")
+        self._ask("take every toy away")
 
     def reset(self) -> None:
-        self.prompt("take every toy away and put the robot back at its start mark")
-
-
-class EmulatedPlayground(OperatorPlayground):
-    """Against the servo emulator: a toy in the gripper is an obstacle the gripper servo closes on."""
-
-    def __init__(self, regions: Mapping[str, Region], emulator, gripper_id: int, toy_ticks: int):
-        super().__init__(regions, prompt=lambda text: log.info("emulated caretaker: %s", text))
-        self.emulator = emulator
-        self.gripper_id = gripper_id
-        self.toy_ticks = toy_ticks
-
-    def place_in_gripper(self) -> None:
-        self.emulator.block(self.gripper_id, self.toy_ticks)
-
-    def remove_toys(self) -> None:
-        self.emulator.block(self.gripper_id, None)
-
-    def reset(self) -> None:
-        self.remove_toys()
+        self._ask("take every toy away and put the robot back at its start mark")

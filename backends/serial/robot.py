@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import json
 import logging
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -27,12 +28,14 @@ from robot_hal.configfile import build, read_toml
 
 from ..dxl_emulator import DxlBusEmulator, Faults, ServoSpec
 from ..dxl_emulator import control_table as ct
+from ..dxl_emulator.clock import ScaledClock
 from .bus import ServoBus
 from .calibration import ServoCalibration, load_calibration
 from .cameras import CameraSource, OpenCVStereoSource, StaticCameraSource
 from .chain import PositionChain
 from .config import SerialConfig
-from .devices import DynamixelWheels, EmulatedPlayground, OperatorPlayground, SerialArm, SerialHead
+from .devices import DynamixelWheels, OperatorPlayground, SerialArm, SerialHead
+from .operator import TerminalPrompt
 
 log = logging.getLogger("backends.serial")
 
@@ -68,9 +71,11 @@ def emulated_bus(
     calibration: dict[str, ServoCalibration],
     seed: int = 0,
     sleep: bool | None = None,
+    clock: ScaledClock | None = None,
 ) -> DxlBusEmulator:
     """The emulated servo chain a config describes (not started): its servos at their home pose,
-    the ``[serial.emulator]`` settings and faults (seeded)."""
+    the ``[serial.emulator]`` settings and faults (seeded), on ``clock`` (default: a clock at the
+    configured time scale)."""
     emu = config.emulator
     joints = {**description.head, **description.arm}
     specs = []
@@ -89,9 +94,20 @@ def emulated_bus(
         )
     f = emu.faults
     faults = Faults(f.drop_byte_rate, f.corrupt_byte_rate, f.corrupt_packet_rate, seed=seed)
-    return DxlBusEmulator(
-        specs, wire_time=emu.wire_time, sleep=emu.sleep if sleep is None else sleep, faults=faults
+    clock = clock or ScaledClock(emu.time_scale)
+    bus = DxlBusEmulator(
+        specs,
+        wire_time=emu.wire_time,
+        sleep=emu.sleep if sleep is None else sleep,
+        faults=faults,
+        clock=clock.now,
+        time_scale=clock.scale,
     )
+    if f.unplug_id >= 0:
+        if f.unplug_id not in {s.dxl_id for s in specs}:
+            raise ConfigError(f"serial.emulator.faults.unplug_id: no servo {f.unplug_id} on the bus")
+        bus.unplug_at[f.unplug_id] = clock.now() + f.unplug_after_s
+    return bus
 
 
 class SerialRobot(Robot):
@@ -108,18 +124,30 @@ class SerialRobot(Robot):
         cameras: CameraSource | None = None,
         prompt: Callable[[str], None] | None = None,
         can_table: dict | None = None,
+        sim_table: dict | None = None,
         seed: int = 0,
         source: str = "<config>",
     ):
-        super().__init__(clock or WallClock(), description.name)
+        if clock is None:
+            # The emulated robot runs on the emulator's (possibly sped-up) timeline; hardware on the wall.
+            clock = ScaledClock(config.emulator.time_scale) if config.emulated else WallClock()
+        super().__init__(clock, description.name)
         self.description = description
         self.config = config
         specs = {**description.head, **description.arm, **description.wheels}
         self.calibration = servo_calibration(description, config)
         names = {c.id: n for n, c in self.calibration.items()}
         self.emulator: DxlBusEmulator | None = None
+        self.twin = None
         if config.emulated:
             self.emulator = self._build_emulator(seed)
+        if config.cameras.kind == "twin":
+            self.twin = self._build_twin(sim_table or {}, seed, source)
+        if config.emulated and config.wheels == "odrive" and config.emulator.time_scale != 1.0:
+            raise ConfigError(
+                f"{source}: serial.emulator.time_scale: ODrive wheels on CAN run on the wall clock; "
+                "set time_scale = 1 with wheels = \"odrive\""
+            )
         self.bus = ServoBus(config.port, config.baud_rate, names, self.counters, config.retries)
         self.chain = PositionChain(
             self.bus,
@@ -166,16 +194,18 @@ class SerialRobot(Robot):
             self.base = _odrive_wheels(
                 can_table, description, self.clock, self.lifecycle, self.counters, source
             )
-        if self.emulator is not None:
-            gripper = self.calibration["gripper"]
-            self.playground = EmulatedPlayground(
-                description.regions,
-                self.emulator,
-                gripper.id,
-                gripper.to_ticks(config.emulator.toy_gripper_rad),
-            )
+        self._oracle = None
+        if self.twin is not None:
+            from ..twin import TwinOracle, TwinPlayground
+
+            self.playground = TwinPlayground(self.twin, self.arm, self.clock, self.lifecycle, description.regions)
+            self._oracle = TwinOracle(self.twin, self.arm, self.clock, self.lifecycle)
+        elif self.emulator is not None:
+            # Bus-only emulation: no world to put toys in, so the requests are only logged.
+            quiet = prompt or (lambda text: log.info("emulated caretaker (no twin): %s", text))
+            self.playground = OperatorPlayground(description.regions, quiet)
         else:
-            self.playground = OperatorPlayground(description.regions, prompt)
+            self.playground = OperatorPlayground(description.regions, prompt or TerminalPrompt(), parts=self)
 
     # -- construction ----------------------------------------------------------------------------
     @classmethod
@@ -186,17 +216,43 @@ class SerialRobot(Robot):
         description, config, data = load_config(path)
         if "port" in options:
             config = dataclasses.replace(config, port=str(options.pop("port")))
+            if config.cameras.kind == "twin" and not config.emulated:
+                # An emulator in another process: the twin cannot read its servos, so no rendered view.
+                log.warning("serial: port %s is not the in-process emulator; cameras fall back to the "
+                            "static test pattern", config.port)
+                cams = dataclasses.replace(config.cameras, kind="static-test-double")
+                config = dataclasses.replace(config, cameras=cams)
         options.pop("gui", None)  # a sim option the shared CLI arguments may pass
         unknown = set(options) - {"clock", "cameras", "prompt"}
         if unknown:
             raise ConfigError(f"serial backend: unknown option {sorted(unknown)[0]!r}")
-        return cls(description, config, can_table=data.get("can"), seed=seed, source=str(path), **options)
+        return cls(description, config, can_table=data.get("can"), sim_table=data.get("sim"), seed=seed,
+                   source=str(path), **options)
+
+    @property
+    def oracle(self):
+        """The twin's ground truth when the robot is emulated with one (evaluation only); else None."""
+        return self._oracle
 
     def _build_emulator(self, seed: int) -> DxlBusEmulator:
-        return emulated_bus(self.description, self.config, self.calibration, seed)
+        clock = self.clock if isinstance(self.clock, ScaledClock) else None
+        return emulated_bus(self.description, self.config, self.calibration, seed, clock=clock)
+
+    def _build_twin(self, sim_table: dict, seed: int, source: str):
+        if self.emulator is None:
+            raise ConfigError(f'{source}: serial.cameras.kind = "twin" needs serial.port = "emulator"')
+        from ..sim.config import SimConfig
+        from ..twin import DigitalTwin
+
+        sim = build(SimConfig, sim_table, source=source, key="sim")
+        return DigitalTwin(self.description, sim, self.calibration, seed=seed)
 
     def _build_cameras(self) -> CameraSource:
         cam, cfg = self.description.camera, self.config.cameras
+        if cfg.kind == "twin":
+            from ..twin import TwinCameraSource
+
+            return TwinCameraSource(self.twin, cam.model(), self.clock)
         if cfg.kind == "static-test-double":
             return StaticCameraSource(cam.width, cam.height, self.clock)
         return OpenCVStereoSource(
@@ -226,6 +282,8 @@ class SerialRobot(Robot):
             if self.emulator is not None:
                 self.emulator.start()
                 self.bus.port_name = self.emulator.port
+                if self.twin is not None:
+                    self.twin.attach(self.emulator)
             self.bus.open()
             self._check_servos()
             self.chain.configure()
@@ -309,8 +367,22 @@ class SerialRobot(Robot):
                 try:
                     self.bus.close()
                 finally:
-                    if self.emulator is not None:
-                        self.emulator.stop()
+                    self._stop_emulator()
+
+    def _stop_emulator(self) -> None:
+        if self.emulator is None:
+            return
+        try:
+            path = self.config.emulator.final_state
+            if path is not None and self.emulator.port:
+                state = {str(i): s for i, s in self.emulator.snapshot().items()}
+                Path(path).write_text(json.dumps(state, indent=1))
+        finally:
+            try:
+                if self.twin is not None:
+                    self.twin.detach()
+            finally:
+                self.emulator.stop()
 
 
 def _call(obj, method: str) -> None:

@@ -143,6 +143,47 @@ def test_blocked_gripper_current_rises(bus):
     assert current > 1000 > free + 100  # 400 ticks of error saturate at the 1193 current limit
 
 
+def test_one_sided_obstacle_lets_the_servo_back_away_and_the_world_sets_its_load(bus):
+    emu, port, ph = bus
+    ph.write1ByteTxRx(port, 2, 64, 1)
+    emu.block(2, 1900, side=-1, load=300)  # a toy below 1900 ticks: closing stops there
+    ph.write4ByteTxRx(port, 2, 116, 1500)
+    time.sleep(0.2)
+    assert ph.read4ByteTxRx(port, 2, 132)[0] == 1900
+    current = ph.read2ByteTxRx(port, 2, 126)[0]
+    assert current - 65536 == -300  # pushing toward lower ticks, at the load the world imposed
+    ph.write4ByteTxRx(port, 2, 116, 2300)  # opening is free
+    time.sleep(0.2)
+    assert ph.read4ByteTxRx(port, 2, 132)[0] == 2300
+    assert abs(ph.read2ByteTxRx(port, 2, 126)[0]) < 100
+    # A one-sided obstacle put behind a servo's position puts it back on the obstacle.
+    emu.block(2, 2200, side=1)
+    assert ph.read4ByteTxRx(port, 2, 132)[0] == 2200
+
+
+def test_scheduled_unplug_and_scaled_wire_time():
+    from backends.dxl_emulator.clock import ScaledClock
+
+    clock = ScaledClock(10.0)
+    with DxlBusEmulator([ServoSpec(1), ServoSpec(2)], clock=clock.now, time_scale=10.0) as emu:
+        emu.unplug_at[2] = clock.now() + 0.5
+        port = sdk.PortHandler(emu.port)
+        port.openPort()
+        port.setBaudRate(1_000_000)
+        ph = sdk.PacketHandler(2.0)
+        assert ph.ping(port, 2)[1] == sdk.COMM_SUCCESS
+        time.sleep(0.06)  # 0.6 emulated seconds
+        assert ph.ping(port, 2)[1] != sdk.COMM_SUCCESS and ph.ping(port, 1)[1] == sdk.COMM_SUCCESS
+        # Wire time is slept scaled down: 1000 pings would take >= 1000 x 0.25 ms on a real 1 Mbit/s bus.
+        before, t0 = emu.stats.wire_time_s, time.monotonic()
+        for _ in range(200):
+            ph.ping(port, 1)
+        modelled = emu.stats.wire_time_s - before
+        assert modelled > 200 * 24 * 10e-6  # 24 bytes a ping round trip at 10 us a byte
+        assert time.monotonic() - t0 >= modelled / 10.0
+        port.closePort()
+
+
 def test_velocity_mode_integrates_and_watchdog_stops_the_wheel(bus):
     emu, port, ph = bus
     assert ph.write1ByteTxRx(port, 3, 11, 1) == (sdk.COMM_SUCCESS, 0)

@@ -136,12 +136,13 @@ def test_eeprom_write_refused_while_torque_on():
 
 
 def test_gripper_touch_from_present_current():
+    """The twin's caretaker puts a ball in; the gripper servo stalls on it and its current says touch."""
     with make_robot() as robot:
         assert robot.arm.read()["gripper"] == pytest.approx(1.0, abs=0.01)  # powered on open
         assert not robot.arm.tactile().contact
         robot.playground.place_in_gripper()
         result = robot.arm.move({"gripper": 0.0}, timeout=2.0)
-        assert not result.reached and result.positions["gripper"] == pytest.approx(0.4, abs=0.01)
+        assert not result.reached and 0.45 < result.positions["gripper"] < 0.65  # a 5 cm ball
         reading = robot.arm.tactile()
         assert reading.contact and reading.force > 0.3  # amperes
         robot.playground.remove_toys()
@@ -252,7 +253,8 @@ def test_toml_calibration_file(tmp_path):
     assert (elbow.zero_ticks, elbow.min_ticks, elbow.max_ticks) == (1900, 1000, 3500)
     # Joints the file leaves out keep the defaults, with servo limits just outside the joint limits.
     shoulder = robot.calibration["shoulder"]
-    assert shoulder.zero_ticks == 2048 and shoulder.min_ticks == shoulder.to_ticks(-1.25)
+    lower = robot.description.arm["shoulder"].lower
+    assert shoulder.zero_ticks == 2048 and shoulder.min_ticks == shoulder.to_ticks(lower - 0.05)
 
 
 def test_odrive_wheels_come_from_backends_can(monkeypatch):
@@ -297,7 +299,8 @@ def test_odrive_wheels_come_from_backends_can(monkeypatch):
     monkeypatch.setitem(sys.modules, "backends.can", fake)
     description, config, _ = load_config(DEFAULT_CONFIG)
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
-    config = dataclasses.replace(config, wheels="odrive", servos=servos)
+    config = dataclasses.replace(config, wheels="odrive", servos=servos,
+                                 emulator=dataclasses.replace(config.emulator, time_scale=1.0))
     with pytest.raises(ConfigError, match="can: missing table"):
         SerialRobot(description, config)
     robot = SerialRobot(description, config, can_table={"channel": "vcan9"})
@@ -359,7 +362,9 @@ def test_odrive_wheels_on_the_can_emulator_pass_check_robot():
     can_backend = pytest.importorskip("backends.can")
     description, config, _ = load_config(DEFAULT_CONFIG)
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
-    config = dataclasses.replace(config, wheels="odrive", servos=servos)
+    # The ODrive emulator runs on the wall clock: no time scale.
+    emulator = dataclasses.replace(config.emulator, time_scale=1.0)
+    config = dataclasses.replace(config, wheels="odrive", servos=servos, emulator=emulator)
     channel = f"serial-odrive-{id(config)}"
     can_table = {"interface": "virtual", "channel": channel, "bitrate": 250000,
                  "motors": {"m1": {"node_id": 0, "direction": 1}, "m2": {"node_id": 1, "direction": -1}}}

@@ -1,0 +1,41 @@
+"""The serial backend's cameras against the emulator: the twin's PyBullet world rendered from its head."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from backends.serial.cameras import CameraSource, StereoImages
+from backends.sim.cameras import StereoRenderer
+from robot_hal import Clock, HalConnectionError, StereoCameraModel
+
+from .twin import DigitalTwin
+
+
+class TwinCameraSource(CameraSource):
+    """Both eyes rendered (TinyRenderer, the sim's cameras) at the instant of the grab, from where the
+    emulated head really is. The ``head`` state the backend read just before is not used to pose the
+    view: like a real camera, the twin sees the truth, and the backend pairs the frame with its read."""
+
+    def __init__(self, twin: DigitalTwin, model: StereoCameraModel, clock: Clock):
+        super().__init__(model.left.width, model.left.height, clock)
+        self.twin = twin
+        self.model = model
+        self._renderer: StereoRenderer | None = None
+
+    def open(self) -> None:
+        if not self.twin.world.connected:
+            raise HalConnectionError("twin cameras: the digital twin is not attached to the emulator")
+        cfg = self.twin.config
+        self._renderer = StereoRenderer(self.twin.world, self.model, cfg.camera_near, cfg.camera_far)
+
+    def close(self) -> None:
+        self._renderer = None
+
+    def grab(self, head: Mapping[str, float] | None = None) -> StereoImages:
+        if self._renderer is None or not self.twin.world.connected:
+            raise HalConnectionError("twin cameras: not open")
+        with self.twin.lock:
+            self.twin.sync(self.twin.now())
+            stamp = self.clock.now()
+            left, right = self._renderer.render()
+        return StereoImages(left, right, stamp, stamp)

@@ -1,0 +1,167 @@
+"""The digital twin (backends/twin) behind the serial backend: what the cameras see follows the emulated
+servos, contacts in the physics block the servos and raise their current, the wheels move the chassis,
+and the time scale keeps durations honest."""
+
+from __future__ import annotations
+
+import io
+import time
+
+import numpy as np
+import pytest
+
+from backends.serial import DEFAULT_CONFIG, SerialRobot
+from backends.serial.operator import TerminalPrompt
+from backends.twin import DigitalTwin, TwinCameraSource, TwinPlayground
+from robot_hal import HalError
+
+
+def yellow(image: np.ndarray) -> np.ndarray:
+    """Pixel coordinates (x, y) of the toy's yellow."""
+    r, g, b = (image[..., i].astype(int) for i in range(3))
+    ys, xs = np.nonzero((r > 150) & (g > 120) & (b < 90))
+    return np.column_stack((xs, ys))
+
+
+@pytest.fixture(scope="module")
+def robot():
+    robot = SerialRobot.from_config(DEFAULT_CONFIG)
+    assert isinstance(robot.twin, DigitalTwin) and isinstance(robot.cameras, TwinCameraSource)
+    assert isinstance(robot.playground, TwinPlayground)
+    with robot:
+        robot.go_home()
+        yield robot
+    assert {s["torque_enable"] for s in robot.emulator.snapshot().values()} == {0}
+
+
+def test_the_cameras_see_a_scattered_toy_and_follow_the_emulated_head(robot):
+    robot.playground.reset()
+    robot.go_home()
+    robot.arm.move({"shoulder": robot.arm.specs["shoulder"].lower}, timeout=3.0)  # out of the view
+    robot.playground.place_toy(0.25, 0.0)
+    robot.clock.sleep(0.2)
+    frame = robot.head.capture()
+    left, right = yellow(frame.left), yellow(frame.right)
+    assert len(left) > 20 and len(right) > 20
+    # Stereo: the toy sits further right in the left eye than in the right eye.
+    assert left[:, 0].mean() > right[:, 0].mean()
+    before = left[:, 0].mean()
+    robot.head.move({"pan": 0.2}, timeout=2.0)
+    after = yellow(robot.head.capture().left)
+    assert len(after) > 20 and after[:, 0].mean() > before + 10  # panning left moves the toy right
+    assert robot.oracle.toy_positions()[0, :2] == pytest.approx([0.25, 0.0], abs=0.01)
+    robot.playground.remove_toys()
+    assert len(yellow(robot.head.capture().left)) == 0
+    robot.head.move({"pan": 0.0}, timeout=2.0)
+
+
+def test_a_toy_in_the_gripper_blocks_the_servo_and_touch_is_its_current(robot):
+    robot.go_home()
+    assert not robot.arm.tactile().contact
+    robot.playground.place_in_gripper()
+    reading = robot.arm.tactile()
+    gripper = robot.arm.read()["gripper"]
+    # The fingers stopped on the 5 cm ball (8 cm fully open): the emulated servo stopped there too.
+    assert reading.contact and reading.force > 0.3  # amperes
+    assert 0.45 < gripper < 0.65
+    assert abs(robot.twin.joint_error()["gripper"]) < 0.02
+    robot.arm.move({"elbow": -0.7, "shoulder": 0.3}, timeout=3.0)  # lift and swing with the toy
+    assert robot.arm.tactile().contact and robot.oracle.holding(0.03)
+    robot.arm.move({"gripper": 1.0}, timeout=2.0)  # open: the one-sided block lets go, the toy drops
+    robot.clock.sleep(0.5)
+    assert not robot.arm.tactile().contact and not robot.oracle.holding(0.0)
+    assert robot.arm.read()["gripper"] == pytest.approx(1.0, abs=0.02)
+    robot.playground.remove_toys()
+
+
+def test_pressing_a_held_toy_on_the_floor_raises_the_touch_force(robot):
+    """What near-body learning feels for: the floor pushes the toy into the fingers, the physics'
+    squeeze rises, and so does the gripper servo's present current."""
+    robot.go_home()
+    robot.playground.remove_toys()
+    robot.arm.move({"shoulder": 0.0, "elbow": 0.0, "wrist": 0.3}, timeout=3.0)
+    robot.playground.place_in_gripper()
+    resting = robot.arm.tactile().force
+    pressed, wrist = False, 0.3
+    while wrist < 1.9 and not pressed:
+        wrist += 0.04
+        robot.arm.move({"wrist": wrist}, timeout=1.0)
+        touch = robot.arm.tactile()
+        assert touch.contact, f"dropped the toy at wrist {wrist:.2f}"
+        pressed = touch.force > 1.12 * resting
+    assert pressed, f"no rise over {resting:.2f} A down to wrist {wrist:.2f}"
+    toy_z = robot.oracle.toy_positions()[0, 2]
+    assert toy_z < robot.twin.config.toy_radius + 0.01  # it is on the floor
+    robot.arm.move({"gripper": 1.0}, timeout=2.0)
+    robot.arm.move({"elbow": robot.arm.specs["elbow"].lower}, timeout=3.0)
+    robot.playground.remove_toys()
+    robot.go_home()
+
+
+def test_wheel_servos_drive_the_chassis(robot):
+    x0, y0, _ = robot.twin.base_pose()
+    result = robot.base.drive({"m1": 3.0, "m2": 3.0}, timeout=5.0)
+    assert result.reached
+    x1, y1, yaw = robot.twin.base_pose()
+    travelled = np.hypot(x1 - x0, y1 - y0)
+    assert travelled == pytest.approx(3.0 * robot.description.wheel_radius, rel=0.15)
+    robot.base.drive({"m1": -1.5, "m2": 1.5}, timeout=5.0)  # turn left on the spot
+    assert robot.twin.base_pose()[2] - yaw > 0.3
+    robot.playground.reset()  # the caretaker carries it back to the start mark
+    assert robot.twin.base_pose() == pytest.approx([0.0, 0.0, 0.0], abs=0.01)
+
+
+def test_time_scale_runs_servos_and_clock_together(robot):
+    scale = robot.config.emulator.time_scale
+    assert robot.clock.scale == scale == robot.emulator.time_scale
+    robot.arm.move({"shoulder": -0.5}, timeout=3.0)
+    wall, t0 = time.monotonic(), robot.clock.now()
+    result = robot.arm.move({"shoulder": 0.5}, timeout=3.0)
+    emulated, wall = robot.clock.now() - t0, time.monotonic() - wall
+    assert result.reached
+    # 1 rad at the 2 rad/s speed limit: 0.5 s on the robot's timeline, a time_scale-th of it on the wall.
+    assert 0.45 < emulated < 0.9
+    assert wall == pytest.approx(emulated / scale, rel=0.1)
+
+
+def test_operator_playground_holds_still_prompts_and_closes_on_the_toy():
+    """The physical robot's caretaker, on the bus-only emulation: the 'person' puts a toy in by
+    blocking the gripper in the emulator while the prompt is open."""
+    import dataclasses
+
+    from backends.serial import load_config
+    from backends.serial.devices import OperatorPlayground
+
+    description, config, _ = load_config(DEFAULT_CONFIG)
+    cams = dataclasses.replace(config.cameras, kind="static-test-double")
+    robot = SerialRobot(description, dataclasses.replace(config, cameras=cams))
+    asked = []
+
+    def person(text):
+        snap = robot.emulator.snapshot()
+        asked.append((text, snap[7]["goal_velocity"], snap[8]["goal_velocity"]))
+        if "between the open fingers" in text and len(asked) == 1:
+            gripper = robot.calibration["gripper"]
+            robot.emulator.block(gripper.id, gripper.to_ticks(0.55), side=-1)
+
+    robot.playground = OperatorPlayground(description.regions, person, parts=robot)
+    with robot:
+        robot.base.set_velocity({"m1": 1.0, "m2": 1.0})
+        robot.playground.place_in_gripper()
+        assert robot.arm.tactile().contact
+        assert robot.arm.read()["gripper"] == pytest.approx(0.55, abs=0.01)
+        assert asked[0][1:] == (0, 0)  # the wheels were stopped before the person was asked
+        robot.emulator.block(robot.calibration["gripper"].id, None)
+        robot.arm.move({"gripper": 1.0}, timeout=2.0)
+        with pytest.raises(HalError, match="did not close on the toy"):
+            robot.playground.place_in_gripper()  # nobody put a toy in this time
+        assert robot.playground.scatter(2, description.regions["reach"]) == 2
+        assert "place 2 toy(s)" in asked[-1][0]
+
+
+def test_terminal_prompt_waits_for_enter_and_fails_clearly_without_a_terminal():
+    out = io.StringIO()
+    TerminalPrompt(io.StringIO("\n"), out)("take every toy away")
+    assert "caretaker: take every toy away" in out.getvalue() and "press Enter" in out.getvalue()
+    with pytest.raises(HalError, match="no answer"):
+        TerminalPrompt(io.StringIO(""), io.StringIO())("take every toy away")
