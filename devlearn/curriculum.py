@@ -129,7 +129,9 @@ class Curriculum:
         return {"backend": self.spec.backend, "profile": self.cfg.profile,
                 "seed": self.spec.seed, "wall_s": wall_s, "resumed_at_stage": resumed_at, "stages": stages,
                 "networks": nets, "comparison": comparison, "evaluation": evaluation,
-                "safety": self.robot.counters.as_dict()}
+                "safety": self.robot.counters.as_dict(),
+                # A backend may say more about its devices (the serial robot: bus retries, emulator, twin).
+                **({"devices": self.robot.diagnostics()} if hasattr(self.robot, "diagnostics") else {})}
 
     def write_outputs(self, report: dict) -> None:
         L = self.learner

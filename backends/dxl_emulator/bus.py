@@ -315,7 +315,7 @@ class DxlBusEmulator:
             if now >= at:
                 del self.unplug_at[dxl_id]
                 self.servo(dxl_id).unplugged = True
-                log.warning("emulator: servo %d unplugged (scheduled at %.2f s)", dxl_id, at)
+                log.info("emulator: servo %d unplugged (scheduled at %.2f s)", dxl_id, at)
         listening = self._listening(baud)
         by_id: dict[int, list[EmulatedServo]] = {}
         for s in listening:

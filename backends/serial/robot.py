@@ -229,6 +229,39 @@ class SerialRobot(Robot):
         return cls(description, config, can_table=data.get("can"), sim_table=data.get("sim"), seed=seed,
                    source=str(path), **options)
 
+    def diagnostics(self) -> dict:
+        """What the run report records beside the safety counters: the bus's traffic and retries, and
+        for the emulated robot its time scale and how well the twin kept up."""
+        out = {
+            "bus": {
+                "port": self.bus.port_name,
+                "retries": self.counters.retries,
+                "lost_servos": sorted(self.bus.lost),
+                "sync_reads": self.chain.reads,
+                "sync_writes": self.chain.writes,
+            }
+        }
+        if self.emulator is not None:
+            stats = self.emulator.stats
+            out["emulator"] = {
+                "time_scale": self.emulator.time_scale,
+                "instructions": stats.instructions,
+                "status_packets": stats.status_packets,
+                "bytes_to_host": stats.bytes_to_host,
+                "bytes_from_host": stats.bytes_from_host,
+                "wire_time_s": round(stats.wire_time_s, 3),
+            }
+        if self.twin is not None:
+            t = self.twin
+            out["twin"] = {
+                "physics_steps": t.steps,
+                "servo_blocks": t.blocks,
+                "at_rest_s": round(t.rested_s, 3),
+                "dropped_s": round(t.dropped_s, 3),
+                "failed_placements": self.playground.failed_placements,
+            }
+        return out
+
     @property
     def oracle(self):
         """The twin's ground truth when the robot is emulated with one (evaluation only); else None."""

@@ -1,0 +1,154 @@
+"""The whole curriculum through the real serial drivers against the emulated servos and the digital
+twin (config/emulated.toml), at run level: the run folder, 1 % corrupted status packets retried and
+counted, a servo unplugged mid-run, SIGTERM mid-run. Each run is a ``devlearn`` process; the emulator
+writes its servos' final state (after the backend's torque-off) to a file the tests read."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from backends.serial import DEFAULT_CONFIG
+
+PROFILE = str(Path(__file__).with_name("tiny_emulated.toml"))
+STAGES = ["visual_resolution", "eye_joint", "shoulder_elbow", "wrist_gripper", "wheel"]
+WHEEL_IDS = ("7", "8")
+
+
+def cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "devlearn.cli", *args]
+
+
+def emulated_config(tmp: Path, **emulator: str) -> tuple[Path, Path]:
+    """config/emulated.toml with ``key = value`` lines of [serial.emulator] and its faults replaced, and
+    the final servo state written to a file; returns (config, final-state file)."""
+    final = tmp / "final-state.json"
+    text = DEFAULT_CONFIG.read_text()
+    emulator = {"final_state": json.dumps(str(final)), **emulator}
+    for key, value in emulator.items():
+        text, n = re.subn(rf"(?m)^#?\s*{key} = .*$", f"{key} = {value}", text)
+        assert n == 1, key
+    path = tmp / "emulated.toml"
+    path.write_text(text)
+    return path, final
+
+
+def start(config: Path, out: Path) -> subprocess.Popen:
+    return subprocess.Popen(cli("--backend", "serial", "--config", str(config), "--profile", PROFILE,
+                                "--out", str(out), "--rerun", "off"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def assert_safe(final: Path) -> dict:
+    """Every emulated servo with torque off, both wheels commanded to and turning at zero."""
+    state = json.loads(final.read_text())
+    assert len(state) == 8
+    assert {i: s["torque_enable"] for i, s in state.items()} == {i: 0 for i in state}
+    for wheel in WHEEL_IDS:
+        assert state[wheel]["goal_velocity"] == 0 and state[wheel]["present_velocity"] == 0
+    return state
+
+
+@pytest.fixture(scope="module")
+def faulty_run(tmp_path_factory):
+    """The tiny profile with 1 % of the servos' status packets corrupted, to the end."""
+    tmp = tmp_path_factory.mktemp("faulty")
+    config, final = emulated_config(tmp, corrupt_packet_rate="0.01")
+    t0 = time.monotonic()
+    proc = start(config, tmp / "run")
+    out, err = proc.communicate(timeout=300)
+    return {"dir": tmp / "run", "rc": proc.returncode, "out": out, "err": err, "final": final,
+            "wall_s": time.monotonic() - t0}
+
+
+def test_the_emulated_run_completes_in_well_under_two_minutes(faulty_run):
+    assert faulty_run["rc"] == 0, faulty_run["err"][-3000:]
+    print(f"emulated tiny run: {faulty_run['wall_s']:.1f} s wall")
+    assert faulty_run["wall_s"] < 110
+
+
+def test_the_run_folder_is_the_same_as_the_sims(faulty_run):
+    run = faulty_run["dir"]
+    report = json.loads((run / "report.json").read_text())
+    assert report["backend"] == "serial"
+    assert [s["constraint"] for s in report["stages"]] == STAGES
+    phi = json.loads((run / "config.json").read_text())["learner"]["lcas"]["phi"]
+    for stage in report["stages"]:
+        assert stage["epochs"] >= 1 and stage["samples"] >= 1
+        assert stage["G"][0] > phi, f"{stage['constraint']} started below phi: learned nothing"
+    # Fixation and saccade saturate on the emulated robot too: the twin's images are a real scene.
+    assert report["stages"][0]["saturated"] and report["stages"][1]["saturated"]
+    for net in report["networks"].values():
+        assert 0 <= net["test_error"] < 1
+    assert {k: v["trials"] for k, v in report["evaluation"].items()} == {"near_body": 1, "mobile": 1}
+    for rel in ("checkpoint.json", "networks/R1.npz", "networks/R2.npz", "pools/near_body.npz",
+                "pools/mobile.npz", "figures/training_curves.png", "figures/test_errors.png"):
+        assert (run / rel).is_file(), rel
+
+
+def test_corrupted_status_packets_are_retried_and_counted_in_the_report(faulty_run):
+    report = json.loads((faulty_run["dir"] / "report.json").read_text())
+    devices = report["devices"]
+    packets = devices["emulator"]["status_packets"]
+    retries = devices["bus"]["retries"]
+    assert retries == report["safety"]["retries"]
+    # About one retry per hundred status packets (a sync read is retried whole for one bad reply).
+    assert 0.004 * packets < retries < 0.03 * packets, (retries, packets)
+    assert devices["bus"]["lost_servos"] == []
+    assert devices["twin"]["servo_blocks"] > 0  # toys were held: the physics stopped the gripper
+    assert_safe(faulty_run["final"])
+
+
+def test_a_servo_unplugged_mid_run_ends_it_with_one_line_and_the_checkpoint_intact(tmp_path):
+    from devlearn.checkpoint import CheckpointStore
+
+    # 110 emulated seconds: after fixation and saccade, while the arm babbles (hand-eye).
+    config, final = emulated_config(tmp_path, unplug_id="2", unplug_after_s="110.0")
+    proc = start(config, tmp_path / "run")
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, err[-3000:]
+    last = err.strip().splitlines()[-1]
+    assert re.search(r"servo 2 \(elbow\)", last), last
+    assert "Traceback" not in err
+    state = assert_safe_except(final, "2")
+    assert state["2"]["torque_enable"] == 1  # unplugged: it never heard the torque-off
+    written = [int(k) for k in re.findall(r"checkpoint written after stage (\d)", err)]
+    assert written, "no stage finished before the unplug"
+    run = tmp_path / "run"
+    fingerprint = json.loads((run / "config.json").read_text())["fingerprint"]
+    ckpt = CheckpointStore(run).load(fingerprint)
+    assert ckpt.stage == max(written) - 1 and len(ckpt.results) == max(written)
+
+
+def assert_safe_except(final: Path, lost: str) -> dict:
+    state = json.loads(final.read_text())
+    others = {i: s["torque_enable"] for i, s in state.items() if i != lost}
+    assert others == {i: 0 for i in others}
+    for wheel in WHEEL_IDS:
+        assert state[wheel]["present_velocity"] == 0
+    return state
+
+
+def test_sigterm_mid_run_leaves_every_servo_limp_and_the_wheels_stopped(tmp_path):
+    config, final = emulated_config(tmp_path)
+    out = tmp_path / "run"
+    proc = start(config, out)
+    manifest = out / "checkpoint.json"
+    deadline = time.monotonic() + 90
+    while not (manifest.exists() and json.loads(manifest.read_text())["stage"] >= 1):
+        assert proc.poll() is None, proc.stderr.read()[-3000:]
+        assert time.monotonic() < deadline, "stage 2 did not finish in time"
+        time.sleep(0.2)
+    time.sleep(1.5)  # inside hand-eye: the arm babbles with a toy in the hand
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err[-3000:]
+    assert "terminated; robot stopped and disabled" in err.strip().splitlines()[-1]
+    assert_safe(final)
