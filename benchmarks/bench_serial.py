@@ -50,7 +50,10 @@ def run(seconds: float, sleep: bool = True) -> dict:
     leaves the CPU cost of driver and emulator alone."""
     description, config, _ = load_config(DEFAULT_CONFIG)
     config = dataclasses.replace(
-        config, emulator=dataclasses.replace(config.emulator, wire_time=True, sleep=sleep)
+        config,
+        # Real time (no speed-up) and no rendering: the bus alone, as on the physical robot.
+        emulator=dataclasses.replace(config.emulator, wire_time=True, sleep=sleep, time_scale=1.0),
+        cameras=dataclasses.replace(config.cameras, kind="static-test-double"),
     )
     robot = SerialRobot(description, config)
     with robot:

@@ -32,7 +32,12 @@ def main(argv: list[str] | None = None) -> int:
 
     description, config, _ = load_config(args.config)
     calibration = servo_calibration(description, config)
-    emu = emulated_bus(description, config, calibration, seed=args.seed, sleep=not args.no_sleep)
+    # Wall time, whatever the config's time_scale: the programs that open this port (doctor, a
+    # SerialRobot given port=...) run on the wall clock.
+    from backends.dxl_emulator.clock import ScaledClock
+
+    emu = emulated_bus(description, config, calibration, seed=args.seed, sleep=not args.no_sleep,
+                       clock=ScaledClock(1.0))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

@@ -268,10 +268,9 @@ class OperatorPlayground(Playground):
         r.arm.move({"gripper": grip.upper}, timeout=2.0)
         self._ask("hold one toy between the open fingers of the gripper, then confirm: it closes on the toy")
         r.arm._write_goals({"gripper": grip.lower})  # the reflex: close fully, stall on the toy
-        waited = 0.0
-        while waited < GRASP_REFLEX_S and not r.arm.tactile().contact:
+        deadline = r.clock.now() + GRASP_REFLEX_S
+        while r.clock.now() < deadline and not r.arm.tactile().contact:
             r.clock.sleep(0.02)
-            waited += 0.02
         r.clock.sleep(2 * SETTLE_S)
         if not r.arm.tactile().contact:
             raise HalError("playground.place_in_gripper: the gripper did not close on the toy")

@@ -51,12 +51,12 @@ CURRENT_PER_NEWTON = 15.0
 # The squeeze is low-passed over this time constant (s), as a servo's current reading is: contacts
 # in the physics flicker from step to step.
 SQUEEZE_TAU_S = 0.05
-# At most this much physics (s) per sync, so a reply is never held up for long; time beyond it is
-# dropped (counted in ``dropped_s``), which happens only when the host cannot keep up with the
-# emulator's time scale. A scene at rest is not stepped at all (see ``_at_rest``).
+# At most this much physics (s) per sync, so a caller (the camera, the caretaker) never waits long;
+# time beyond it is dropped (counted in ``dropped_s``), which happens only when the host cannot keep up
+# with the emulator's time scale. A scene at rest is not stepped at all (see ``_at_rest``).
 MAX_STEP_S = 0.25
 # The ticker keeps the physics this close to the emulator's time (wall seconds between its syncs), so
-# the sync at a packet has little left to do while the host is busy elsewhere (rendering, learning).
+# it follows the servos while the host is busy elsewhere (waiting on the bus, learning).
 TICK_WALL_S = 0.002
 # At rest: every servo still where it was, and nothing in the world moving faster than this (m/s, rad/s).
 REST_SPEED = 2e-3
@@ -129,6 +129,7 @@ class DigitalTwin:
         """Build the world with the joints where the emulated servos are, and start following them."""
         with self.lock, emulator.lock:
             self.emulator = emulator
+            self.error = None
             for j in (*self.joints.values(), *self.wheels.values()):
                 j.servo = emulator.servo(j.dxl_id)
             if not self.world.connected:

@@ -420,3 +420,30 @@ def test_disable_turns_torque_off_and_stops_the_wheels_enable_restores():
         assert snap[7]["goal_velocity"] == 0 and snap[7]["present_velocity"] == 0
         robot.enable()
         assert {s["torque_enable"] for s in robot.emulator.snapshot().values()} == {1}
+
+
+def test_final_state_file_scheduled_unplug_and_diagnostics(tmp_path):
+    final = tmp_path / "final.json"
+    description, config, data = load_config(DEFAULT_CONFIG)
+    faults = dataclasses.replace(config.emulator.faults, unplug_id=3, unplug_after_s=3.0)
+    emulator = dataclasses.replace(config.emulator, final_state=final, faults=faults)
+    robot = SerialRobot(description, dataclasses.replace(config, emulator=emulator), sim_table=data.get("sim"))
+    with pytest.raises(HalConnectionError, match=r"servo 3 \(wrist\)"):
+        with robot:
+            deadline = robot.clock.now() + 6.0
+            while robot.clock.now() < deadline:
+                robot.arm.read()
+                robot.clock.sleep(0.05)
+    state = json.loads(final.read_text())
+    assert state["3"]["torque_enable"] == 1 and {s["torque_enable"] for k, s in state.items() if k != "3"} == {0}
+    info = robot.diagnostics()
+    assert info["bus"]["lost_servos"] == [3] and info["bus"]["retries"] >= robot.config.retries
+    assert info["emulator"]["time_scale"] == config.emulator.time_scale and "twin" in info
+
+
+def test_twin_cameras_need_the_in_process_emulator(tmp_path):
+    text = DEFAULT_CONFIG.read_text().replace('port = "emulator"', 'port = "/dev/ttyUSB9"')
+    path = tmp_path / "robot.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match='kind = "twin" needs serial.port = "emulator"'):
+        SerialRobot.from_config(path)
