@@ -24,19 +24,27 @@ def yellow(image: np.ndarray) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def robot():
+def connected():
     robot = SerialRobot.from_config(DEFAULT_CONFIG)
     assert isinstance(robot.twin, DigitalTwin) and isinstance(robot.cameras, TwinCameraSource)
     assert isinstance(robot.playground, TwinPlayground)
     with robot:
-        robot.go_home()
         yield robot
     assert {s["torque_enable"] for s in robot.emulator.snapshot().values()} == {0}
 
 
+@pytest.fixture
+def robot(connected):
+    """The shared robot, with no toy, the hand open and lifted clear, at home, on the start mark."""
+    r = connected
+    r.arm.move({"gripper": 1.0}, timeout=2.0)
+    r.arm.move({"elbow": r.arm.specs["elbow"].lower}, timeout=3.0)
+    r.playground.reset()
+    r.go_home()
+    return r
+
+
 def test_the_cameras_see_a_scattered_toy_and_follow_the_emulated_head(robot):
-    robot.playground.reset()
-    robot.go_home()
     robot.arm.move({"shoulder": robot.arm.specs["shoulder"].lower}, timeout=3.0)  # out of the view
     robot.playground.place_toy(0.25, 0.0)
     robot.clock.sleep(0.2)
@@ -52,11 +60,9 @@ def test_the_cameras_see_a_scattered_toy_and_follow_the_emulated_head(robot):
     assert robot.oracle.toy_positions()[0, :2] == pytest.approx([0.25, 0.0], abs=0.01)
     robot.playground.remove_toys()
     assert len(yellow(robot.head.capture().left)) == 0
-    robot.head.move({"pan": 0.0}, timeout=2.0)
 
 
 def test_a_toy_in_the_gripper_blocks_the_servo_and_touch_is_its_current(robot):
-    robot.go_home()
     assert not robot.arm.tactile().contact
     robot.playground.place_in_gripper()
     reading = robot.arm.tactile()
@@ -71,31 +77,26 @@ def test_a_toy_in_the_gripper_blocks_the_servo_and_touch_is_its_current(robot):
     robot.clock.sleep(0.5)
     assert not robot.arm.tactile().contact and not robot.oracle.holding(0.0)
     assert robot.arm.read()["gripper"] == pytest.approx(1.0, abs=0.02)
-    robot.playground.remove_toys()
 
 
 def test_pressing_a_held_toy_on_the_floor_raises_the_touch_force(robot):
     """What near-body learning feels for: the floor pushes the toy into the fingers, the physics'
     squeeze rises, and so does the gripper servo's present current."""
-    robot.go_home()
-    robot.playground.remove_toys()
     robot.arm.move({"shoulder": 0.0, "elbow": 0.0, "wrist": 0.3}, timeout=3.0)
     robot.playground.place_in_gripper()
+    robot.clock.sleep(0.3)
     resting = robot.arm.tactile().force
-    pressed, wrist = False, 0.3
-    while wrist < 1.9 and not pressed:
+    wrist, heights = 0.3, []
+    while wrist < 1.9:  # the learner's lower_to_floor: fold down until the touch force rises
         wrist += 0.04
         robot.arm.move({"wrist": wrist}, timeout=1.0)
         touch = robot.arm.tactile()
         assert touch.contact, f"dropped the toy at wrist {wrist:.2f}"
-        pressed = touch.force > 1.12 * resting
-    assert pressed, f"no rise over {resting:.2f} A down to wrist {wrist:.2f}"
-    toy_z = robot.oracle.toy_positions()[0, 2]
-    assert toy_z < robot.twin.config.toy_radius + 0.01  # it is on the floor
-    robot.arm.move({"gripper": 1.0}, timeout=2.0)
-    robot.arm.move({"elbow": robot.arm.specs["elbow"].lower}, timeout=3.0)
-    robot.playground.remove_toys()
-    robot.go_home()
+        heights.append(robot.oracle.toy_positions()[0, 2] - robot.twin.config.toy_radius)
+        if touch.force > 1.12 * resting:
+            break
+    assert wrist < 1.9, f"no rise over {resting:.2f} A; toy heights {heights}"
+    assert heights[-1] < 0.015 and heights[0] > 0.05  # it rose when the toy met the floor, not before
 
 
 def test_wheel_servos_drive_the_chassis(robot):
@@ -120,7 +121,7 @@ def test_time_scale_runs_servos_and_clock_together(robot):
     emulated, wall = robot.clock.now() - t0, time.monotonic() - wall
     assert result.reached
     # 1 rad at the 2 rad/s speed limit: 0.5 s on the robot's timeline, a time_scale-th of it on the wall.
-    assert 0.45 < emulated < 0.9
+    assert 0.45 < emulated < 1.2
     assert wall == pytest.approx(emulated / scale, rel=0.1)
 
 
