@@ -68,6 +68,7 @@ class EmulatorConfig:
     time_scale: float = field(default=1.0, metadata=bounds(gt=0.0, le=100.0))
     # When set, every servo's final state (torque, goals, present values) is written here as JSON when
     # the emulator stops, after the backend's torque-off: evidence for run-level safety tests.
+    # A relative path is from the config file.
     final_state: Path | None = None
     faults: EmulatorFaultConfig = EmulatorFaultConfig()
 

@@ -54,6 +54,10 @@ def load_config(path: Path) -> tuple[RobotDescription, SerialConfig, dict]:
     config = build(SerialConfig, data["serial"], source=str(path), key="serial")
     if config.calibration is not None and not config.calibration.is_absolute():
         config = dataclasses.replace(config, calibration=(path.parent / config.calibration).resolve())
+    final = config.emulator.final_state
+    if final is not None and not final.is_absolute():
+        emulator = dataclasses.replace(config.emulator, final_state=(path.parent / final).resolve())
+        config = dataclasses.replace(config, emulator=emulator)
     return description, config, data
 
 

@@ -116,6 +116,7 @@ class DigitalTwin:
         self.rested_s = 0.0  # emulated time skipped because the scene was at rest
         self.dropped_s = 0.0  # emulated time the physics could not keep up with
         self._awake_until = -math.inf
+        self._warned = False
         self._squeeze_n = 0.0  # filtered finger squeeze (N)
         self._ticking = False
         self._ticker: threading.Thread | None = None
@@ -192,6 +193,10 @@ class DigitalTwin:
         if n * dt > MAX_STEP_S:
             self.dropped_s += n * dt - MAX_STEP_S
             n = int(MAX_STEP_S / dt)
+            if not self._warned and self.dropped_s > 1.0 and self.dropped_s > 0.02 * self.steps * dt:
+                self._warned = True
+                log.warning("digital twin: the physics fell %.1f s behind the emulated servos (the host is "
+                            "too slow for this time scale); lower serial.emulator.time_scale", self.dropped_s)
         self.steps += n
         self._drive_wheels()
         squeeze = 0.0
