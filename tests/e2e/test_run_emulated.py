@@ -40,8 +40,8 @@ def emulated_config(tmp: Path, **emulator: str) -> tuple[Path, Path]:
     return path, final
 
 
-def start(config: Path, out: Path) -> subprocess.Popen:
-    return subprocess.Popen(cli("--backend", "serial", "--config", str(config), "--profile", PROFILE,
+def start(config: Path, out: Path, profile: str = PROFILE) -> subprocess.Popen:
+    return subprocess.Popen(cli("--backend", "serial", "--config", str(config), "--profile", profile,
                                 "--out", str(out), "--rerun", "off"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -137,18 +137,26 @@ def assert_safe_except(final: Path, lost: str) -> dict:
 
 
 def test_sigterm_mid_run_leaves_every_servo_limp_and_the_wheels_stopped(tmp_path):
+    """Terminated during mobile learning, whose random walks keep the wheels turning."""
     config, final = emulated_config(tmp_path)
+    # The fewest reach samples the profile allows, so the run gets to the wheels quickly.
+    profile = Path(PROFILE).read_text()
+    profile = re.sub(r"(?m)^train_samples = .*$", "train_samples = 4", profile)
+    profile = re.sub(r"(?m)^test_samples = .*$", "test_samples = 2", profile)
+    profile = re.sub(r"(?m)^centres = 6$", "centres = 4", profile)
+    (tmp_path / "fast.toml").write_text(profile)
     out = tmp_path / "run"
-    proc = start(config, out)
+    proc = start(config, out, str(tmp_path / "fast.toml"))
     manifest = out / "checkpoint.json"
-    deadline = time.monotonic() + 90
-    while not (manifest.exists() and json.loads(manifest.read_text())["stage"] >= 1):
+    deadline = time.monotonic() + 120
+    while not (manifest.exists() and json.loads(manifest.read_text())["stage"] >= 3):
         assert proc.poll() is None, proc.stderr.read()[-3000:]
-        assert time.monotonic() < deadline, "stage 2 did not finish in time"
+        assert time.monotonic() < deadline, "stage 4 did not finish in time"
         time.sleep(0.2)
-    time.sleep(1.5)  # inside hand-eye: the arm babbles with a toy in the hand
+    time.sleep(2.0)  # inside the mobile stage: random walks of the wheels
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143, err[-3000:]
     assert "terminated; robot stopped and disabled" in err.strip().splitlines()[-1]
+    assert "constraint wheel lifted" in err
     assert_safe(final)
