@@ -71,7 +71,7 @@ def faulty_run(tmp_path_factory):
 def test_the_emulated_run_completes_in_well_under_two_minutes(faulty_run):
     assert faulty_run["rc"] == 0, faulty_run["err"][-3000:]
     print(f"emulated tiny run: {faulty_run['wall_s']:.1f} s wall")
-    assert faulty_run["wall_s"] < 110
+    assert faulty_run["wall_s"] < 100
 
 
 def test_the_run_folder_is_the_same_as_the_sims(faulty_run):
@@ -109,7 +109,7 @@ def test_corrupted_status_packets_are_retried_and_counted_in_the_report(faulty_r
 def test_a_servo_unplugged_mid_run_ends_it_with_one_line_and_the_checkpoint_intact(tmp_path):
     from devlearn.checkpoint import CheckpointStore
 
-    # 110 emulated seconds: after fixation and saccade, while the arm babbles (hand-eye).
+    # 110 emulated seconds: after fixation and saccade, while the arm learns (hand-eye or near-body).
     config, final = emulated_config(tmp_path, unplug_id="2", unplug_after_s="110.0")
     proc = start(config, tmp_path / "run")
     _, err = proc.communicate(timeout=120)
