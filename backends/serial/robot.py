@@ -321,6 +321,7 @@ class SerialRobot(Robot):
                 self.bus.port_name = self.emulator.port
                 if self.twin is not None:
                     self.twin.attach(self.emulator)
+                    self.chain.before_read = self.twin.catch_up
             self.bus.open()
             self._check_servos()
             self.chain.configure()

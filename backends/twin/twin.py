@@ -5,9 +5,9 @@ really are, so the twin poses its robot from the emulated servos' own positions 
 at the emulator's time, and the backend's reads (with their delays and lost packets) stay an
 independent measurement, as on the real robot.
 
-Coupling: a ticker thread, every few milliseconds of wall time, and anything that touches the world
-(``TwinWorldView``, the cameras) first, brings the physics from the last sync to now (the emulator
-never waits for it, so the physics lags a reply by at most one tick): each
+Coupling: a ticker thread, every few milliseconds of wall time, and whatever is about to look at the
+world (``TwinWorldView``, the cameras, the backend before it reads the servos: ``catch_up``) first,
+brings the physics from the last sync to now (the emulator itself never waits for it): each
 joint servoed toward the emulated servo's position (interpolated over the interval, with its
 velocity fed forward) at the sim's torque limits; the wheels turn at the wheel servos' present
 velocity and the chassis moves over the floor by the physics (backends/sim's wheel model), so the
@@ -51,12 +51,15 @@ CURRENT_PER_NEWTON = 15.0
 # The squeeze is low-passed over this time constant (s), as a servo's current reading is: contacts
 # in the physics flicker from step to step.
 SQUEEZE_TAU_S = 0.05
-# At most this much physics (s) per sync, so a caller (the camera, the caretaker) never waits long;
-# time beyond it is dropped (counted in ``dropped_s``), which happens only when the host cannot keep up
-# with the emulator's time scale. A scene at rest is not stepped at all (see ``_at_rest``).
-MAX_STEP_S = 0.25
-# The ticker keeps the physics this close to the emulator's time (wall seconds between its syncs), so
-# it follows the servos while the host is busy elsewhere (waiting on the bus, learning).
+# The physics may lag the emulator's time by at most this much (s); beyond it the excess is dropped
+# (counted in ``dropped_s``: the host cannot keep up with the time scale), so the camera never shows
+# a stale scene. A scene at rest is not stepped at all (see ``_at_rest``).
+MAX_LAG_S = 0.5
+# The ticker steps at most this much physics (s) per hold of its lock, then lets the other threads
+# run (the emulator answering the bus needs the interpreter too).
+TICK_CHUNK_S = 0.05
+# Between chunks the ticker sleeps this long (wall s): it follows the servos closely while the host
+# is busy elsewhere (waiting on the bus, learning), and never hogs the interpreter.
 TICK_WALL_S = 0.002
 # At rest: every servo still where it was, and nothing in the world moving faster than this (m/s, rad/s).
 REST_SPEED = 2e-3
@@ -152,7 +155,8 @@ class DigitalTwin:
                 with self.lock:
                     if not self._ticking:
                         return
-                    self.sync(self.now())
+                    self.sync(self.now(), max_s=TICK_CHUNK_S)
+                # Always pause: answering the bus matters more than keeping the physics current.
                 time.sleep(TICK_WALL_S)
         except Exception as e:  # noqa: BLE001 - a dead twin must say why, not freeze the scene silently
             self.error = e
@@ -173,30 +177,36 @@ class DigitalTwin:
         return self.emulator.clock()
 
     # -- the coupling ----------------------------------------------------------------------------
-    def sync(self, now: float) -> None:
-        """Bring the physics to emulator time ``now`` and feed it back (call with ``lock`` held)."""
+    def sync(self, now: float, max_s: float | None = None) -> None:
+        """Bring the physics to emulator time ``now`` (at most ``max_s`` of it this call) and feed it
+        back (call with ``lock`` held). The servos' path since the last sync is taken as straight."""
         if self.t is None or not self.world.connected or now <= self.t:
             return
         dt = self.config.timestep
-        n = int((now - self.t) / dt)
+        if now - self.t > MAX_LAG_S:
+            self.dropped_s += now - self.t - MAX_LAG_S
+            self.t = now - MAX_LAG_S
+            if not self._warned and self.dropped_s > 1.0 and self.dropped_s > 0.02 * self.steps * dt:
+                self._warned = True
+                log.warning("digital twin: the physics fell %.1f s behind the emulated servos (the host is "
+                            "too slow for this time scale); lower serial.emulator.time_scale", self.dropped_s)
+        target = now if max_s is None else min(now, self.t + max_s)
+        n = int((target - self.t) / dt)
         if n <= 0:
             return
         with self.emulator.lock:
             for j in (*self.joints.values(), *self.wheels.values()):
                 j.servo.advance(now)
             start = {name: j.last for name, j in self.joints.items()}
-            end = {name: j.value() for name, j in self.joints.items()}
-        if self._at_rest(start, end):
+            at_now = {name: j.value() for name, j in self.joints.items()}
+        if self._at_rest(start, at_now):
             self.rested_s += now - self.t
             self.t = now
             return
-        if n * dt > MAX_STEP_S:
-            self.dropped_s += n * dt - MAX_STEP_S
-            n = int(MAX_STEP_S / dt)
-            if not self._warned and self.dropped_s > 1.0 and self.dropped_s > 0.02 * self.steps * dt:
-                self._warned = True
-                log.warning("digital twin: the physics fell %.1f s behind the emulated servos (the host is "
-                            "too slow for this time scale); lower serial.emulator.time_scale", self.dropped_s)
+        target = self.t + n * dt
+        frac = (target - self.t) / (now - self.t)
+        end = {name: start[name] + (at_now[name] - start[name]) * frac for name in start}
+        now = target
         self.steps += n
         self._drive_wheels()
         squeeze = 0.0
@@ -211,6 +221,13 @@ class DigitalTwin:
         self.t = now
         with self.emulator.lock:
             self._feed_back(end, self._squeeze_n, now)
+
+    def catch_up(self) -> None:
+        """Bring the physics to now, from the caller's thread (the backend, before it reads the servos)."""
+        if self.t is None:
+            return
+        with self.lock:
+            self.sync(self.now())
 
     def wake(self) -> None:
         """Something outside the servos changed the world (a toy placed): step it for a while."""
@@ -316,7 +333,7 @@ class DigitalTwin:
                 if (goal - q) * j.blocked <= BLOCK_LAG / 2:
                     log.debug("twin: %s released at %.3f (goal %.3f)", name, q, goal)
                     self._release(j, now)  # commanded back the free way, or the obstacle gave way
-                    j.last = j.value()
+                    j.last = q
                     continue
                 emu.block(j.dxl_id, j.to_ticks(q), side=self._tick_side(j, j.blocked), load=load, now=now)
                 j.last = q
