@@ -98,6 +98,7 @@ def test_corrupted_status_packets_are_retried_and_counted_in_the_report(faulty_r
     devices = report["devices"]
     packets = devices["emulator"]["status_packets"]
     retries = devices["bus"]["retries"]
+    print(f"retries: {retries} for {packets} status packets")
     assert retries == report["safety"]["retries"]
     # About one retry per hundred status packets (a sync read is retried whole for one bad reply).
     assert 0.004 * packets < retries < 0.03 * packets, (retries, packets)
