@@ -101,7 +101,7 @@ class GraspConfig:
     # Gripper value that is wide open, and the lift (elbow change, rad) after closing.
     open_gripper: float = 1.0
     lift_elbow: float = -0.5
-    # Putting a toy down, the wrist folds in steps of this (rad) until it stalls on the floor.
+    # Putting a toy down, the wrist folds in steps of this (rad) until the toy meets the floor...
     lower_step: float = field(default=0.04, metadata=bounds(gt=0))
     # ... and stops when one step raises the touch force by this factor: the floor pushes back. (The
     # force also creeps up as the hand turns toward the floor, so the rise is step to step.)
