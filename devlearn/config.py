@@ -103,9 +103,11 @@ class GraspConfig:
     lift_elbow: float = -0.5
     # Putting a toy down, the wrist folds in steps of this (rad) until the toy meets the floor...
     lower_step: float = field(default=0.04, metadata=bounds(gt=0))
-    # ... and stops when one step raises the touch force by this factor: the floor pushes back. (The
-    # force also creeps up as the hand turns toward the floor, so the rise is step to step.)
+    # ... and stops when the touch force rose by this factor over the last floor_steps steps: the floor
+    # pushes back. (It also creeps up as the hand turns toward the floor: a rise from the resting level
+    # would stop in mid-air.)
     floor_force_rise: float = field(default=1.12, metadata=bounds(gt=1))
+    floor_steps: int = field(default=3, metadata=bounds(ge=1))
     # Letting go of a toy on the floor, the grip first loosens by this much and waits this long.
     loosen: float = field(default=0.06, metadata=bounds(ge=0))
     settle_s: float = field(default=0.6, metadata=bounds(ge=0))

@@ -4,6 +4,7 @@ oracle appears nowhere here."""
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -117,10 +118,12 @@ def reach_and_grasp(L: Learner, P_unit: np.ndarray, game: str = "simple") -> Gra
 
 def lower_to_floor(L: Learner, limit: float) -> bool:
     """Fold the wrist down in small steps, up to ``limit``, until the held toy meets the floor: the
-    floor pushes the toy into the fingers and one step raises the grip's touch force sharply."""
+    floor pushes the toy into the fingers and the grip's touch force jumps, by ``floor_force_rise``
+    over the last ``floor_steps`` steps (the force also creeps up slowly as the hand turns toward the
+    floor, and a servo's current reading is filtered, so a jump may spread over a few steps)."""
     arm = L.body.arm
     g = L.cfg.grasp
-    before = L.robot.arm.tactile().force
+    recent = deque([L.robot.arm.tactile().force], maxlen=g.floor_steps)
     while True:
         q = arm.read()["wrist"]
         if q >= limit - 1e-3:
@@ -129,9 +132,9 @@ def lower_to_floor(L: Learner, limit: float) -> bool:
         touch = L.robot.arm.tactile()
         if not touch.contact:
             return False
-        if touch.force > g.floor_force_rise * before:
+        if touch.force > g.floor_force_rise * recent[0]:
             return True
-        before = touch.force
+        recent.append(touch.force)
 
 
 def park_arm(L: Learner, away_from: float = 0.0) -> None:

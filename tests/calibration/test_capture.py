@@ -143,7 +143,7 @@ def test_missing_camera_device_is_one_line(tmp_path, capsys):
 
     config = tmp_path / "robot.toml"
     cameras = 'kind = "opencv"\nleft = "/dev/video97"\nright = "/dev/video98"'
-    config.write_text(DEFAULT_CONFIG.read_text().replace('kind = "static-test-double"', cameras))
+    config.write_text(DEFAULT_CONFIG.read_text().replace('kind = "twin"', cameras))
     code = main(["calibrate", "stereo", "--capture", "--backend", "serial", "--config", str(config),
                  "--board", "9x6", "--square", "0.025", "--out", str(tmp_path / "out")])
     assert code == 1

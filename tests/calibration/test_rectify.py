@@ -50,7 +50,7 @@ def stereo_dir(calibrated, tmp_path_factory):
 
 
 def serial_robot(tmp_path, stereo_dir, width=640, height=480, cameras=None) -> SerialRobot:
-    text = DEFAULT_CONFIG.read_text().replace('kind = "static-test-double"',
+    text = DEFAULT_CONFIG.read_text().replace('kind = "twin"',
                                              f'kind = "static-test-double"\ncalibration = "{stereo_dir}"')
     text = text.replace("width = 160\nheight = 120", f"width = {width}\nheight = {height}")
     path = tmp_path / "robot.toml"
@@ -124,7 +124,7 @@ def test_size_mismatch_and_missing_folder_are_one_line_errors(stereo_dir, tmp_pa
 def test_relative_calibration_folder_is_from_the_config_file(stereo_dir, tmp_path):
     link = tmp_path / "cams"
     link.symlink_to(stereo_dir)
-    text = DEFAULT_CONFIG.read_text().replace('kind = "static-test-double"',
+    text = DEFAULT_CONFIG.read_text().replace('kind = "twin"',
                                              'kind = "static-test-double"\ncalibration = "cams"')
     path = tmp_path / "robot.toml"
     path.write_text(text)

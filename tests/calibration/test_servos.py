@@ -207,14 +207,16 @@ def test_mistakes_are_one_line_exit_2(argv, message, capsys):
 def test_answers_need_the_emulator(tmp_path, capsys):
     path, _ = answers(tmp_path)
     config = tmp_path / "real.toml"
-    config.write_text(DEFAULT_CONFIG.read_text().replace('port = "emulator"', 'port = "/dev/ttyUSB9"'))
+    config.write_text(DEFAULT_CONFIG.read_text().replace('port = "emulator"', 'port = "/dev/ttyUSB9"')
+                      .replace('kind = "twin"', 'kind = "static-test-double"'))
     assert main(["calibrate", "servos", "--config", str(config), "--answers", str(path)]) == 2
     assert 'not "emulator"' in capsys.readouterr().err
 
 
 def test_missing_bus_device_is_one_line(tmp_path, capsys):
     config = tmp_path / "real.toml"
-    config.write_text(DEFAULT_CONFIG.read_text().replace('port = "emulator"', 'port = "/dev/ttyUSB9"'))
+    config.write_text(DEFAULT_CONFIG.read_text().replace('port = "emulator"', 'port = "/dev/ttyUSB9"')
+                      .replace('kind = "twin"', 'kind = "static-test-double"'))
     assert main(["calibrate", "servos", "--config", str(config), "--out", str(tmp_path / "x.json")]) == 1
     err = capsys.readouterr().err.strip()
     assert "/dev/ttyUSB9" in err and "\n" not in err
