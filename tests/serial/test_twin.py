@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -13,6 +14,8 @@ import pytest
 from backends.serial import DEFAULT_CONFIG, SerialRobot
 from backends.serial.operator import TerminalPrompt
 from backends.twin import DigitalTwin, TwinCameraSource, TwinPlayground
+from devlearn.config import GraspConfig
+from devlearn.skills import lower_to_floor
 from robot_hal import HalError
 
 
@@ -81,22 +84,18 @@ def test_a_toy_in_the_gripper_blocks_the_servo_and_touch_is_its_current(robot):
 
 def test_pressing_a_held_toy_on_the_floor_raises_the_touch_force(robot):
     """What near-body learning feels for: the floor pushes the toy into the fingers, the physics'
-    squeeze rises, and so does the gripper servo's present current."""
+    squeeze rises, and so does the gripper servo's present current: the learner's own lower_to_floor
+    stops on it with the toy on the floor, not in mid-air."""
     robot.arm.move({"shoulder": 0.0, "elbow": 0.0, "wrist": 0.3}, timeout=3.0)
     robot.playground.place_in_gripper()
     robot.clock.sleep(0.3)
-    resting = robot.arm.tactile().force
-    wrist, heights = 0.3, []
-    while wrist < 1.9:  # the learner's lower_to_floor: fold down until the touch force rises
-        wrist += 0.04
-        robot.arm.move({"wrist": wrist}, timeout=1.0)
-        touch = robot.arm.tactile()
-        assert touch.contact, f"dropped the toy at wrist {wrist:.2f}"
-        heights.append(robot.oracle.toy_positions()[0, 2] - robot.twin.config.toy_radius)
-        if touch.force > 1.12 * resting:
-            break
-    assert wrist < 1.9, f"no rise over {resting:.2f} A; toy heights {heights}"
-    assert heights[-1] < 0.015 and heights[0] > 0.05  # it rose when the toy met the floor, not before
+    start = robot.oracle.toy_positions()[0, 2] - robot.twin.config.toy_radius
+    learner = SimpleNamespace(body=SimpleNamespace(arm=robot.arm), robot=robot,
+                              cfg=SimpleNamespace(grasp=GraspConfig()))
+    assert lower_to_floor(learner, limit=1.9), "no rise of the touch force before the wrist limit"
+    assert robot.arm.tactile().contact
+    height = robot.oracle.toy_positions()[0, 2] - robot.twin.config.toy_radius
+    assert start > 0.05 and height < 0.015, f"stopped with the toy {height:.3f} m up (from {start:.3f} m)"
 
 
 def test_wheel_servos_drive_the_chassis(robot):
