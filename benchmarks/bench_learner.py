@@ -64,8 +64,7 @@ def cross_error(run_dir: Path, other_dir: Path) -> float:
     """Mean absolute error of this run's R1 on samples of another run's near-body pool."""
     net = RBFNetwork.load(run_dir / "networks" / "R1.npz")
     pool = np.load(other_dir / "pools" / "near_body.npz")
-    X, Y = pool["inputs"][:CROSS_SAMPLES], pool["outputs"][:CROSS_SAMPLES]
-    return float(np.abs(net.predict(X) - Y).mean())
+    return net.mae(pool["inputs"][:CROSS_SAMPLES], pool["outputs"][:CROSS_SAMPLES])
 
 
 def main() -> int:
