@@ -22,6 +22,9 @@ if TYPE_CHECKING:
 GRASP_REFLEX_S = 1.0
 # After the reflex the toy is let go of by the caretaker and must stay held this long (s).
 SETTLE_S = 0.1
+# The caretaker puts the robot back on its mark when it has wandered this far (m) from it: hands
+# working on the floor push the chassis a few millimetres per put-down, and a long run drifts off.
+MAT_RADIUS = 1.0
 
 
 def _require_world(world: World, what: str) -> None:
@@ -41,9 +44,15 @@ class SimPlayground(Playground):
         The caretaker holds the ball still while the fingers close, then lets go; returns once the
         ball is held (both fingers touch it). Raises HalError when the gripper is too low to hold a
         ball or the reflex did not grasp it (the ball is then removed again). A toy already in the
-        gripper is dropped when it opens."""
+        gripper is dropped when it opens. A robot that has wandered off its play mat is put back on
+        its start pose first."""
         robot, world = self.robot, self.world
         robot.lifecycle.require_enabled("playground.place_in_gripper")
+        x, y, _ = world.base_pose()
+        start = world.config.start_pose
+        if math.hypot(x - start[0], y - start[1]) > MAT_RADIUS:
+            world.set_base_pose(*start)
+            robot.clock.sleep(SETTLE_S)
         grip = robot.arm.specs["gripper"]
         robot.arm.move({"gripper": grip.upper}, timeout=2.0)
         centre = world.grasp_point()

@@ -106,3 +106,18 @@ def test_reset_while_driving_leaves_everything_at_rest(fresh):
     assert odo.positions == before  # odometry accumulates across resets
     robot.clock.sleep(0.3)
     assert np.allclose(robot.oracle.base_pose(), robot.config.start_pose, atol=0.003)
+
+
+def test_place_in_gripper_puts_a_wandered_robot_back_on_its_mark(fresh):
+    robot = fresh
+    world = robot.world
+    world.set_base_pose(1.5, -0.8, 0.7)  # far off the mat, as after thousands of put-downs
+    robot.clock.sleep(0.1)
+    robot.playground.place_in_gripper()
+    x, y, yaw = robot.oracle.base_pose()
+    assert math.hypot(x, y) < 0.01 and abs(yaw) < 0.01
+    assert robot.arm.tactile().contact
+    world.set_base_pose(0.3, 0.2, 0.0)  # near the mark: left where it is
+    robot.clock.sleep(0.1)
+    robot.playground.place_in_gripper()
+    assert robot.oracle.base_pose()[0] == pytest.approx(0.3, abs=0.01)
