@@ -30,9 +30,17 @@ class RunSpec:
     seed: int
     learner: dict  # the profile as plain data
     robot: dict  # the robot TOML as plain data
+    curriculum: str = "developmental"  # or "direct": R1 learns without the hand-eye stage (Fig. 9)
 
     def as_dict(self) -> dict:
-        return {"backend": self.backend, "seed": self.seed, "learner": self.learner, "robot": self.robot}
+        return {"backend": self.backend, "seed": self.seed, "learner": self.learner, "robot": self.robot,
+                "curriculum": self.curriculum}
+
+    @classmethod
+    def from_saved(cls, saved: dict) -> RunSpec:
+        """From a run folder's config.json (folders of older versions have no curriculum key)."""
+        return cls(saved["backend"], saved["seed"], saved["learner"], saved["robot"],
+                   saved.get("curriculum", "developmental"))
 
 
 class Curriculum:
@@ -44,7 +52,7 @@ class Curriculum:
         self.sink = sink
         self.fingerprint = fingerprint
         self.learner = Learner(robot, cfg, sink, spec.seed)
-        self.stages = build_stages(self.learner)
+        self.stages = build_stages(self.learner, spec.curriculum)
         self.store = CheckpointStore(run_dir)
         self.results: list[dict] = []
 
@@ -76,7 +84,7 @@ class Curriculum:
                 L.r1 = RBFNetwork.from_state_dict(group)
             elif name == "R2":
                 L.r2 = RBFNetwork.from_state_dict(group)
-        self.stages = build_stages(L)
+        self.stages = build_stages(L, self.spec.curriculum)
         self.results = list(ckpt.results)
         return ckpt.stage + 1
 
@@ -98,9 +106,12 @@ class Curriculum:
 
     def direct_comparison(self) -> dict:
         """Fig. 9: R1 trained directly on the all-joints pool for as many epochs as the developmental
-        R1 had in stages 3 and 4 together, against the developmental curve."""
+        R1 had in stages 3 and 4 together, against the developmental curve. A direct run's own R1 is
+        the direct curve; it has no developmental one (run the developmental curriculum beside it)."""
         by_name = {r["name"]: r for r in self.results}
         hand_eye, near = by_name["shoulder_elbow"]["G"], by_name["wrist_gripper"]["G"]
+        if self.spec.curriculum == "direct":
+            return {"developmental": None, "direct": list(near), "lifted_at_epoch": 0}
         cfg = self.cfg
         Xtr, Ytr, Xte, Yte = self.learner.pools["near_body"].split(cfg.near_body.test_samples, self.spec.seed)
         direct = make_network(cfg.r1, self.spec.seed + 7)
@@ -126,7 +137,7 @@ class Curriculum:
             per_sample = np.abs(net.predict(Xte) - Yte).mean(axis=1)
             nets[name] = {"centres": net.n_centres, "width": net.width, "test_error": float(per_sample.mean()),
                           "test_samples": int(len(Xte)), "per_sample_error": per_sample.tolist()}
-        return {"backend": self.spec.backend, "profile": self.cfg.profile,
+        return {"backend": self.spec.backend, "profile": self.cfg.profile, "curriculum": self.spec.curriculum,
                 "seed": self.spec.seed, "wall_s": wall_s, "resumed_at_stage": resumed_at, "stages": stages,
                 "networks": nets, "comparison": comparison, "evaluation": evaluation,
                 "safety": self.robot.counters.as_dict(),

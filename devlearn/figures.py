@@ -23,9 +23,12 @@ def training_curves(report: dict, path: Path) -> None:
     stages = report["stages"]
     fig, axes = plt.subplots(1, len(stages), figsize=(3.2 * len(stages), 3.0))
     for ax, st in zip(axes, stages, strict=True):
-        ax.plot(range(1, len(st["G"]) + 1), st["G"], lw=1.2)
         ax.set_title(f"{st['ability']}\n({st['constraint']})", fontsize=9)
         ax.set_xlabel("epoch")
+        if not st["G"]:  # lifted with the next stage (direct curriculum)
+            ax.text(0.5, 0.5, "lifted with\nthe next stage", ha="center", va="center", transform=ax.transAxes)
+            continue
+        ax.plot(range(1, len(st["G"]) + 1), st["G"], lw=1.2)
         ax.set_yscale("log")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("global excitation G(i)")
@@ -36,8 +39,11 @@ def hand_eye_curve(report: dict, path: Path) -> None:
     """Fig. 4: R1's error through hand-eye and near-body; the wrist/gripper lift is marked."""
     c = report["comparison"]
     fig, ax = plt.subplots(figsize=(5.5, 3.4))
-    ax.plot(range(1, len(c["developmental"]) + 1), c["developmental"], label="developmental (R1)")
-    ax.axvline(c["lifted_at_epoch"] + 0.5, color="grey", ls="--", lw=1, label="wrist, gripper released")
+    if c["developmental"] is None:  # a direct run: R1 learned near-body grasping without hand-eye
+        ax.plot(range(1, len(c["direct"]) + 1), c["direct"], label="direct (R1, no hand-eye stage)")
+    else:
+        ax.plot(range(1, len(c["developmental"]) + 1), c["developmental"], label="developmental (R1)")
+        ax.axvline(c["lifted_at_epoch"] + 0.5, color="grey", ls="--", lw=1, label="wrist, gripper released")
     ax.set(xlabel="epoch", ylabel="test error (normalised joints)", title="Hand-eye -> near-body (Fig. 4)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -47,8 +53,9 @@ def hand_eye_curve(report: dict, path: Path) -> None:
 def comparison(report: dict, path: Path) -> None:
     c = report["comparison"]
     fig, ax = plt.subplots(figsize=(5.5, 3.4))
-    ax.plot(range(1, len(c["developmental"]) + 1), c["developmental"], label="developmental")
-    ax.plot(range(1, len(c["direct"]) + 1), c["direct"], ls=":", label="direct")
+    for name, ls in (("developmental", "-"), ("direct", ":")):
+        if c[name] is not None:
+            ax.plot(range(1, len(c[name]) + 1), c[name], ls=ls, label=name)
     ax.set(xlabel="epoch", ylabel="test error (normalised joints)", title="Developmental vs direct (Fig. 9)",
            yscale="log")
     ax.legend(fontsize=8)

@@ -96,6 +96,8 @@ class Stage(Protocol):
 
     ``run_epoch(i)`` does one epoch of learning (``i`` from 1) and returns ``G(i)``. A stage may
     also offer ``state_dict()`` / ``load_state_dict(d)`` for checkpoints (optional, not checked).
+    A stage with a true ``skipped`` (the reason) has no epochs: the scheduler calls its ``lift()``
+    and records it unsaturated with no ``G``.
     """
 
     constraint: Constraint
@@ -178,6 +180,11 @@ class LCASScheduler:
         c = stage.constraint
         sat = self.saturation_factory(stage) if self._factory_takes_stage else self.saturation_factory()
         hist = StageHistory(c.name, c.ability)
+        skipped = getattr(stage, "skipped", None)
+        if skipped:  # lifted now, learned in the next stage (the direct curriculum's hand-eye)
+            stage.lift()
+            self.sink.log_event(f"constraint {c.name} lifted: {skipped}")
+            return hist
         limit = self._limit(stage)
         self.sink.log_event(f"constraint {c.name} lifted: learning {c.ability} (up to {limit} epochs)")
         t0 = self.wall_clock()

@@ -354,6 +354,30 @@ class MobileStage:
         return g
 
 
-def build_stages(learner: Learner) -> list:
-    return [FixationStage(learner), SaccadeStage(learner), HandEyeStage(learner), NearBodyStage(learner),
-            MobileStage(learner)]
+class LiftedWithNext:
+    """The direct curriculum (the paper's Fig. 9 comparison): shoulder and elbow are freed together
+    with wrist and gripper, so there is no hand-eye stage; R1 learns from the all-joints pool alone."""
+
+    constraint: Constraint = CONSTRAINTS["shoulder_elbow"]
+    skipped = "direct curriculum: lifted together with wrist_gripper, no stage of its own"
+    samples = 0
+
+    def __init__(self, learner: Learner):
+        self.L = learner
+
+    def lift(self) -> None:
+        self.L.body.lift(self.constraint.name)
+
+    def run_epoch(self, i: int) -> float:
+        raise AssertionError("a stage lifted with the next one has no epochs")
+
+
+CURRICULA = ("developmental", "direct")
+
+
+def build_stages(learner: Learner, curriculum: str = "developmental") -> list:
+    """The five stages in Table 3 order; ``direct`` replaces hand-eye with :class:`LiftedWithNext`."""
+    if curriculum not in CURRICULA:
+        raise ValueError(f"unknown curriculum {curriculum!r} (expected one of {', '.join(CURRICULA)})")
+    reach = LiftedWithNext(learner) if curriculum == "direct" else HandEyeStage(learner)
+    return [FixationStage(learner), SaccadeStage(learner), reach, NearBodyStage(learner), MobileStage(learner)]

@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     robot_path = saved.get("robot_config")
     robot = create_robot(saved["backend"], Path(robot_path) if robot_path else None, seed=seed,
                          **robot_options(args))
-    spec = RunSpec(saved["backend"], saved["seed"], saved["learner"], saved["robot"])
+    spec = RunSpec.from_saved(saved)
     console = Console(stderr=True)
     with robot:
         curriculum = Curriculum(robot, cfg, spec, args.run, NullSink(), saved["fingerprint"])

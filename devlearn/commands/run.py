@@ -17,6 +17,7 @@ from ..config import LearnerConfig, load_profile
 from ..curriculum import Curriculum, RunSpec
 from ..errors import UsageError
 from ..progress import ProgressSink
+from ..stages import CURRICULA
 from ..telemetry import Sink, TeeSink
 from .common import add_robot_arguments, robot_options
 
@@ -32,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rerun", nargs="+", default=["save"], metavar="MODE",
                         help="telemetry: save (a .rrd in the run folder, default), spawn (open the viewer), "
                              "connect URL (stream to a running viewer), off")
+    parser.add_argument("--curriculum", choices=CURRICULA, default=None,
+                        help="developmental (default): the five LCAS stages; direct: shoulder and elbow are "
+                             "freed with wrist and gripper, so R1 learns without the hand-eye stage (Fig. 9)")
     parser.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                         help="continue a run from its last checkpoint, without redoing finished stages")
     parser.set_defaults(func=run)
@@ -81,15 +85,17 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
         seed = 0 if args.seed is None else args.seed
         stamp = time.strftime("%Y%m%d-%H%M%S")
         run_dir = args.out or Path("runs") / f"{stamp}-{args.backend}-{cfg.profile}-s{seed}"
-        return RunSpec(args.backend, seed, configfile.to_plain(cfg), robot_data), run_dir, cfg, robot_path
+        spec = RunSpec(args.backend, seed, configfile.to_plain(cfg), robot_data, args.curriculum or "developmental")
+        return spec, run_dir, cfg, robot_path
     saved, cfg = read_run_config(args.resume, "--resume")
     given = {"--backend": (args.backend, saved["backend"]), "--seed": (args.seed, saved["seed"]),
+             "--curriculum": (args.curriculum, saved.get("curriculum", "developmental")),
              "--profile": (args.profile and load_profile(args.profile).profile, saved["learner"]["profile"])}
     for option, (value, used) in given.items():
         if value is not None and value != used:
             raise UsageError(f"--resume {args.resume}: the run used {option} {used}, not {value}")
     robot_path = Path(saved["robot_config"]) if saved.get("robot_config") else None
-    spec = RunSpec(saved["backend"], saved["seed"], saved["learner"], saved["robot"])
+    spec = RunSpec.from_saved(saved)
     return spec, args.resume, cfg, robot_path
 
 
@@ -105,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
                                                   "robot_config": str(robot_path) if robot_path else None,
                                                   "fingerprint": fingerprint})
     console = Console(stderr=True)
-    console.print(f"devlearn: backend {spec.backend}, profile {cfg.profile}, seed {spec.seed}, run folder {run_dir}")
+    console.print(f"devlearn: backend {spec.backend}, profile {cfg.profile}, {spec.curriculum} curriculum, "
+                  f"seed {spec.seed}, run folder {run_dir}")
     robot = create_robot(spec.backend, robot_path, seed=spec.seed, **robot_options(args))
     # A resumed run records beside the first recording instead of overwriting it.
     recording = f"recording-resumed-{time.strftime('%Y%m%d-%H%M%S')}.rrd" if args.resume else "recording.rrd"
@@ -134,6 +141,9 @@ def print_summary(report: dict, run_dir: Path) -> None:
     for col in ("#", "constraint lifted", "ability", "saturated", "epochs", "samples", "G final", "wall s"):
         table.add_column(col)
     for k, st in enumerate(report["stages"], 1):
+        if st["G_final"] is None:  # lifted with the next stage (direct curriculum)
+            table.add_row(str(k), st["constraint"], st["ability"], "-", "0", "-", "-", "-")
+            continue
         table.add_row(str(k), st["constraint"], st["ability"], "yes" if st["saturated"] else "[red]no[/]",
                       str(st["epochs"]), str(st["samples"]), f"{st['G_final']:.4f}", f"{st['wall_s']:.1f}")
     console.print(table)

@@ -115,3 +115,32 @@ def test_evaluate_plays_new_games_with_the_learned_skills(run_dir):
     result = json.loads((run_dir / "evaluation-s11.json").read_text())
     assert {k: v["trials"] for k, v in result["evaluation"].items()} == {"near_body": 1, "mobile": 1}
     assert "near_body: " in proc.stdout and "mobile: " in proc.stdout
+
+
+@pytest.fixture(scope="module")
+def direct_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("direct") / "r"
+    proc = subprocess.run(cli("--backend", "sim", "--profile", TINY, "--out", str(out), "--seed", "2",
+                              "--curriculum", "direct", "--rerun", "off"), capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_direct_curriculum_learns_r1_without_the_hand_eye_stage(direct_run):
+    report = json.loads((direct_run / "report.json").read_text())
+    assert report["curriculum"] == "direct"
+    assert [s["constraint"] for s in report["stages"]] == STAGES
+    hand_eye, near = report["stages"][2], report["stages"][3]
+    assert (hand_eye["epochs"], hand_eye["samples"], hand_eye["G"]) == (0, 0, [])
+    assert near["epochs"] >= 1 and near["samples"] >= 1
+    assert report["comparison"]["developmental"] is None and report["comparison"]["direct"] == near["G"]
+    assert not (direct_run / "pools/hand_eye.npz").exists()
+    assert set(report["evaluation"]) == {"near_body", "mobile"}
+    assert (direct_run / "figures/developmental_vs_direct.png").is_file()
+
+
+def test_resume_refuses_another_curriculum(direct_run):
+    proc = subprocess.run(cli("--resume", str(direct_run), "--curriculum", "developmental"),
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "the run used --curriculum direct, not developmental" in proc.stderr.strip().splitlines()[-1]

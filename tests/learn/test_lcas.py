@@ -122,6 +122,32 @@ def test_stage_that_never_saturates_stops_at_max_epochs():
     assert [r.args[1] for r in sink.of("event")][3] == "WARN"
 
 
+@dataclass
+class LiftedOnly:
+    constraint: Constraint
+    skipped: str = "lifted together with the next"
+    lifted: int = 0
+
+    def lift(self) -> None:
+        self.lifted += 1
+
+    def run_epoch(self, i: int) -> float:
+        raise AssertionError("no epochs")
+
+
+def test_a_skipped_stage_is_lifted_and_recorded_without_epochs():
+    skip = LiftedOnly(STAGES[2])
+    stages = [ExpDecayStage(STAGES[1]), skip, ExpDecayStage(STAGES[3])]
+    sink = MemorySink()
+    done = []
+    hist = LCASScheduler(stages, lambda s: Saturation(), 100, sink,
+                         on_stage_done=lambda k, s, h: done.append(k)).run()
+    assert skip.lifted == 1 and done == [0, 1, 2]
+    assert (hist[1].epochs, hist[1].saturated, hist[1].G, hist[1].final_G) == (0, False, [], None)
+    assert hist[2].saturated and stages[2].calls == list(range(1, 21))
+    assert "constraint shoulder_elbow lifted: lifted together with the next" in sink.events()
+
+
 def test_resume_from_stage_k():
     stages = [ExpDecayStage(c) for c in STAGES[:3]]
     first = LCASScheduler(stages, lambda s: Saturation(), 100).run()
