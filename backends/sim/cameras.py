@@ -20,6 +20,8 @@ from .world import World
 LIGHT_DIRECTION = (0.4, 0.3, 1.0)
 # Half-pixel correction of TinyRenderer's raster convention, in pixels (u, v); see projection_matrix.
 PIXEL_SHIFT = (0.5, 0.5)
+# Depth-buffer value of a pixel where nothing was drawn (float32 just below 1).
+EMPTY_DEPTH = np.nextafter(np.float32(1.0), np.float32(0.0))
 
 
 def projection_matrix(model: CameraModel, near: float, far: float) -> tuple[float, ...]:
@@ -43,20 +45,70 @@ def view_matrix(pose: np.ndarray) -> tuple[float, ...]:
     return tuple(p.computeViewMatrix(eye.tolist(), (eye + forward).tolist(), (-down).tolist()))
 
 
+def _render(world: World, width: int, height: int, view, projection) -> tuple[np.ndarray, np.ndarray]:
+    """RGB image and depth buffer (``EMPTY_DEPTH`` or more where nothing was drawn)."""
+    _, _, rgba, depth, _ = p.getCameraImage(width, height, view, projection, shadow=0,
+                                            lightDirection=LIGHT_DIRECTION, renderer=p.ER_TINY_RENDERER,
+                                            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=world.client)
+    rgb = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+    return np.ascontiguousarray(rgb), np.asarray(depth, dtype=np.float32).reshape(height, width)
+
+
+class FloorPainter:
+    """TinyRenderer spends most of a frame shading the floor (6.9 of 7.8 ms at 160x120, measured), so
+    the floor is made invisible to the cameras and painted in afterwards: its colour under the fixed
+    light is rendered once, and it goes into every empty pixel whose ray meets the floor slab's top
+    within the far plane, which is where the renderer would have drawn it. Not in GUI mode, where the
+    window shows the floor."""
+
+    def __init__(self, world: World, model: CameraModel, near: float, far: float):
+        self.world = world
+        self.near, self.far = near, far
+        u, v = np.meshgrid(np.arange(model.width), np.arange(model.height))
+        # Each pixel's ray in the optical frame, scaled to unit depth along the optical axis.
+        self.rays = np.stack([(u - model.cx) / model.fx, (v - model.cy) / model.fy, np.ones(u.shape)], axis=-1)
+
+    def ensure_hidden(self) -> None:
+        """Render the floor's colour and hide it, once per built world."""
+        world = self.world
+        if world.gui or world.floor_shade is not None:
+            return
+        down = np.eye(4)
+        down[:3, :3] = np.diag([1.0, -1.0, -1.0])  # optical z pointing at the floor
+        down[:3, 3] = (-9.5, 9.5, 1.0)  # a corner of the floor, away from the robot and toys
+        fov = 30.0
+        rgb, _ = _render(world, 8, 8, view_matrix(down), p.computeProjectionMatrixFOV(fov, 1.0, 0.1, 2.0))
+        world.floor_shade = rgb[4, 4].copy()
+        p.changeVisualShape(world.floor, -1, rgbaColor=(0, 0, 0, 0), physicsClientId=world.client)
+
+    def paint(self, rgb: np.ndarray, depth: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        world = self.world
+        if world.floor_shade is None:
+            return rgb
+        rays = self.rays @ pose[:3, :3].T  # world directions, unit optical depth
+        eye = pose[:3, 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = -eye[2] / rays[..., 2]  # optical depth at which the ray meets z = 0
+        hit = eye[:2] + s[..., None] * rays[..., :2]
+        half = world.floor_half
+        floor = (depth >= EMPTY_DEPTH) & (rays[..., 2] < 0) & (s > self.near) & (s < self.far) \
+            & (np.abs(hit[..., 0]) <= half[0]) & (np.abs(hit[..., 1]) <= half[1])
+        rgb[floor] = world.floor_shade
+        return rgb
+
+
 class StereoRenderer:
     def __init__(self, world: World, model: StereoCameraModel, near: float, far: float):
         self.world = world
         self.model = model
         self.width, self.height = model.left.width, model.left.height
         self.projection = projection_matrix(model.left, near, far)
+        self.floor = FloorPainter(world, model.left, near, far)
 
     def render_pose(self, pose: np.ndarray) -> np.ndarray:
-        _, _, rgba, _, _ = p.getCameraImage(self.width, self.height, view_matrix(pose), self.projection,
-                                            shadow=0, lightDirection=LIGHT_DIRECTION,
-                                            renderer=p.ER_TINY_RENDERER, flags=p.ER_NO_SEGMENTATION_MASK,
-                                            physicsClientId=self.world.client)
-        rgba = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)
-        return np.ascontiguousarray(rgba[:, :, :3])
+        self.floor.ensure_hidden()
+        rgb, depth = _render(self.world, self.width, self.height, view_matrix(pose), self.projection)
+        return self.floor.paint(rgb, depth, pose)
 
     def render(self) -> tuple[np.ndarray, np.ndarray]:
         left, right = self.world.camera_poses()

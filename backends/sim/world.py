@@ -46,6 +46,9 @@ class World:
         self.toys: list[int] = []
         self.steps = 0  # never reset: simulated time stays monotonic across reconnects
         self._toy_shapes: tuple[int, int] | None = None
+        # The floor's shaded colour once the cameras paint it themselves (see cameras.FloorPainter).
+        self.floor_shade: np.ndarray | None = None
+        self.floor_half = (10.0, 10.0, 0.05)
         self._inertial = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
 
     # -- lifecycle --------------------------------------------------------------------------------
@@ -90,7 +93,8 @@ class World:
         if self.gui:
             p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=cid)
         # Floor: a static 20 m square slab whose top face is z = 0.
-        half = (10.0, 10.0, 0.05)
+        half = self.floor_half
+        self.floor_shade = None
         floor_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
         floor_vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=(*cfg.floor_color, 1),
                                         physicsClientId=cid)

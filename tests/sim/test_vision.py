@@ -142,3 +142,28 @@ def test_far_toys_can_be_fixated_within_head_limits(fresh, bearing):
     model = robot.head.camera_model.left
     u, v, _ = project(robot.oracle.camera_poses()[0], model, toy)
     assert abs(u - model.cx) < 8 and abs(v - model.cy) < 8
+
+
+def test_painted_floor_is_the_rendered_floor_pixel_for_pixel(fresh):
+    """The cameras hide the floor from TinyRenderer and paint it in (it is most of a frame's cost):
+    the frames must be what rendering the floor gives, toys, arm and horizon included."""
+    import pybullet as p
+
+    from backends.sim import cameras
+
+    robot = fresh
+    world, renderer = robot.world, robot.head._renderer
+    robot.playground.scatter(3, robot.playground.regions["reach"])
+    robot.playground.scatter(3, robot.playground.regions["beyond_reach"])
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        robot.head.move({"pan": rng.uniform(-0.6, 0.6), "tilt": rng.uniform(-1.1, -0.1)})
+        robot.arm.move({"shoulder": rng.uniform(-0.7, 0.7), "elbow": rng.uniform(-0.7, 0.1)})
+        pose = world.camera_poses()[0]
+        painted = renderer.render_pose(pose)
+        assert world.floor_shade is not None
+        p.changeVisualShape(world.floor, -1, rgbaColor=(*world.config.floor_color, 1), physicsClientId=world.client)
+        rendered, _ = cameras._render(world, renderer.width, renderer.height, cameras.view_matrix(pose),
+                                      renderer.projection)
+        world.floor_shade = None  # the next frame hides the floor again
+        assert np.array_equal(painted, rendered)
