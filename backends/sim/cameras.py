@@ -66,7 +66,8 @@ class FloorPainter:
         self.near, self.far = near, far
         u, v = np.meshgrid(np.arange(model.width), np.arange(model.height))
         # Each pixel's ray in the optical frame, scaled to unit depth along the optical axis.
-        self.rays = np.stack([(u - model.cx) / model.fx, (v - model.cy) / model.fy, np.ones(u.shape)], axis=-1)
+        self.rays = np.stack([(u - model.cx) / model.fx, (v - model.cy) / model.fy, np.ones(u.shape)],
+                             axis=-1).astype(np.float32)
 
     def ensure_hidden(self) -> None:
         """Render the floor's colour and hide it, once per built world."""
@@ -85,15 +86,19 @@ class FloorPainter:
         world = self.world
         if world.floor_shade is None:
             return rgb
-        rays = self.rays @ pose[:3, :3].T  # world directions, unit optical depth
         eye = pose[:3, 3]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = -eye[2] / rays[..., 2]  # optical depth at which the ray meets z = 0
-        hit = eye[:2] + s[..., None] * rays[..., :2]
+        dz = self.rays @ pose[2, :3].astype(np.float32)  # world z of each ray (per unit optical depth)
+        # The ray meets z = 0 at optical depth s = -eye_z / dz; within (near, far) when dz < 0.
+        floor = (depth >= EMPTY_DEPTH) & (dz * self.far < -eye[2]) & (dz * self.near > -eye[2])
+        s = -eye[2] / np.where(floor, dz, -1.0)
         half = world.floor_half
-        floor = (depth >= EMPTY_DEPTH) & (rays[..., 2] < 0) & (s > self.near) & (s < self.far) \
-            & (np.abs(hit[..., 0]) <= half[0]) & (np.abs(hit[..., 1]) <= half[1])
-        rgb[floor] = world.floor_shade
+        if max(abs(eye[0]) - half[0], abs(eye[1]) - half[1]) + self.far > 0:  # the view may pass the edge
+            v, u = np.nonzero(floor)
+            rays = self.rays[v, u] @ pose[:3, :3].T
+            hit = eye[:2] + s[v, u, None] * rays[:, :2]
+            off = (np.abs(hit[:, 0]) > half[0]) | (np.abs(hit[:, 1]) > half[1])
+            floor[v[off], u[off]] = False
+        np.copyto(rgb, world.floor_shade, where=floor[..., None])
         return rgb
 
 

@@ -156,7 +156,9 @@ def test_painted_floor_is_the_rendered_floor_pixel_for_pixel(fresh):
     robot.playground.scatter(3, robot.playground.regions["reach"])
     robot.playground.scatter(3, robot.playground.regions["beyond_reach"])
     rng = np.random.default_rng(3)
-    for _ in range(4):
+    for k in range(5):
+        if k == 4:  # near the floor's edge, looking out over it
+            world.set_base_pose(world.floor_half[0] - 1.0, 2.0, 0.3)
         robot.head.move({"pan": rng.uniform(-0.6, 0.6), "tilt": rng.uniform(-1.1, -0.1)})
         robot.arm.move({"shoulder": rng.uniform(-0.7, 0.7), "elbow": rng.uniform(-0.7, 0.1)})
         pose = world.camera_poses()[0]
