@@ -170,7 +170,8 @@ class _ReachStage:
         self.L = learner
         self.data: tuple[np.ndarray, ...] | None = None
         self.cfg = getattr(learner.cfg, self.pool_name)
-        self.outcomes: dict[str, int] = {}
+        self.outcomes: dict[str, int] = {}  # why tries gave no sample
+        self.tries = 0
 
     @property
     def pool(self) -> SamplePool:
@@ -200,12 +201,11 @@ class _ReachStage:
         L = self.L
         target = self.cfg.train_samples + self.cfg.test_samples
         self.grip_toy()
-        attempts = 0
         while len(self.pool) < target:
-            attempts += 1
-            if attempts > 4 * target:
+            self.tries += 1
+            if self.tries > 4 * target:
                 raise LearningError(f"{self.pool_name}: only {len(self.pool)} of {target} samples after "
-                                   f"{attempts - 1} tries ({self.outcomes})")
+                                   f"{self.tries - 1} tries ({self.outcomes})")
             result = self.sample()
             if isinstance(result, str):
                 self.outcomes[result] = self.outcomes.get(result, 0) + 1
@@ -217,7 +217,7 @@ class _ReachStage:
             L.sink.log_points(f"visual_space/{self.pool_name}", np.array(self.pool.inputs))
             L.sink.log_scalar(f"samples/{self.pool_name}", len(self.pool))
             L.mark_time(len(self.pool))
-        L.sink.log_event(f"{self.pool_name}: {len(self.pool)} samples from {attempts} tries; "
+        L.sink.log_event(f"{self.pool_name}: {len(self.pool)} samples from {self.tries} tries; "
                          f"misses: {self.outcomes or 'none'}")
 
     def prepare(self) -> None:
@@ -313,6 +313,7 @@ class MobileStage:
     def __init__(self, learner: Learner):
         self.L = learner
         self.data = None
+        self.tries = 0  # walks started
 
     @property
     def samples(self) -> int:
@@ -323,11 +324,12 @@ class MobileStage:
         L, cfg = self.L, self.L.cfg.mobile
         pool = L.pools["mobile"]
         target = cfg.train_walks + cfg.test_walks
-        ends, tried = [], 0
+        ends = []
         while len(pool) < target:
-            tried += 1
-            if tried > 10 * target:
-                raise LearningError(f"mobile: only {len(pool)} of {target} walks reached a toy in {tried - 1} tries")
+            self.tries += 1
+            if self.tries > 10 * target:
+                raise LearningError(f"mobile: only {len(pool)} of {target} walks reached a toy in "
+                                   f"{self.tries - 1} tries")
             sample = random_walk_sample(L)
             if sample is None:
                 continue
@@ -336,7 +338,7 @@ class MobileStage:
             ends.append(P_end)
             L.mark_time(len(pool))
         L.reach_goal = np.mean(ends, axis=0)
-        L.sink.log_event(f"mobile: {len(pool)} walks reached a toy out of {tried} started")
+        L.sink.log_event(f"mobile: {len(pool)} walks reached a toy out of {self.tries} started")
 
     def run_epoch(self, i: int) -> float:
         L = self.L

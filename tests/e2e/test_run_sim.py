@@ -63,6 +63,8 @@ def test_report_has_five_stages_in_order_and_the_evaluation(run_dir):
     for stage in report["stages"]:
         assert stage["epochs"] >= 1 and stage["samples"] >= 1 and stage["wall_s"] >= 0
         assert stage["G"][0] > report_phi(run_dir), f"{stage['constraint']} started below phi: learned nothing"
+    for stage in report["stages"][2:]:  # the collecting stages say how many tries their samples took
+        assert stage["tries"] >= stage["samples"] and isinstance(stage.get("outcomes", {}), dict)
     # Fixation and saccade saturate even on the tiny profile.
     assert report["stages"][0]["saturated"] and report["stages"][1]["saturated"]
     assert set(report["networks"]) == {"R1", "R2"}
