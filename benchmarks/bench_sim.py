@@ -89,11 +89,17 @@ def main() -> None:
     views = [p.computeViewMatrix(pose[:3, 3].tolist(), (pose[:3, 3] + pose[:3, 2]).tolist(),
                                  (-pose[:3, 1]).tolist()) for pose in (left_pose, right_pose)]
 
+    robot.head.capture()  # the HAL's cameras take the floor's colour and hide it on their first frame
+    floor_rgba = (*world.config.floor_color, 1.0)
+
     def raw_capture() -> None:
+        # Raw PyBullet draws the floor; the HAL's cameras hide it and paint it in (cameras.FloorPainter).
+        p.changeVisualShape(world.floor, -1, rgbaColor=floor_rgba, physicsClientId=cid)
         for view in views:
             p.getCameraImage(cam.width, cam.height, view, renderer.projection, shadow=0,
                              lightDirection=LIGHT_DIRECTION, renderer=p.ER_TINY_RENDERER,
                              flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=cid)
+        p.changeVisualShape(world.floor, -1, rgbaColor=(0, 0, 0, 0), physicsClientId=cid)
 
     hal_caps, raw_caps = paired_rates(robot.head.capture, raw_capture, t)
     rows.append((f"stereo captures/s ({cam.width}x{cam.height})", f"{hal_caps:,.1f}", f"{raw_caps:,.1f}",
