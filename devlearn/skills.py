@@ -137,9 +137,6 @@ def lower_to_floor(L: Learner, limit: float) -> bool:
         if not touch.contact:
             return False
         if touch.force > g.floor_force_rise * recent[0]:
-            # Ease off to where the toy just met the floor: a hand pressing on would lift the front
-            # wheels, and the fingers would drag the chassis round when they open.
-            arm.move({"wrist": q}, timeout=1.0)
             return True
         recent.append(touch.force)
 

@@ -56,9 +56,8 @@ def test_lower_to_floor_ignores_a_creeping_force_and_stops_at_the_step_rise():
     forces = [10.0, 10.3, 10.6, 10.9, 11.2, 11.5, 14.0, 14.5]
     arm = ScriptedArm({"shoulder": 0.0, "elbow": 0.0, "wrist": 0.3, "gripper": 0.55}, forces)
     assert skills.lower_to_floor(learner(arm), limit=1.9)
-    assert arm.steps == 7  # six down, then one back to where the toy just met the floor
-    assert arm.moves[-1] == {"wrist": pytest.approx(0.3 + 5 * 0.04)}
-    assert arm.q["wrist"] == pytest.approx(0.3 + 5 * 0.04)
+    assert arm.steps == 6
+    assert arm.q["wrist"] == pytest.approx(0.3 + 6 * 0.04)
 
 
 def test_lower_to_floor_gives_up_at_the_limit_without_a_rise():
