@@ -77,8 +77,7 @@ class FloorPainter:
         down = np.eye(4)
         down[:3, :3] = np.diag([1.0, -1.0, -1.0])  # optical z pointing at the floor
         down[:3, 3] = (-9.5, 9.5, 1.0)  # a corner of the floor, away from the robot and toys
-        fov = 30.0
-        rgb, _ = _render(world, 8, 8, view_matrix(down), p.computeProjectionMatrixFOV(fov, 1.0, 0.1, 2.0))
+        rgb, _ = _render(world, 8, 8, view_matrix(down), p.computeProjectionMatrixFOV(30.0, 1.0, 0.1, 2.0))
         world.floor_shade = rgb[4, 4].copy()
         p.changeVisualShape(world.floor, -1, rgbaColor=(0, 0, 0, 0), physicsClientId=world.client)
 
@@ -90,12 +89,11 @@ class FloorPainter:
         dz = self.rays @ pose[2, :3].astype(np.float32)  # world z of each ray (per unit optical depth)
         # The ray meets z = 0 at optical depth s = -eye_z / dz; within (near, far) when dz < 0.
         floor = (depth >= EMPTY_DEPTH) & (dz * self.far < -eye[2]) & (dz * self.near > -eye[2])
-        s = -eye[2] / np.where(floor, dz, -1.0)
         half = world.floor_half
         if max(abs(eye[0]) - half[0], abs(eye[1]) - half[1]) + self.far > 0:  # the view may pass the edge
             v, u = np.nonzero(floor)
             rays = self.rays[v, u] @ pose[:3, :3].T
-            hit = eye[:2] + s[v, u, None] * rays[:, :2]
+            hit = eye[:2] - (eye[2] / rays[:, 2])[:, None] * rays[:, :2]
             off = (np.abs(hit[:, 0]) > half[0]) | (np.abs(hit[:, 1]) > half[1])
             floor[v[off], u[off]] = False
         np.copyto(rgb, world.floor_shade, where=floor[..., None])
