@@ -12,9 +12,10 @@ import numpy as np
 from .learner import Learner
 from .perception import Fixation
 
-# How close a waypoint move must come before the next starts (rad): the next move corrects the rest,
-# so only the moves that end where the hand must be (a grasp pose, a put-down step) wait for 0.01.
-VIA = 0.05
+# How close a waypoint move must come before the next starts (rad). 0.05 saved 10 % of a near-body
+# try's simulated time, but the emulated robot's put-downs then failed to feel the floor in some runs
+# (32 of 40 tries in one), so every move waits for 0.01 as the HAL's default does.
+VIA = 0.01
 
 
 def find_toy(L: Learner, move_arm: bool = True) -> Fixation:
