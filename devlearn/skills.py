@@ -12,11 +12,6 @@ import numpy as np
 from .learner import Learner
 from .perception import Fixation
 
-# How close a waypoint move must come before the next starts (rad). 0.05 saved 10 % of a near-body
-# try's simulated time, but the emulated robot's put-downs then failed to feel the floor in some runs
-# (32 of 40 tries in one), so every move waits for 0.01 as the HAL's default does.
-VIA = 0.01
-
 
 def find_toy(L: Learner, move_arm: bool = True) -> Fixation:
     """Fixate a toy: first where the eyes look, then scanning the head over the visual workspace;
@@ -102,13 +97,13 @@ def grasp_at(L: Learner, q: dict[str, float], game: str = "simple") -> GraspAtte
     above = q["elbow"] + g.approach_elbow
     # Raise, swing over, point the hand down, descend: one joint group at a time, so the hand never
     # sweeps low across the toy.
-    arm.move({"gripper": g.open_gripper, "elbow": min(above, arm.read()["elbow"])}, timeout=3.0, tolerance=VIA)
-    arm.move({"shoulder": q["shoulder"]}, timeout=3.0, tolerance=VIA)
-    arm.move({"wrist": q["wrist"], "elbow": above}, timeout=3.0, tolerance=VIA)
+    arm.move({"gripper": g.open_gripper, "elbow": min(above, arm.read()["elbow"])}, timeout=3.0)
+    arm.move({"shoulder": q["shoulder"]}, timeout=3.0)
+    arm.move({"wrist": q["wrist"], "elbow": above}, timeout=3.0)
     arm.move(q, timeout=3.0)
     arm.move({"gripper": arm.specs["gripper"].lower}, timeout=2.0)  # stalls on the toy
     touched = L.robot.arm.tactile().contact
-    arm.move({"elbow": q["elbow"] + g.lift_elbow}, timeout=3.0, tolerance=VIA)
+    arm.move({"elbow": q["elbow"] + g.lift_elbow}, timeout=3.0)
     held = L.robot.arm.tactile().contact
     return GraspAttempt(game, held, touched, held, None, q)
 
@@ -146,9 +141,9 @@ def park_arm(L: Learner, away_from: float = 0.0) -> None:
     """Lift the arm and swing it to the side away from ``away_from`` (a shoulder angle), so it
     does not hide toys from the eyes."""
     arm = L.body.arm
-    arm.move({"wrist": arm.specs["wrist"].home, "elbow": arm.specs["elbow"].home}, timeout=3.0, tolerance=VIA)
+    arm.move({"wrist": arm.specs["wrist"].home, "elbow": arm.specs["elbow"].home}, timeout=3.0)
     shoulder = arm.specs["shoulder"]
-    arm.move({"shoulder": shoulder.lower if away_from >= 0 else shoulder.upper}, timeout=3.0, tolerance=VIA)
+    arm.move({"shoulder": shoulder.lower if away_from >= 0 else shoulder.upper}, timeout=3.0)
 
 
 def release(L: Learner, put_down: dict[str, float] | None = None) -> None:
@@ -161,11 +156,11 @@ def release(L: Learner, put_down: dict[str, float] | None = None) -> None:
     now = arm.read()
     arm.move({"gripper": now["gripper"] + g.loosen}, timeout=1.0)
     L.clock.sleep(g.settle_s)
-    arm.move({"gripper": g.open_gripper}, timeout=2.0)  # fully open before the hand rises: no drag
+    arm.move({"gripper": g.open_gripper}, timeout=2.0)
     q = put_down or now
     wrist = min(arm.specs["wrist"].upper, now["wrist"] + g.retreat)
-    arm.move({"elbow": now["elbow"] - (wrist - now["wrist"]), "wrist": wrist}, timeout=3.0, tolerance=VIA)
-    arm.move({"elbow": arm.specs["elbow"].lower}, timeout=3.0, tolerance=VIA)
+    arm.move({"elbow": now["elbow"] - (wrist - now["wrist"]), "wrist": wrist}, timeout=3.0)
+    arm.move({"elbow": arm.specs["elbow"].lower}, timeout=3.0)
     park_arm(L, q["shoulder"])
 
 

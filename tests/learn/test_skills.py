@@ -34,7 +34,7 @@ class ScriptedArm:
     def read(self) -> dict[str, float]:
         return dict(self.q)
 
-    def move(self, targets, timeout=5.0, tolerance=0.01):
+    def move(self, targets, timeout=5.0):
         self.moves.append(dict(targets))
         if "wrist" in targets and set(targets) == {"wrist"}:
             self.steps += 1
