@@ -21,6 +21,9 @@ from .rbf import RBFNetwork
 from .stages import build_stages
 from .telemetry import Sink
 
+# What a collecting stage says of its tries (how many; why the failed ones gave no sample).
+TRY_KEYS = ("tries", "outcomes")
+
 
 @dataclass
 class RunSpec:
@@ -68,8 +71,7 @@ class Curriculum:
     def _save(self, k: int, stage, hist: StageHistory) -> None:
         result = hist.as_dict()
         result["samples"] = stage.samples
-        # How many tries the samples took, and why the others gave none (stages that collect).
-        result.update({k: getattr(stage, k) for k in ("tries", "outcomes") if hasattr(stage, k)})
+        result.update({key: getattr(stage, key) for key in TRY_KEYS if hasattr(stage, key)})
         self.results.append(result)
         self.store.save(k, self.fingerprint, self.results, self._arrays(), self.learner.state_dict())
         self.sink.log_event(f"checkpoint written after stage {k + 1} ({hist.name})")
@@ -129,7 +131,7 @@ class Curriculum:
         L = self.learner
         stages = [{"constraint": r["name"], "ability": r["ability"], "saturated": r["saturated"],
                    "epochs": r["epochs"], "samples": r["samples"], "G_final": r["final_G"], "wall_s": r["wall_s"],
-                   "G": r["G"], **{k: r[k] for k in ("tries", "outcomes") if k in r}} for r in self.results]
+                   "G": r["G"], **{key: r[key] for key in TRY_KEYS if key in r}} for r in self.results]
         nets = {}
         for name, net, pool, n_test in (("R1", L.r1, "near_body", self.cfg.near_body.test_samples),
                                         ("R2", L.r2, "mobile", self.cfg.mobile.test_walks)):

@@ -178,13 +178,13 @@ class LCASScheduler:
         """Lift constraint ``k`` and act under it until saturated or out of epochs."""
         stage = self.stages[k]
         c = stage.constraint
-        sat = self.saturation_factory(stage) if self._factory_takes_stage else self.saturation_factory()
         hist = StageHistory(c.name, c.ability)
         skipped = getattr(stage, "skipped", None)
         if skipped:  # lifted now, learned in the next stage (the direct curriculum's hand-eye)
             stage.lift()
             self.sink.log_event(f"constraint {c.name} lifted: {skipped}")
             return hist
+        sat = self.saturation_factory(stage) if self._factory_takes_stage else self.saturation_factory()
         limit = self._limit(stage)
         self.sink.log_event(f"constraint {c.name} lifted: learning {c.ability} (up to {limit} epochs)")
         t0 = self.wall_clock()
