@@ -47,12 +47,17 @@ class _Joints:
     def _init_state(self) -> None:
         self.q = {n: s.home for n, s in self.specs.items()}
         self.goal = dict(self.q)
+        self.effort: dict[str, float] = {}
 
     def _read_positions(self) -> dict[str, float]:
         return dict(self.q)
 
     def _write_goals(self, goals: dict[str, float]) -> None:
         self.goal.update(goals)
+
+    def _set_effort(self, fractions: dict[str, float]) -> None:
+        # Nothing pushes back on these joints, so a torque limit changes nothing; it is only recorded.
+        self.effort.update(fractions)
 
     def _advance(self, dt: float, torque: bool) -> None:
         if not torque:

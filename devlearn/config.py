@@ -73,10 +73,16 @@ class RbfConfig:
     width: float = field(default=0.2, metadata=bounds(gt=0))
     learning_rate: float = field(default=0.5, metadata=bounds(gt=0))
     momentum: float = field(default=0.0, metadata=bounds(ge=0, lt=1))
-    optimizer: Literal["gd", "adam"] = "gd"
+    # "cg" (conjugate gradient) is full-batch and sets its own step: learning_rate, momentum and
+    # lr_scale then do not apply, and batch_size must be 0.
+    optimizer: Literal["gd", "adam", "cg"] = "gd"
     lr_scale: Literal["none", "lipschitz"] = "none"
     # Samples per gradient step; 0 = one full-batch step per epoch.
     batch_size: int = field(default=0, metadata=bounds(ge=0))
+
+    def __post_init__(self) -> None:
+        if self.optimizer == "cg" and self.batch_size:
+            raise ValueError(f"optimizer 'cg' takes full batches: batch_size must be 0, got {self.batch_size}")
 
 
 @dataclass(frozen=True)
@@ -101,22 +107,15 @@ class GraspConfig:
     # Gripper value that is wide open, and the lift (elbow change, rad) after closing.
     open_gripper: float = 1.0
     lift_elbow: float = -0.5
-    # Putting a toy down, the wrist folds in steps of this (rad) until the toy meets the floor...
-    lower_step: float = field(default=0.04, metadata=bounds(gt=0))
-    # ... and stops when the touch force rose by this factor over the last floor_steps steps: the floor
-    # pushes back. (It also creeps up as the hand turns toward the floor: a rise from the resting level
-    # would stop in mid-air.)
-    floor_force_rise: float = field(default=1.12, metadata=bounds(gt=1))
-    floor_steps: int = field(default=3, metadata=bounds(ge=1))
+    # Putting a toy down, the wrist folds toward the floor with this fraction of its torque: it stops
+    # where the toy meets the floor instead of pushing the robot away, and that stop is the floor.
+    floor_effort: float = field(default=0.1, metadata=bounds(gt=0, le=1))
     # Letting go of a toy on the floor, the grip first loosens by this much and waits this long.
     loosen: float = field(default=0.06, metadata=bounds(ge=0))
     settle_s: float = field(default=0.6, metadata=bounds(ge=0))
     # Leaving or approaching a toy on the floor, the hand moves this far (rad) in elbow and back in
     # wrist at once: its pitch stays, so it rises almost straight up instead of sweeping the toy.
     retreat: float = field(default=0.3, metadata=bounds(ge=0))
-    # A grasp goes this much higher in elbow (rad) than the joints it is given (where a toy was put
-    # down, pressed into the floor), so the open fingers close above the floor, not dragging on it.
-    clearance: float = field(default=0.02, metadata=bounds(ge=0))
     # A grasp counts when touch holds after the lift; the sim oracle also checks the toy rose this high.
     min_lift: float = field(default=0.05, metadata=bounds(gt=0))
 

@@ -7,7 +7,10 @@ counted in epochs. Inputs and outputs are normalised to [0, 1] by the caller; er
 absolute errors on that scale (the paper's "< 0.1 is a success" scale).
 
 Beyond the paper (all off by default, so the paper profile is plain gradient descent):
-``optimizer="adam"``, ``lr_scale="lipschitz"`` (step divided by the largest eigenvalue of the
+``optimizer="cg"`` (conjugate-gradient back-propagation: the same gradient, a full-batch step along
+a Polak-Ribiere direction with an exact line search; it sees the thin, ill-conditioned directions
+of a near-body pool that plain descent takes thousands of epochs to learn), ``optimizer="adam"``,
+``lr_scale="lipschitz"`` (step divided by the largest eigenvalue of the
 kernel Gram matrix, which makes one learning rate work for any width/centre count),
 ``train_centres=True`` (also back-propagate into centres and width), and
 ``init(X, Y, warm_start=True)`` (closed-form least-squares output weights).
@@ -23,7 +26,7 @@ import numpy as np
 
 from .checkpoint import save_npz_atomic
 
-Optimizer = Literal["gd", "adam"]
+Optimizer = Literal["gd", "adam", "cg"]
 LrScale = Literal["none", "lipschitz"]
 
 
@@ -32,7 +35,9 @@ class RBFNetwork:
 
     ``momentum`` is classical (heavy-ball) momentum for ``optimizer="gd"``. ``batch_size=None`` in
     :meth:`train_epoch` means one full-batch step per epoch; otherwise the shuffled samples are
-    visited in mini-batches (several steps per epoch). Deterministic for a given ``seed``.
+    visited in mini-batches (several steps per epoch). ``optimizer="cg"`` is full-batch only and
+    its line search sets the step (``learning_rate``, ``momentum`` and ``lr_scale`` do not apply).
+    Deterministic for a given ``seed``.
     """
 
     def __init__(
@@ -57,8 +62,10 @@ class RBFNetwork:
             raise ValueError(f"RBF learning_rate must be positive, got {learning_rate}")
         if not 0 <= momentum < 1:
             raise ValueError(f"RBF momentum must be in [0, 1), got {momentum}")
-        if optimizer not in ("gd", "adam"):
-            raise ValueError(f"RBF optimizer must be 'gd' or 'adam', got {optimizer!r}")
+        if optimizer not in ("gd", "adam", "cg"):
+            raise ValueError(f"RBF optimizer must be 'gd', 'adam' or 'cg', got {optimizer!r}")
+        if optimizer == "cg" and train_centres:
+            raise ValueError("RBF optimizer 'cg' trains the output layer only (train_centres=False)")
         if lr_scale not in ("none", "lipschitz"):
             raise ValueError(f"RBF lr_scale must be 'none' or 'lipschitz', got {lr_scale!r}")
         self.n_centres = int(n_centres)
@@ -200,6 +207,26 @@ class RBFNetwork:
                 vel = self._opt[f"vel_{k}"] = self.momentum * self._opt.get(f"vel_{k}", 0.0) + g
                 self._apply(k, lr * vel)
 
+    def _cg_step(self, X: np.ndarray, Y: np.ndarray) -> None:  # noqa: N803
+        """One conjugate-gradient step on the output layer. The loss is quadratic in ``[w; b]``, so
+        the line search along the direction is exact; the direction restarts as steepest descent
+        whenever Polak-Ribiere's beta turns negative (and after :meth:`init` / :meth:`refit_centres`)."""
+        a = np.hstack([self.features(X), np.ones((len(X), 1))])
+        theta = np.vstack([self.weights, self.bias[None, :]])
+        n = len(X)
+        grad = a.T @ (a @ theta - Y) / n
+        previous = self._opt.get("cg_grad")
+        direction = -grad
+        if previous is not None:
+            beta = max(0.0, float(np.sum(grad * (grad - previous)) / max(np.sum(previous * previous), 1e-300)))
+            direction = direction + beta * self._opt["cg_dir"]
+        ad = a @ direction
+        curvature = float(np.sum(ad * ad)) / n
+        if curvature > 0:  # zero only at an exact minimum, where there is nothing left to do
+            theta = theta - (float(np.sum(grad * direction)) / curvature) * direction
+        self.weights, self.bias = theta[:-1], theta[-1]
+        self._opt["cg_grad"], self._opt["cg_dir"] = grad, direction
+
     def _apply(self, name: str, delta: np.ndarray) -> None:
         if name == "width":
             self.width = max(float(self.width - delta), 1e-3)  # a width cannot cross zero
@@ -219,8 +246,12 @@ class RBFNetwork:
                              f"network has {self.weights.shape[1]}")
         if batch_size is not None and batch_size < 1:
             raise ValueError(f"RBF train: batch_size must be >= 1, got {batch_size}")
+        if self.optimizer == "cg" and batch_size is not None and batch_size < len(X):
+            raise ValueError(f"RBF train: optimizer 'cg' takes full batches, got batch_size={batch_size}")
         with np.errstate(over="ignore", invalid="ignore"):
-            if batch_size is None or batch_size >= len(X):
+            if self.optimizer == "cg":
+                self._cg_step(X, Y)
+            elif batch_size is None or batch_size >= len(X):
                 self._step(X, Y)
             else:
                 order = self.rng.permutation(len(X))

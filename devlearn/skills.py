@@ -4,7 +4,6 @@ oracle appears nowhere here."""
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -93,7 +92,7 @@ def grasp_at(L: Learner, q: dict[str, float], game: str = "simple") -> GraspAtte
     lift, and let touch say whether the toy is held."""
     g = L.cfg.grasp
     arm = L.body.arm
-    q = dict(q, gripper=g.open_gripper, elbow=q["elbow"] - g.clearance)
+    q = dict(q, gripper=g.open_gripper)
     above = q["elbow"] + g.approach_elbow
     # Raise, swing over, point the hand down, descend: one joint group at a time, so the hand never
     # sweeps low across the toy.
@@ -117,24 +116,12 @@ def reach_and_grasp(L: Learner, P_unit: np.ndarray, game: str = "simple") -> Gra
 
 
 def lower_to_floor(L: Learner, limit: float) -> bool:
-    """Fold the wrist down in small steps, up to ``limit``, until the held toy meets the floor: the
-    floor pushes the toy into the fingers and the grip's touch force jumps, by ``floor_force_rise``
-    over the last ``floor_steps`` steps (the force also creeps up slowly as the hand turns toward the
-    floor, and a servo's current reading is filtered, so a jump may spread over a few steps)."""
-    arm = L.body.arm
-    g = L.cfg.grasp
-    recent = deque([L.robot.arm.tactile().force], maxlen=g.floor_steps)
-    while True:
-        q = arm.read()["wrist"]
-        if q >= limit - 1e-3:
-            return False
-        arm.move({"wrist": min(limit, q + g.lower_step)}, timeout=1.0)
-        touch = L.robot.arm.tactile()
-        if not touch.contact:
-            return False
-        if touch.force > g.floor_force_rise * recent[0]:
-            return True
-        recent.append(touch.force)
+    """Fold the wrist down toward ``limit`` in one compliant move (``floor_effort`` of its torque):
+    the wrist stops where the held toy meets the floor, without pressing it in or pushing the robot
+    away, and holds there. The floor is felt when the wrist stopped short of the limit with the toy
+    still in the hand."""
+    result = L.body.arm.move({"wrist": limit}, timeout=3.0, effort=L.cfg.grasp.floor_effort)
+    return not result.reached and L.robot.arm.tactile().contact
 
 
 def park_arm(L: Learner, away_from: float = 0.0) -> None:

@@ -84,6 +84,11 @@ class JointGroup(_Device, ABC):
     def _write_goals(self, goals: dict[str, float]) -> None:
         """Send goal positions (rad), already checked against limits and max step."""
 
+    def _set_effort(self, fractions: dict[str, float]) -> None:
+        """Limit each joint's torque to a fraction of its full torque (1.0 = full), from now on,
+        keeping its goal: what ``move(effort=...)`` needs."""
+        raise CommandError(f"{self.group}: this backend cannot limit joint torque (compliant moves)")
+
     # -- public API -------------------------------------------------------------------------------
     def read(self) -> dict[str, float]:
         self.lifecycle.require_connected(f"{self.group}.read")
@@ -115,15 +120,38 @@ class JointGroup(_Device, ABC):
         return CommandResult({k: float(v) for k, v in targets.items()}, sent, tuple(clamps))
 
     def move(self, targets: Mapping[str, float], timeout: float = 5.0, tolerance: float = 0.01,
-             period: float = 0.02, stall_s: float = 0.25) -> MoveResult:
+             period: float = 0.02, stall_s: float = 0.25, effort: float | None = None,
+             stall_rad: float = 0.002) -> MoveResult:
         """Move to ``targets`` and wait until there (within ``tolerance`` rad), stalled or timed out.
 
         A target beyond a limit is clamped (reported once); a long move is split into waypoints of at
-        most ``max_step``, so it is not reported as clamped. A stall (e.g. a gripper closed on a toy)
-        ends the move with ``reached=False``.
+        most ``max_step``, so it is not reported as clamped. A stall (no joint moved more than
+        ``stall_rad``, about an encoder tick, in ``stall_s``: a gripper closed on a toy, a hand on the
+        floor, still creeping as a squeezed contact does) ends the move with ``reached=False``.
+
+        ``effort`` (0 < effort <= 1) makes the move compliant: the moving joints get that fraction
+        of their torque, so they give way against an obstacle (a hand lowered onto the floor stops
+        there instead of pushing the robot away). However it ends, the joints then hold where they
+        stopped and get their full torque back.
         """
         self.lifecycle.require_enabled(f"{self.group}.move")
         _check_finite(self.group, targets, self.specs)
+        if effort is None:
+            return self._move(targets, timeout, tolerance, period, stall_s, stall_rad)
+        if not (isinstance(effort, int | float) and 0 < effort <= 1):
+            raise CommandError(f"{self.group}: move effort must be in (0, 1], got {effort!r}")
+        names = list(targets)
+        self._set_effort({n: float(effort) for n in names})
+        try:
+            return self._move(targets, timeout, tolerance, period, stall_s, stall_rad)
+        finally:
+            # Hold first: at full torque the old goal would push on through the obstacle.
+            present = self._read_positions()
+            self._write_goals({n: present[n] for n in names})
+            self._set_effort({n: 1.0 for n in names})
+
+    def _move(self, targets: Mapping[str, float], timeout: float, tolerance: float, period: float,
+              stall_s: float, stall_rad: float) -> MoveResult:
         goal, clamps = {}, []
         for name, want in targets.items():
             spec = self.specs[name]
@@ -149,7 +177,7 @@ class JointGroup(_Device, ABC):
             if all(abs(positions[n] - g) <= tolerance for n, g in goal.items()):
                 reached = True
                 break
-            if any(abs(positions[n] - previous[n]) > 1e-4 for n in goal):
+            if any(abs(positions[n] - previous[n]) > stall_rad for n in goal):
                 last_change = now
                 previous = dict(positions)
             if now - last_change >= stall_s or now - start >= timeout:

@@ -60,6 +60,7 @@ class PositionChain:
         self._cache: ChainState | None = None
         self._in_cycle = 0
         self._staged: dict[str, float] = {}
+        self.pwm_limit: dict[str, int] = {}  # PWM Limit(36) of each servo, read at configure
         self.reads = 0
         self.writes = 0
 
@@ -78,6 +79,16 @@ class PositionChain:
             self.bus.write(dxl_id, "bus_watchdog", 0)
             if self.config.use_profile_velocity:
                 self.bus.write(dxl_id, "profile_velocity", units)
+            # Full output: a run stopped inside a compliant move may have left Goal PWM low.
+            self.pwm_limit[name] = self.bus.read(dxl_id, "pwm_limit")
+            self.bus.write(dxl_id, "goal_pwm", self.pwm_limit[name])
+
+    def set_effort(self, fractions: Mapping[str, float]) -> None:
+        """Limit the servos' output to a fraction of their PWM Limit(36). In position mode Goal PWM(100)
+        caps the motor's PWM, so a servo stalls against a load it would otherwise push through (the
+        XL430 has no current-based position mode; this works on both models)."""
+        values = {self.ids[n]: max(1, int(round(f * self.pwm_limit[n]))) for n, f in fractions.items()}
+        self.bus.sync_write("goal_pwm", values)
 
     @staticmethod
     def _velocity_units(rad_s: float) -> int:

@@ -96,6 +96,9 @@ class SerialArm(Arm):
     def _write_goals(self, goals: dict[str, float]) -> None:
         self.chain.write_goals(goals)
 
+    def _set_effort(self, fractions: dict[str, float]) -> None:
+        self.chain.set_effort(fractions)
+
     def _tactile(self) -> TactileReading:
         """Contact when the gripper servo's present current passes the threshold (it pushes on something).
         ``force`` is amperes on current-sensing models (XM430), load in percent on the XL430."""

@@ -54,10 +54,23 @@ class SimClock:
                 self.base._service()
 
 
-class SimHead(StereoHead):
+class _TorqueLimit:
+    """The motor force PyBullet gives each joint, as a fraction of the configured torque: the servo's
+    torque limit of a compliant move. Setting it re-sends the joint's last goal at the new force."""
+
+    _effort: dict[str, float]
+    _goals: dict[str, float]
+
+    def _set_effort(self, fractions: dict[str, float]) -> None:
+        self._effort.update(fractions)
+        self._write_goals({n: self._goals[n] for n in fractions if n in self._goals})
+
+
+class SimHead(_TorqueLimit, StereoHead):
     def __init__(self, specs: Sequence[JointSpec], clock: SimClock, lifecycle: Lifecycle,
                  counters: SafetyCounters, world: World, model: StereoCameraModel):
         super().__init__(specs, clock, lifecycle, counters)
+        self._effort, self._goals = {}, {}
         self.world = world
         self._model = model
         self._renderer = StereoRenderer(world, model, world.config.camera_near, world.config.camera_far)
@@ -72,7 +85,8 @@ class SimHead(StereoHead):
     def _write_goals(self, goals: dict[str, float]) -> None:
         force = self.world.config.head_torque
         for name, q in goals.items():
-            self.world.servo(name, q, force, self.specs[name].max_velocity)
+            self.world.servo(name, q, force * self._effort.get(name, 1.0), self.specs[name].max_velocity)
+        self._goals.update(goals)
 
     def _capture(self) -> tuple[np.ndarray, np.ndarray, float, float]:
         # Both eyes see the same physics instant, so both carry the same stamp.
@@ -84,7 +98,7 @@ class SimHead(StereoHead):
         self.world.limp(self.names)
 
 
-class SimArm(Arm):
+class SimArm(_TorqueLimit, Arm):
     """Shoulder (yaw), elbow and wrist (pitch), and the gripper: HAL value in [lower, upper] maps
     linearly to each finger's opening in [0, finger_travel] (lower = closed)."""
 
@@ -93,6 +107,7 @@ class SimArm(Arm):
     def __init__(self, specs: Sequence[JointSpec], clock: SimClock, lifecycle: Lifecycle,
                  counters: SafetyCounters, world: World):
         super().__init__(specs, clock, lifecycle, counters)
+        self._effort, self._goals = {}, {}
         self.world = world
         grip = self.specs["gripper"]
         self._metres_per_unit = world.config.finger_travel / grip.span
@@ -113,13 +128,15 @@ class SimArm(Arm):
         cfg = self.world.config
         for name, q in goals.items():
             spec = self.specs[name]
+            effort = self._effort.get(name, 1.0)
             if name == "gripper":
                 opening = self.gripper_to_finger(q)
                 speed = spec.max_velocity * self._metres_per_unit
                 for finger in FINGER_JOINTS:
-                    self.world.servo(finger, opening, cfg.gripper_force, speed)
+                    self.world.servo(finger, opening, cfg.gripper_force * effort, speed)
             else:
-                self.world.servo(name, q, cfg.arm_torque, spec.max_velocity)
+                self.world.servo(name, q, cfg.arm_torque * effort, spec.max_velocity)
+        self._goals.update(goals)
 
     def _tactile(self) -> TactileReading:
         left, right = self.world.finger_contacts()

@@ -266,6 +266,8 @@ class DigitalTwin:
         ids, pos, vel, forces, kp, kd = [], [], [], [], [], []
         for name, j in self.joints.items():
             torque = cfg.head_torque if name in HEAD_JOINTS else cfg.arm_torque
+            # Goal PWM caps the servo's output (a compliant move): the twin's motor gets as much less.
+            effort = min(1.0, max(0.0, j.servo.get("goal_pwm") / max(1, j.servo.get("pwm_limit"))))
             target, speed = targets[name], velocities[name]
             if j.blocked:
                 target, speed = j.goal(), 0.0  # pushing toward its goal at the stall torque
@@ -274,14 +276,14 @@ class DigitalTwin:
                     ids.append(world.joint[finger])
                     pos.append(self._opening(target))
                     vel.append(speed * self._finger_per_unit)
-                    forces.append(cfg.gripper_force)
+                    forces.append(cfg.gripper_force * effort)
                     kp.append(FOLLOW_POSITION_GAIN)
                     kd.append(FOLLOW_VELOCITY_GAIN)
             else:
                 ids.append(world.joint[name])
                 pos.append(target)
                 vel.append(speed)
-                forces.append(torque)
+                forces.append(torque * effort)
                 kp.append(FOLLOW_POSITION_GAIN)
                 kd.append(FOLLOW_VELOCITY_GAIN)
         p.setJointMotorControlArray(world.robot, ids, p.POSITION_CONTROL, targetPositions=pos,

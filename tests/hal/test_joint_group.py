@@ -96,3 +96,19 @@ def test_deadman_stops_wheels(robot):
     robot.clock.sleep(robot.base.deadman_s + 0.05)
     assert robot.base.odometry().velocities == {"m1": 0.0, "m2": 0.0}
     assert robot.counters.deadman_stops == 1
+
+
+def test_compliant_move_limits_torque_then_holds_where_it_stopped_at_full_torque(robot):
+    seen = []
+    arm = robot.arm
+    original = arm._set_effort
+    arm._set_effort = lambda fractions: (seen.append(dict(fractions)), original(fractions))
+    result = arm.move({"wrist": 1.0}, effort=0.25)
+    assert result.reached
+    assert seen == [{"wrist": 0.25}, {"wrist": 1.0}]
+    assert arm.goal["wrist"] == pytest.approx(arm.read()["wrist"])  # holds where it is, not beyond
+    with pytest.raises(CommandError, match="effort must be in"):
+        arm.move({"wrist": 0.5}, effort=0.0)
+    with pytest.raises(CommandError, match="effort must be in"):
+        arm.move({"wrist": 0.5}, effort=1.5)
+    assert len(seen) == 2  # refused before any torque changed

@@ -11,3 +11,11 @@ def test_profiles_load_and_a_network_larger_than_its_pool_is_refused(tmp_path):
     bad.write_text('extends = "quick"\n[r2]\ncentres = 500\n')
     with pytest.raises(ConfigError, match=r"r2\.centres: 500 centres need at least as many mobile"):
         load_profile(str(bad))
+
+
+def test_the_paper_profile_keeps_plain_descent_and_cg_refuses_mini_batches(tmp_path):
+    assert load_profile("paper").r1.optimizer == "gd" and load_profile("default").r1.optimizer == "cg"
+    bad = tmp_path / "bad.toml"
+    bad.write_text('extends = "quick"\n[r1]\nbatch_size = 32\n')
+    with pytest.raises(ConfigError, match="r1.*full batches"):
+        load_profile(str(bad))

@@ -138,6 +138,31 @@ def test_warm_start_is_least_squares(data):
     assert net.mae(Xt, Yt) < 0.03
 
 
+def test_conjugate_gradient_reaches_the_least_squares_fit_that_descent_approaches_slowly(data):
+    X, Y, Xt, Yt = data
+    X, Y = X[:, :2] * [1.0, 0.1], Y  # a thin slab, like the near-body toys: an ill-conditioned Gram matrix
+    best = RBFNetwork(12, 0.3, 0.1, seed=0).init(X, Y, warm_start=True)
+    optimum = np.mean((best.predict(X) - Y) ** 2)
+    cg = RBFNetwork(12, 0.3, 0.1, seed=0, optimizer="cg").init(X, Y)
+    gd = RBFNetwork(12, 0.3, 0.5, seed=0, momentum=0.9, lr_scale="lipschitz").init(X, Y)
+    mse = []
+    for _ in range(60):
+        cg.train_epoch(X, Y)
+        gd.train_epoch(X, Y)
+        mse.append(np.mean((cg.predict(X) - Y) ** 2))
+    # An exact line search never increases the quadratic loss; 60 epochs come within 2 % of its minimum.
+    assert np.all(np.diff(mse) <= 1e-12)
+    assert mse[-1] <= optimum * 1.02
+    assert np.mean((gd.predict(X) - Y) ** 2) > 1.5 * optimum
+    # Its direction is part of the state: a reloaded network continues identically.
+    loaded = RBFNetwork.from_state_dict(cg.state_dict())
+    assert loaded.train_epoch(X, Y) == cg.train_epoch(X, Y)
+    with pytest.raises(ValueError, match="full batches"):
+        cg.train_epoch(X, Y, batch_size=32)
+    with pytest.raises(ValueError, match="output layer only"):
+        RBFNetwork(12, 0.3, 0.1, seed=0, optimizer="cg", train_centres=True)
+
+
 def test_errors_are_clear(tmp_path, data):
     X, Y, _, _ = data
     with pytest.raises(RuntimeError, match="before init"):

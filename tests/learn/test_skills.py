@@ -22,26 +22,31 @@ SPECS = {
 
 
 class ScriptedArm:
-    """Moves instantly; touch force follows a script indexed by the wrist steps taken."""
+    """Moves instantly. A floor stops the wrist at ``floor_wrist`` when a move is compliant; a move at
+    full torque would press on through it (what the compliant move exists to avoid)."""
 
-    def __init__(self, q: dict[str, float], forces: list[float]):
+    def __init__(self, q: dict[str, float], floor_wrist: float | None = None, holding: bool = True):
         self.specs = SPECS
         self.q = dict(q)
-        self.forces = forces
-        self.steps = 0
+        self.floor_wrist = floor_wrist
+        self.holding = holding
         self.moves: list[dict[str, float]] = []
+        self.efforts: list[float | None] = []
 
     def read(self) -> dict[str, float]:
         return dict(self.q)
 
-    def move(self, targets, timeout=5.0):
+    def move(self, targets, timeout=5.0, effort=None):
         self.moves.append(dict(targets))
-        if "wrist" in targets and set(targets) == {"wrist"}:
-            self.steps += 1
+        self.efforts.append(effort)
         self.q.update(targets)
+        reached = True
+        if effort is not None and self.floor_wrist is not None and self.q["wrist"] > self.floor_wrist:
+            self.q["wrist"], reached = self.floor_wrist, False
+        return SimpleNamespace(reached=reached, positions=dict(self.q))
 
     def tactile(self) -> TactileReading:
-        return TactileReading(True, self.forces[min(self.steps, len(self.forces) - 1)], 0.0)
+        return TactileReading(self.holding, 10.0 if self.holding else 0.0, 0.0)
 
 
 def learner(arm: ScriptedArm, **grasp) -> SimpleNamespace:
@@ -50,25 +55,24 @@ def learner(arm: ScriptedArm, **grasp) -> SimpleNamespace:
                            clock=SimpleNamespace(sleep=lambda s: None))
 
 
-def test_lower_to_floor_ignores_a_creeping_force_and_stops_at_the_step_rise():
-    # The grip force creeps up 3 % a step as the hand turns down (in all 15 % over the resting
-    # level), then jumps when the toy meets the floor at the sixth step.
-    forces = [10.0, 10.3, 10.6, 10.9, 11.2, 11.5, 14.0, 14.5]
-    arm = ScriptedArm({"shoulder": 0.0, "elbow": 0.0, "wrist": 0.3, "gripper": 0.55}, forces)
-    assert skills.lower_to_floor(learner(arm), limit=1.9)
-    assert arm.steps == 6
-    assert arm.q["wrist"] == pytest.approx(0.3 + 6 * 0.04)
+HELD = {"shoulder": 0.0, "elbow": 0.0, "wrist": 0.3, "gripper": 0.55}
 
 
-def test_lower_to_floor_gives_up_at_the_limit_without_a_rise():
-    arm = ScriptedArm({"shoulder": 0.0, "elbow": 0.0, "wrist": 0.3, "gripper": 0.55}, [10.0])
-    assert not skills.lower_to_floor(learner(arm), limit=0.5)
-    assert arm.q["wrist"] == pytest.approx(0.5)
+def test_lower_to_floor_is_one_compliant_move_that_stops_on_the_floor():
+    arm = ScriptedArm(HELD, floor_wrist=0.92)
+    assert skills.lower_to_floor(learner(arm, floor_effort=0.1), limit=1.9)
+    assert arm.moves == [{"wrist": 1.9}] and arm.efforts == [0.1]
+    assert arm.q["wrist"] == pytest.approx(0.92)
+
+
+def test_lower_to_floor_fails_at_the_limit_or_without_the_toy():
+    assert not skills.lower_to_floor(learner(ScriptedArm(HELD, floor_wrist=None)), limit=1.9)
+    assert not skills.lower_to_floor(learner(ScriptedArm(HELD, floor_wrist=0.9, holding=False)), limit=1.9)
 
 
 def test_release_loosens_first_then_lifts_keeping_the_hand_pitch():
     put = {"shoulder": -0.3, "elbow": 0.05, "wrist": 1.0, "gripper": 0.55}
-    arm = ScriptedArm(put, [10.0])
+    arm = ScriptedArm(put)
     skills.release(learner(arm, loosen=0.06, retreat=0.3), put)
     assert arm.moves[0] == {"gripper": pytest.approx(0.61)}
     assert arm.moves[1] == {"gripper": 1.0}
@@ -79,7 +83,7 @@ def test_release_loosens_first_then_lifts_keeping_the_hand_pitch():
 
 def test_release_near_the_wrist_limit_lifts_by_what_the_wrist_can_fold():
     put = {"shoulder": 0.2, "elbow": -0.1, "wrist": 2.2, "gripper": 0.55}
-    arm = ScriptedArm(put, [10.0])
+    arm = ScriptedArm(put)
     skills.release(learner(arm, retreat=0.3), put)
     lift = arm.moves[2]
     assert lift["wrist"] == pytest.approx(2.3) and lift["elbow"] == pytest.approx(-0.2)
@@ -87,7 +91,7 @@ def test_release_near_the_wrist_limit_lifts_by_what_the_wrist_can_fold():
 
 @pytest.mark.parametrize(("pan", "parked"), [(0.3, "lower"), (-0.3, "upper")])
 def test_clear_view_parks_the_arm_on_the_side_away_from_the_toy(pan, parked):
-    arm = ScriptedArm({"shoulder": 0.0, "elbow": -0.4, "wrist": 0.3, "gripper": 1.0}, [0.0])
+    arm = ScriptedArm({"shoulder": 0.0, "elbow": -0.4, "wrist": 0.3, "gripper": 1.0})
     again = Fixation(True, np.array([pan, -0.6, 0.1]), 0.2, 1)
     L = learner(arm)
     L.eyes = SimpleNamespace(fixate=lambda: again)

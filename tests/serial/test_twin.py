@@ -82,20 +82,31 @@ def test_a_toy_in_the_gripper_blocks_the_servo_and_touch_is_its_current(robot):
     assert robot.arm.read()["gripper"] == pytest.approx(1.0, abs=0.02)
 
 
-def test_pressing_a_held_toy_on_the_floor_raises_the_touch_force(robot):
-    """What near-body learning feels for: the floor pushes the toy into the fingers, the physics'
-    squeeze rises, and so does the gripper servo's present current: the learner's own lower_to_floor
-    stops on it with the toy on the floor, not in mid-air."""
+def test_a_compliant_wrist_puts_a_held_toy_on_the_floor_through_goal_pwm(robot):
+    """What near-body learning does: the learner's own lower_to_floor folds the wrist with its
+    servo's Goal PWM cut to floor_effort of the PWM limit; the twin's wrist gives way on the floor,
+    the emulated servo stalls there, and the move ends holding with the full PWM back."""
     robot.arm.move({"shoulder": 0.0, "elbow": 0.0, "wrist": 0.3}, timeout=3.0)
     robot.playground.place_in_gripper()
     robot.clock.sleep(0.3)
     start = robot.oracle.toy_positions()[0, 2] - robot.twin.config.toy_radius
+    chassis = np.array(robot.twin.world.base_pose()[:2])
+    wrist = robot.emulator.servo(robot.calibration["wrist"].id)
+    written = []
+    store = wrist.store
+    wrist.store = lambda name, value: (written.append(value) if name == "goal_pwm" else None, store(name, value))
     learner = SimpleNamespace(body=SimpleNamespace(arm=robot.arm), robot=robot,
-                              cfg=SimpleNamespace(grasp=GraspConfig()))
-    assert lower_to_floor(learner, limit=1.9), "no rise of the touch force before the wrist limit"
-    assert robot.arm.tactile().contact
+                              cfg=SimpleNamespace(grasp=GraspConfig(floor_effort=0.1)))
+    try:
+        assert lower_to_floor(learner, limit=1.9), "the wrist reached its limit: no floor felt"
+    finally:
+        del wrist.store
+    limit = wrist.get("pwm_limit")
+    assert written == [round(0.1 * limit), limit] and wrist.get("goal_pwm") == limit
+    assert robot.arm.tactile().contact and robot.arm.read()["wrist"] < 1.8
     height = robot.oracle.toy_positions()[0, 2] - robot.twin.config.toy_radius
-    assert start > 0.05 and height < 0.015, f"stopped with the toy {height:.3f} m up (from {start:.3f} m)"
+    assert start > 0.05 and height < 0.005, f"stopped with the toy {height:.3f} m up (from {start:.3f} m)"
+    assert np.linalg.norm(np.array(robot.twin.world.base_pose()[:2]) - chassis) < 0.003
 
 
 def test_wheel_servos_drive_the_chassis(robot):

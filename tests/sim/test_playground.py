@@ -121,3 +121,25 @@ def test_place_in_gripper_puts_a_wandered_robot_back_on_its_mark(fresh):
     robot.clock.sleep(0.1)
     robot.playground.place_in_gripper()
     assert robot.oracle.base_pose()[0] == pytest.approx(0.3, abs=0.01)
+
+
+def _put_down(robot, effort):
+    """Lower a held toy onto the floor from a reaching pose; returns (stopped short of the limit,
+    how far the chassis moved in mm, the toy's height in mm)."""
+    robot.arm.move({"shoulder": 0.0, "elbow": 0.05, "wrist": 0.3})
+    robot.playground.place_in_gripper()
+    before = np.array(robot.world.base_pose()[:2])
+    result = robot.arm.move({"wrist": 1.9}, timeout=3.0, effort=effort)
+    robot.clock.sleep(0.5)
+    moved = float(np.linalg.norm(np.array(robot.world.base_pose()[:2]) - before)) * 1000
+    return not result.reached, moved, float(robot.oracle.toy_positions()[0, 2]) * 1000
+
+
+def test_a_compliant_wrist_stops_on_the_floor_where_full_torque_pushes_the_robot_away(fresh):
+    stopped, moved, height = _put_down(fresh, effort=0.1)
+    assert stopped and moved < 2.0
+    assert height == pytest.approx(1000 * fresh.world.config.toy_radius, abs=1.0)  # resting on the floor
+    assert fresh.arm.tactile().contact
+    fresh.playground.remove_toys()
+    _, pushed, _ = _put_down(fresh, effort=None)
+    assert pushed > 3 * max(moved, 1.0)
