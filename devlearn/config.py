@@ -142,6 +142,13 @@ class EvaluationConfig:
 
 
 @dataclass(frozen=True)
+class RecordingConfig:
+    # The .rrd keeps one stereo image pair in image_every (the detections every time): images are most
+    # of a recording's size (57 kB an eye a frame at 160x120) and of what recording costs.
+    image_every: int = field(default=1, metadata=bounds(ge=1))
+
+
+@dataclass(frozen=True)
 class LearnerConfig:
     profile: str
     lcas: LcasConfig = LcasConfig()
@@ -155,6 +162,7 @@ class LearnerConfig:
     grasp: GraspConfig = GraspConfig()
     mobile: MobileConfig = MobileConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
+    recording: RecordingConfig = RecordingConfig()
     # Fixed wrist angle (rad) while the wrist/gripper constraint holds.
     wrist_fixed: float = 0.3
 

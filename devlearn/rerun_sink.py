@@ -143,11 +143,13 @@ class RerunSink(Sink):
                              image if self.jpeg_quality is None else image.compress(self.jpeg_quality))
             items = dets if isinstance(dets, (list, tuple)) else [dets]
             balls = [d for d in items if d is not None and not hasattr(d, "status")]
-            tracks = [d for d in items if d is not None and getattr(d, "valid", False)]
             self.rec.log(f"camera/{eye}/ball", rr.Points2D(
                 [[d.u, d.v] for d in balls], radii=[float(d.radius) for d in balls], colors=[255, 40, 40]))
-            self.rec.log(f"camera/{eye}/track", rr.Points2D(
-                [[t.u, t.v] for t in tracks], radii=1.0, colors=[0, 220, 255]))
+            states = [d for d in items if d is not None and hasattr(d, "status")]
+            if states:  # only a tracking caller has them: the others would log an empty entity every frame
+                tracks = [t for t in states if t.valid]
+                self.rec.log(f"camera/{eye}/track", rr.Points2D(
+                    [[t.u, t.v] for t in tracks], radii=1.0, colors=[0, 220, 255]))
 
     def log_joints(self, group: str, positions: dict[str, float]) -> None:
         for name, value in positions.items():

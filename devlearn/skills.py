@@ -135,9 +135,9 @@ def park_arm(L: Learner, away_from: float = 0.0) -> None:
 
 def release(L: Learner, put_down: dict[str, float] | None = None) -> None:
     """Let go of a toy on the floor without flicking it away: loosen the grip and let the toy settle
-    (a toy squeezed into the floor springs out when the fingers open at once), open the hand, lift it
-    almost straight up (elbow up, wrist folded by as much: the hand keeps its pitch, so the fingers
-    do not sweep the toy), and park the arm away from the toy."""
+    (a squeezed toy springs out when the fingers open at once), open the hand, lift it almost straight
+    up (elbow up, wrist folded by as much: the hand keeps its pitch, so the fingers do not sweep the
+    toy), and park the arm away from the toy (raised to its home pose, then swung aside)."""
     g = L.cfg.grasp
     arm = L.body.arm
     now = arm.read()
@@ -147,7 +147,6 @@ def release(L: Learner, put_down: dict[str, float] | None = None) -> None:
     q = put_down or now
     wrist = min(arm.specs["wrist"].upper, now["wrist"] + g.retreat)
     arm.move({"elbow": now["elbow"] - (wrist - now["wrist"]), "wrist": wrist}, timeout=3.0)
-    arm.move({"elbow": arm.specs["elbow"].lower}, timeout=3.0)
     park_arm(L, q["shoulder"])
 
 

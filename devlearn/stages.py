@@ -283,10 +283,16 @@ class NearBodyStage(_ReachStage):
         L = self.L
         q = self.babble()
         wrist_start, wrist_limit = self.cfg.ranges["wrist"]
+        # Unfold first: a hand left folded down by a try that did not reach the floor curls under the
+        # chassis, and swinging it there shoves the whole robot (by up to 16 cm and 0.4 rad, measured).
+        L.body.arm.move({"wrist": wrist_start}, timeout=3.0)
         L.body.arm.move(q | {"wrist": wrist_start}, timeout=3.0)
         if not L.robot.arm.tactile().contact:
             return "dropped the toy"
         if not lower_to_floor(L, wrist_limit):
+            if L.robot.arm.tactile().contact:
+                # Held too high in the hand to reach the floor from here: the caretaker seats it anew.
+                self.grip_toy()
             return "toy did not reach the floor"
         put_down = L.robot.arm.read()
         release(L, put_down)

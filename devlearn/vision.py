@@ -9,14 +9,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import cv2
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
-from filterpy.kalman import KalmanFilter
 
 from robot_hal import JointSpec, StereoCameraModel
+
+if TYPE_CHECKING:
+    from filterpy.kalman import KalmanFilter
 
 # The resolution at which ``min_area_px`` is given; other resolutions scale it by pixel count.
 REFERENCE_RESOLUTION = (160, 120)
@@ -162,6 +163,8 @@ class RetinaTracker:
         self.kf, self.t, self.missed = None, None, 0
 
     def _start(self, det: Detection, t: float) -> None:
+        from filterpy.kalman import KalmanFilter  # 0.7 s of scipy imports: only when a track starts
+
         kf = KalmanFilter(dim_x=4, dim_z=2)
         kf.x = np.array([det.u, 0.0, det.v, 0.0])
         kf.H = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0]])
@@ -176,6 +179,8 @@ class RetinaTracker:
         if dt < 0:
             raise ValueError(f"retina tracker: time went backwards ({self.t} -> {t})")
         if dt > 0:
+            from filterpy.common import Q_discrete_white_noise
+
             self.kf.F = np.array([[1.0, dt, 0, 0], [0, 1, 0, 0], [0, 0, 1, dt], [0, 0, 0, 1]])
             self.kf.Q = Q_discrete_white_noise(dim=2, dt=dt, var=self.accel**2, block_size=2)
             self.kf.predict()

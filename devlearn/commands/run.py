@@ -50,13 +50,14 @@ def rerun_mode(rerun: list[str]) -> tuple[str, str | None]:
     raise UsageError(f"--rerun {' '.join(rerun)}: expected save, spawn, connect URL or off")
 
 
-def make_recorder(mode: str, url: str | None, path: Path) -> Sink | None:
+def make_recorder(mode: str, url: str | None, path: Path, image_every: int) -> Sink | None:
     if mode == "off":
         return None
     from ..rerun_sink import RerunSink, RerunSinkError
 
     try:
-        return RerunSink(mode, url=url) if mode == "connect" else RerunSink(mode, path=path)
+        where = {"url": url} if mode == "connect" else {"path": path}
+        return RerunSink(mode, image_every=image_every, **where)
     except RerunSinkError as e:
         raise UsageError(str(e)) from None
 
@@ -116,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     robot = create_robot(spec.backend, robot_path, seed=spec.seed, **robot_options(args))
     # A resumed run records beside the first recording instead of overwriting it.
     recording = f"recording-resumed-{time.strftime('%Y%m%d-%H%M%S')}.rrd" if args.resume else "recording.rrd"
-    recorder = make_recorder(mode, url, run_dir / recording)
+    recorder = make_recorder(mode, url, run_dir / recording, cfg.recording.image_every)
     progress = ProgressSink(console, cfg.lcas.max_epochs)
     sink = TeeSink([s for s in (progress, recorder) if s is not None])
     try:
