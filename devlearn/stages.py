@@ -290,9 +290,8 @@ class NearBodyStage(_ReachStage):
         if not L.robot.arm.tactile().contact:
             return "dropped the toy"
         if not lower_to_floor(L, wrist_limit):
-            if L.robot.arm.tactile().contact:
-                # Held too high in the hand to reach the floor from here: the caretaker seats it anew.
-                self.grip_toy()
+            # Held too high in the hand to reach the floor (or dropped): the caretaker seats it anew.
+            self.grip_toy()
             return "toy did not reach the floor"
         put_down = L.robot.arm.read()
         release(L, put_down)
