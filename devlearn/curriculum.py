@@ -61,9 +61,9 @@ class Curriculum:
 
     # -- checkpoints --------------------------------------------------------------------------------
     def _arrays(self) -> dict[str, dict[str, np.ndarray]]:
-        L = self.learner
-        arrays = {f"pool_{name}": pool.state_dict() for name, pool in L.pools.items() if len(pool)}
-        for name, net in (("R1", L.r1), ("R2", L.r2)):
+        learner = self.learner
+        arrays = {f"pool_{name}": pool.state_dict() for name, pool in learner.pools.items() if len(pool)}
+        for name, net in (("R1", learner.r1), ("R2", learner.r2)):
             if net.initialised:
                 arrays[name] = net.state_dict()
         return arrays
@@ -79,16 +79,16 @@ class Curriculum:
     def restore(self) -> int:
         """Load the checkpoint; returns the index of the first stage still to run."""
         ckpt = self.store.load(self.fingerprint)
-        L = self.learner
-        L.load_state_dict(ckpt.extra)
+        learner = self.learner
+        learner.load_state_dict(ckpt.extra)
         for name, group in ckpt.arrays.items():
             if name.startswith("pool_"):
-                L.pools[name[5:]] = SamplePool.from_state_dict(group)
+                learner.pools[name[5:]] = SamplePool.from_state_dict(group)
             elif name == "R1":
-                L.r1 = RBFNetwork.from_state_dict(group)
+                learner.r1 = RBFNetwork.from_state_dict(group)
             elif name == "R2":
-                L.r2 = RBFNetwork.from_state_dict(group)
-        self.stages = build_stages(L, self.spec.curriculum)
+                learner.r2 = RBFNetwork.from_state_dict(group)
+        self.stages = build_stages(learner, self.spec.curriculum)
         self.results = list(ckpt.results)
         return ckpt.stage + 1
 
@@ -128,16 +128,16 @@ class Curriculum:
                 "lifted_at_epoch": len(hand_eye)}
 
     def report(self, evaluation: dict, comparison: dict, wall_s: float, resumed_at: int | None) -> dict:
-        L = self.learner
+        learner = self.learner
         stages = [{"constraint": r["name"], "ability": r["ability"], "saturated": r["saturated"],
                    "epochs": r["epochs"], "samples": r["samples"], "G_final": r["final_G"], "wall_s": r["wall_s"],
                    "G": r["G"], **{key: r[key] for key in TRY_KEYS if key in r}} for r in self.results]
         nets = {}
-        for name, net, pool, n_test in (("R1", L.r1, "near_body", self.cfg.near_body.test_samples),
-                                        ("R2", L.r2, "mobile", self.cfg.mobile.test_walks)):
-            _, _, Xte, Yte = L.pools[pool].split(n_test, self.spec.seed)
+        for name, net, pool, n_test in (("R1", learner.r1, "near_body", self.cfg.near_body.test_samples),
+                                        ("R2", learner.r2, "mobile", self.cfg.mobile.test_walks)):
+            _, _, Xte, Yte = learner.pools[pool].split(n_test, self.spec.seed)
             if name == "R2":
-                Xte, Yte = L.encode_walk(Xte), L.encode_motor(Yte)
+                Xte, Yte = learner.encode_walk(Xte), learner.encode_motor(Yte)
             per_sample = np.abs(net.predict(Xte) - Yte).mean(axis=1)
             nets[name] = {"centres": net.n_centres, "width": net.width, "test_error": float(per_sample.mean()),
                           "test_samples": int(len(Xte)), "per_sample_error": per_sample.tolist()}
@@ -149,10 +149,10 @@ class Curriculum:
                 **({"devices": self.robot.diagnostics()} if hasattr(self.robot, "diagnostics") else {})}
 
     def write_outputs(self, report: dict) -> None:
-        L = self.learner
-        for name, net in (("R1", L.r1), ("R2", L.r2)):
+        learner = self.learner
+        for name, net in (("R1", learner.r1), ("R2", learner.r2)):
             net.save(self.run_dir / "networks" / f"{name}.npz")
-        for name, pool in L.pools.items():
+        for name, pool in learner.pools.items():
             if len(pool):
                 save_npz_atomic(self.run_dir / "pools" / f"{name}.npz", **pool.state_dict())
         write_figures(report, self.run_dir / "figures")

@@ -11,29 +11,29 @@ from .learner import Learner
 from .skills import park_arm, play_round, release
 
 
-def _trial(L: Learner, game: str) -> dict:
-    pg = L.robot.playground
+def _trial(learner: Learner, game: str) -> dict:
+    pg = learner.robot.playground
     pg.reset()
-    L.robot.go_home()
-    park_arm(L)
+    learner.robot.go_home()
+    park_arm(learner)
     pg.scatter(1, pg.regions["reach" if game == "simple" else "beyond_reach"])
-    L.clock.sleep(0.3)
-    attempt = play_round(L, game)
-    oracle = L.robot.oracle
-    if attempt.success and oracle is not None and not oracle.holding(L.cfg.grasp.min_lift):
+    learner.clock.sleep(0.3)
+    attempt = play_round(learner, game)
+    oracle = learner.robot.oracle
+    if attempt.success and oracle is not None and not oracle.holding(learner.cfg.grasp.min_lift):
         attempt.success = False
         attempt.reason = "touch said held, but the toy was not lifted"
-    release(L)
+    release(learner)
     return asdict(attempt)
 
 
-def evaluate(L: Learner, near_body_trials: int, mobile_trials: int, progress=None) -> dict:
+def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progress=None) -> dict:
     """Success rates over fresh placements: near-body (toys in reach) and mobile (beyond reach)."""
     results = {}
     for name, game, n in (("near_body", "simple", near_body_trials), ("mobile", "complex", mobile_trials)):
         attempts = []
         for k in range(n):
-            attempts.append(_trial(L, game))
+            attempts.append(_trial(learner, game))
             if progress is not None:
                 progress(name, k + 1, n, sum(a["success"] for a in attempts))
         successes = sum(a["success"] for a in attempts)
@@ -43,5 +43,5 @@ def evaluate(L: Learner, near_body_trials: int, mobile_trials: int, progress=Non
                 reasons[a["reason"]] = reasons.get(a["reason"], 0) + 1
         results[name] = {"trials": n, "successes": successes, "success_rate": successes / n if n else 0.0,
                          "failures": reasons}
-        L.sink.log_event(f"evaluation {name}: {successes}/{n} toys picked up")
+        learner.sink.log_event(f"evaluation {name}: {successes}/{n} toys picked up")
     return results

@@ -35,7 +35,7 @@ class Saturation:
         self.psi, self.eps, self.phi = int(psi), float(eps), float(phi)
         self._history: dict[int, float] = {}
 
-    def update(self, i: int, G: float) -> bool:  # noqa: N803 - the paper's symbol
+    def update(self, i: int, G: float) -> bool:
         """Record ``G(i)`` and return ``Sat(i)``."""
         if i < 1:
             raise ValueError(f"saturation epochs count from 1, got {i}")

@@ -96,10 +96,10 @@ class Learner:
         return m.max_steps * (m.step_forward[1] + m.step_turn)
 
     @staticmethod
-    def encode_walk(PA: np.ndarray) -> np.ndarray:  # noqa: N803
+    def encode_walk(PA: np.ndarray) -> np.ndarray:
         return (np.asarray(PA) + 1.0) / 2.0
 
-    def encode_motor(self, MA: np.ndarray) -> np.ndarray:  # noqa: N803
+    def encode_motor(self, MA: np.ndarray) -> np.ndarray:
         return (np.asarray(MA) + self.motor_span) / (2 * self.motor_span)
 
     def decode_motor(self, y: np.ndarray) -> np.ndarray:

@@ -92,7 +92,7 @@ class RBFNetwork:
     def initialised(self) -> bool:
         return self.centres is not None
 
-    def init(self, X: np.ndarray, Y: np.ndarray | None = None, n_out: int | None = None,  # noqa: N803
+    def init(self, X: np.ndarray, Y: np.ndarray | None = None, n_out: int | None = None,
              warm_start: bool = False) -> RBFNetwork:
         """Centres by K-means on ``X``; output weights small random (size from ``Y`` or ``n_out``).
 
@@ -127,7 +127,7 @@ class RBFNetwork:
         self.epochs_trained = 0
         return self
 
-    def refit_centres(self, X: np.ndarray) -> RBFNetwork:  # noqa: N803
+    def refit_centres(self, X: np.ndarray) -> RBFNetwork:
         """Move the centres to new inputs by K-means started from the present centres, keeping the
         output weights: what the network learned carries over to a re-collected sample pool."""
         from sklearn.cluster import KMeans
@@ -141,7 +141,7 @@ class RBFNetwork:
         self._adam_t = 0
         return self
 
-    def update_step_scale(self, X: np.ndarray) -> float:  # noqa: N803
+    def update_step_scale(self, X: np.ndarray) -> float:
         """Recompute the ``lr_scale="lipschitz"`` divisor for the inputs ``X`` (call it when training
         continues on a re-collected sample pool, e.g. R1 after the wrist and gripper are freed)."""
         if self.lr_scale == "lipschitz":
@@ -167,7 +167,7 @@ class RBFNetwork:
         X = _as_2d(X, "X")
         return np.exp(-self._sq_dist(X) / (2.0 * self.width**2))
 
-    def predict(self, X: np.ndarray) -> np.ndarray:  # noqa: N803
+    def predict(self, X: np.ndarray) -> np.ndarray:
         """Outputs for samples ``X`` (N, d); a single sample of shape (d,) gives shape (n_out,)."""
         self._require_init(output=True)
         x = np.asarray(X, dtype=float)
@@ -175,12 +175,12 @@ class RBFNetwork:
             return (self.features(x[None, :]) @ self.weights + self.bias)[0]
         return self.features(x) @ self.weights + self.bias
 
-    def mae(self, X: np.ndarray, Y: np.ndarray) -> float:  # noqa: N803
+    def mae(self, X: np.ndarray, Y: np.ndarray) -> float:
         """Mean absolute error over samples and outputs."""
         return float(np.mean(np.abs(self.predict(X) - _as_2d(Y, "Y"))))
 
     # ----- training -----------------------------------------------------------------------------
-    def _step(self, X: np.ndarray, Y: np.ndarray) -> None:  # noqa: N803
+    def _step(self, X: np.ndarray, Y: np.ndarray) -> None:
         d2 = self._sq_dist(X)
         phi = np.exp(-d2 / (2.0 * self.width**2))
         err = phi @ self.weights + self.bias - Y  # (B, m)
@@ -207,7 +207,7 @@ class RBFNetwork:
                 vel = self._opt[f"vel_{k}"] = self.momentum * self._opt.get(f"vel_{k}", 0.0) + g
                 self._apply(k, lr * vel)
 
-    def _cg_step(self, X: np.ndarray, Y: np.ndarray) -> None:  # noqa: N803
+    def _cg_step(self, X: np.ndarray, Y: np.ndarray) -> None:
         """One conjugate-gradient step on the output layer. The loss is quadratic in ``[w; b]``, so
         the line search along the direction is exact; the direction restarts as steepest descent
         whenever Polak-Ribiere's beta turns negative (and after :meth:`init` / :meth:`refit_centres`)."""
@@ -233,7 +233,7 @@ class RBFNetwork:
         else:
             setattr(self, name, getattr(self, name) - delta)
 
-    def train_epoch(self, X: np.ndarray, Y: np.ndarray, batch_size: int | None = None) -> float:  # noqa: N803
+    def train_epoch(self, X: np.ndarray, Y: np.ndarray, batch_size: int | None = None) -> float:
         """One epoch of gradient descent; returns the training MAE after the epoch."""
         self._require_init()
         X, Y = _as_2d(X, "X"), _as_2d(Y, "Y")
@@ -269,7 +269,7 @@ class RBFNetwork:
             )
         return err
 
-    def fit(self, X: np.ndarray, Y: np.ndarray, epochs: int, batch_size: int | None = None) -> list[float]:  # noqa: N803
+    def fit(self, X: np.ndarray, Y: np.ndarray, epochs: int, batch_size: int | None = None) -> list[float]:
         """Initialise if needed, then train ``epochs`` epochs; returns the per-epoch training MAE."""
         if not self.initialised:
             self.init(X, Y)

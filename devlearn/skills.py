@@ -12,65 +12,65 @@ from .learner import Learner
 from .perception import Fixation
 
 
-def find_toy(L: Learner, move_arm: bool = True) -> Fixation:
+def find_toy(learner: Learner, move_arm: bool = True) -> Fixation:
     """Fixate a toy: first where the eyes look, then scanning the head over the visual workspace;
     with ``move_arm`` (not while the toy is in the hand), if the arm may be hiding the toy it swings
     to its other side and the scan is repeated."""
-    look = L.eyes.look()
+    look = learner.eyes.look()
     if look.offset is not None:
-        fix = L.eyes.fixate(look)
+        fix = learner.eyes.fixate(look)
         if fix.ok:
             return fix
-    v = L.cfg.vision
+    v = learner.cfg.vision
     for attempt in range(2 if move_arm else 1):
         if attempt:
-            park_arm(L, L.robot.arm.read()["shoulder"])
+            park_arm(learner, learner.robot.arm.read()["shoulder"])
         for t in np.linspace(*v.tilt_range, 4):
             for p in np.linspace(*v.pan_range, 5):
-                L.eyes.turn(float(p), float(t))
-                look = L.eyes.look()
+                learner.eyes.turn(float(p), float(t))
+                look = learner.eyes.look()
                 if look.offset is not None:
-                    fix = L.eyes.fixate(look)
+                    fix = learner.eyes.fixate(look)
                     if fix.ok:
                         return fix
     return Fixation(False, None, float("inf"), 0)
 
 
-def in_reach(L: Learner, P_unit: np.ndarray) -> bool:  # noqa: N803
+def in_reach(learner: Learner, P_unit: np.ndarray) -> bool:
     """A toy is within reach when it looks like toys the arm has already been to."""
-    pool = L.pools["near_body"]
+    pool = learner.pools["near_body"]
     if not len(pool):
         return False
     d = np.linalg.norm(np.array(pool.inputs) - P_unit, axis=1)
-    return bool(d.min() <= L.cfg.mobile.reach_radius)
+    return bool(d.min() <= learner.cfg.mobile.reach_radius)
 
 
-def random_walk_sample(L: Learner):
+def random_walk_sample(learner: Learner):
     """One random walk of at most D steps toward a toy placed beyond reach.
 
     Returns ``(PA_n, MA_n, P_end)`` when the toy came into reach (Eqs 5-6), or None when the walk
     lost the toy or ran out of steps (the toy is then placed anew)."""
-    cfg = L.cfg.mobile
-    L.robot.playground.reset()
-    L.robot.go_home()
-    park_arm(L)
-    L.robot.playground.scatter(1, L.robot.playground.regions["beyond_reach"])
-    L.clock.sleep(0.2)
-    fix = find_toy(L)
+    cfg = learner.cfg.mobile
+    learner.robot.playground.reset()
+    learner.robot.go_home()
+    park_arm(learner)
+    learner.robot.playground.scatter(1, learner.robot.playground.regions["beyond_reach"])
+    learner.clock.sleep(0.2)
+    fix = find_toy(learner)
     if not fix.ok:
         return None
-    P1 = L.visual.normalise(fix.P)
+    P1 = learner.visual.normalise(fix.P)
     total = np.zeros(2)
     for _ in range(cfg.max_steps):
-        forward = L.rng.uniform(*cfg.step_forward)
-        step = forward + L.rng.uniform(-cfg.step_turn, cfg.step_turn, 2)
-        result = L.body.base.drive({"m1": float(step[0]), "m2": float(step[1])})
+        forward = learner.rng.uniform(*cfg.step_forward)
+        step = forward + learner.rng.uniform(-cfg.step_turn, cfg.step_turn, 2)
+        result = learner.body.base.drive({"m1": float(step[0]), "m2": float(step[1])})
         total += np.array([result.positions["m1"], result.positions["m2"]])
-        fix = L.eyes.fixate()
+        fix = learner.eyes.fixate()
         if not fix.ok:
             return None
-        P = L.visual.normalise(fix.P)
-        if in_reach(L, P):
+        P = learner.visual.normalise(fix.P)
+        if in_reach(learner, P):
             return P - P1, total.copy(), P
     return None
 
@@ -87,11 +87,11 @@ class GraspAttempt:
     reason: str = ""
 
 
-def grasp_at(L: Learner, q: dict[str, float], game: str = "simple") -> GraspAttempt:
+def grasp_at(learner: Learner, q: dict[str, float], game: str = "simple") -> GraspAttempt:
     """Open loop, as in the paper: go above the joints ``q`` with the hand open, descend, close,
     lift, and let touch say whether the toy is held."""
-    g = L.cfg.grasp
-    arm = L.body.arm
+    g = learner.cfg.grasp
+    arm = learner.body.arm
     q = dict(q, gripper=g.open_gripper)
     above = q["elbow"] + g.approach_elbow
     # Raise, swing over, point the hand down, descend: one joint group at a time, so the hand never
@@ -101,102 +101,102 @@ def grasp_at(L: Learner, q: dict[str, float], game: str = "simple") -> GraspAtte
     arm.move({"wrist": q["wrist"], "elbow": above}, timeout=3.0)
     arm.move(q, timeout=3.0)
     arm.move({"gripper": arm.specs["gripper"].lower}, timeout=2.0)  # stalls on the toy
-    touched = L.robot.arm.tactile().contact
+    touched = learner.robot.arm.tactile().contact
     arm.move({"elbow": q["elbow"] + g.lift_elbow}, timeout=3.0)
-    held = L.robot.arm.tactile().contact
+    held = learner.robot.arm.tactile().contact
     return GraspAttempt(game, held, touched, held, None, q)
 
 
-def reach_and_grasp(L: Learner, P_unit: np.ndarray, game: str = "simple") -> GraspAttempt:  # noqa: N803
+def reach_and_grasp(learner: Learner, P_unit: np.ndarray, game: str = "simple") -> GraspAttempt:
     """R1 maps the toy's visual position to arm joints; grasp there."""
-    q = L.joints.denormalise(L.r1.predict(P_unit[None, :])[0])
-    attempt = grasp_at(L, q, game)
+    q = learner.joints.denormalise(learner.r1.predict(P_unit[None, :])[0])
+    attempt = grasp_at(learner, q, game)
     attempt.P = [float(v) for v in P_unit]
     return attempt
 
 
-def lower_to_floor(L: Learner, limit: float) -> bool:
+def lower_to_floor(learner: Learner, limit: float) -> bool:
     """Fold the wrist down toward ``limit`` in one compliant move (``floor_effort`` of its torque):
     the wrist stops where the held toy meets the floor, without pressing it in or pushing the robot
     away, and holds there. The floor is felt when the wrist stopped short of the limit with the toy
     still in the hand."""
-    result = L.body.arm.move({"wrist": limit}, timeout=3.0, effort=L.cfg.grasp.floor_effort)
-    return not result.reached and L.robot.arm.tactile().contact
+    result = learner.body.arm.move({"wrist": limit}, timeout=3.0, effort=learner.cfg.grasp.floor_effort)
+    return not result.reached and learner.robot.arm.tactile().contact
 
 
-def park_arm(L: Learner, away_from: float = 0.0) -> None:
+def park_arm(learner: Learner, away_from: float = 0.0) -> None:
     """Lift the arm and swing it to the side away from ``away_from`` (a shoulder angle), so it
     does not hide toys from the eyes."""
-    arm = L.body.arm
+    arm = learner.body.arm
     arm.move({"wrist": arm.specs["wrist"].home, "elbow": arm.specs["elbow"].home}, timeout=3.0)
     shoulder = arm.specs["shoulder"]
     arm.move({"shoulder": shoulder.lower if away_from >= 0 else shoulder.upper}, timeout=3.0)
 
 
-def release(L: Learner, put_down: dict[str, float] | None = None) -> None:
+def release(learner: Learner, put_down: dict[str, float] | None = None) -> None:
     """Let go of a toy on the floor without flicking it away: loosen the grip and let the toy settle
     (a squeezed toy springs out when the fingers open at once), open the hand, lift it almost straight
     up (elbow up, wrist folded by as much: the hand keeps its pitch, so the fingers do not sweep the
     toy), and park the arm away from the toy (raised to its home pose, then swung aside)."""
-    g = L.cfg.grasp
-    arm = L.body.arm
+    g = learner.cfg.grasp
+    arm = learner.body.arm
     now = arm.read()
     arm.move({"gripper": now["gripper"] + g.loosen}, timeout=1.0)
-    L.clock.sleep(g.settle_s)
+    learner.clock.sleep(g.settle_s)
     arm.move({"gripper": g.open_gripper}, timeout=2.0)
     q = put_down or now
     wrist = min(arm.specs["wrist"].upper, now["wrist"] + g.retreat)
     arm.move({"elbow": now["elbow"] - (wrist - now["wrist"]), "wrist": wrist}, timeout=3.0)
-    park_arm(L, q["shoulder"])
+    park_arm(learner, q["shoulder"])
 
 
-def approach(L: Learner, fix: Fixation) -> tuple[Fixation, int]:
+def approach(learner: Learner, fix: Fixation) -> tuple[Fixation, int]:
     """Drive with R2 until the toy is within reach (or the iterations run out)."""
     steps = 0
-    limit = L.robot.base.specs["m1"].max_step
-    for _ in range(L.cfg.mobile.approach_iterations):
-        P = L.visual.normalise(fix.P)
-        if in_reach(L, P):
+    limit = learner.robot.base.specs["m1"].max_step
+    for _ in range(learner.cfg.mobile.approach_iterations):
+        P = learner.visual.normalise(fix.P)
+        if in_reach(learner, P):
             return fix, steps
-        PA = L.reach_goal - P
-        MA = L.decode_motor(L.r2.predict(L.encode_walk(PA)[None, :])[0])
+        PA = learner.reach_goal - P
+        MA = learner.decode_motor(learner.r2.predict(learner.encode_walk(PA)[None, :])[0])
         n = max(1, int(np.ceil(np.max(np.abs(MA)) / limit)))
         for _ in range(n):
-            L.body.base.drive({"m1": float(MA[0] / n), "m2": float(MA[1] / n)})
+            learner.body.base.drive({"m1": float(MA[0] / n), "m2": float(MA[1] / n)})
             steps += 1
-        fix = find_toy(L)
+        fix = find_toy(learner)
         if not fix.ok:
             return fix, steps
     return fix, steps
 
 
-def clear_view(L: Learner, fix: Fixation) -> Fixation:
+def clear_view(learner: Learner, fix: Fixation) -> Fixation:
     """Swing the parked arm to the side away from the toy and fixate again: an arm on the toy's side
     can hide part of it from one eye, which shifts that eye's blob and so the disparity."""
-    park_arm(L, fix.P[0])  # pan and shoulder are both positive to the left
-    return L.eyes.fixate()
+    park_arm(learner, fix.P[0])  # pan and shoulder are both positive to the left
+    return learner.eyes.fixate()
 
 
-def play_round(L: Learner, game: str) -> GraspAttempt:
+def play_round(learner: Learner, game: str) -> GraspAttempt:
     """One round of a game: find a toy, drive to it if it is out of reach, grasp it."""
-    fix = find_toy(L)
+    fix = find_toy(learner)
     if not fix.ok:
         return GraspAttempt(game, False, False, False, None, None, reason="toy not found")
     steps = 0
     if game == "complex":
-        fix, steps = approach(L, fix)
+        fix, steps = approach(learner, fix)
         if not fix.ok:
             return GraspAttempt(game, False, False, False, None, None, steps, "toy lost while approaching")
-    fix = clear_view(L, fix)
+    fix = clear_view(learner, fix)
     if not fix.ok:
         return GraspAttempt(game, False, False, False, None, None, steps, "toy lost while clearing the view")
-    P = L.visual.normalise(fix.P)
-    if not in_reach(L, P):
+    P = learner.visual.normalise(fix.P)
+    if not in_reach(learner, P):
         return GraspAttempt(game, False, False, False, [float(v) for v in P], None, steps, "toy not in reach")
-    attempt = reach_and_grasp(L, P, game)
+    attempt = reach_and_grasp(learner, P, game)
     attempt.approach_steps = steps
     if not attempt.success:
         attempt.reason = "not held after lift" if attempt.touched else "missed"
-    L.grasps.append(asdict(attempt))
-    L.sink.log_grasp(asdict(attempt))
+    learner.grasps.append(asdict(attempt))
+    learner.sink.log_grasp(asdict(attempt))
     return attempt

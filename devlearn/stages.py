@@ -28,7 +28,7 @@ class FixationStage:
     constraint: Constraint = CONSTRAINTS["visual_resolution"]
 
     def __init__(self, learner: Learner):
-        self.L = learner
+        self.learner = learner
         self.level = 0
         self.saturation: Saturation | None = None
         self.looks: list[np.ndarray] = []
@@ -42,30 +42,30 @@ class FixationStage:
         return self.total_looks
 
     def _start_level(self) -> None:
-        L = self.L
-        size = L.cfg.fixation.levels[self.level]
-        if self.level == len(L.cfg.fixation.levels) - 1:
-            L.body.lift("visual_resolution")  # the last level is the native resolution
+        learner = self.learner
+        size = learner.cfg.fixation.levels[self.level]
+        if self.level == len(learner.cfg.fixation.levels) - 1:
+            learner.body.lift("visual_resolution")  # the last level is the native resolution
         else:
-            L.body.set_resolution(tuple(size))
-        L.robot.playground.reset()
-        L.robot.go_home()
+            learner.body.set_resolution(tuple(size))
+        learner.robot.playground.reset()
+        learner.robot.go_home()
         self._place_toy()
         self.looks = []
         self.level_epoch = 0
-        lc = L.cfg.lcas
+        lc = learner.cfg.lcas
         self.saturation = Saturation(lc.psi, lc.eps, lc.phi)
-        L.sink.log_event(f"fixation: resolution level {self.level + 1}/{len(L.cfg.fixation.levels)} "
+        learner.sink.log_event(f"fixation: resolution level {self.level + 1}/{len(learner.cfg.fixation.levels)} "
                          f"({size[0]}x{size[1]})")
 
     def _place_toy(self) -> None:
         """The caretaker puts a toy where the (still fixed) eyes see it."""
-        L = self.L
+        learner = self.learner
         for _ in range(20):
-            L.robot.playground.remove_toys()
-            L.robot.playground.scatter(1, L.robot.playground.regions["reach"])
-            L.clock.sleep(0.2)
-            if L.eyes.look().both:
+            learner.robot.playground.remove_toys()
+            learner.robot.playground.scatter(1, learner.robot.playground.regions["reach"])
+            learner.clock.sleep(0.2)
+            if learner.eyes.look().both:
                 return
         raise LearningError("fixation: no toy placement in the reach region is visible from the home pose")
 
@@ -75,7 +75,7 @@ class FixationStage:
         The jitter is estimated from the looks so far, starting from an expected jitter weighted as
         ``prior_looks`` looks (a conjugate variance estimate); the position estimate's variance is
         that jitter over the number of looks."""
-        f = self.L.cfg.fixation
+        f = self.learner.cfg.fixation
         width = f.levels[self.level][0]
         z = np.array(self.looks).reshape(-1, 4)  # u_l, v_l, u_r, v_r per look
         n = len(z)
@@ -88,17 +88,17 @@ class FixationStage:
         saturate once the last level is learned; each level moves on when its own G saturates."""
         if self.saturation is None:
             self._start_level()
-        look = self.L.eyes.look()
+        look = self.learner.eyes.look()
         self.total_looks += 1
         self.level_epoch += 1
         if look.both:
             self.looks.append([look.left.u, look.left.v, look.right.u, look.right.v])
         self.level_G[self.level] = self.G()
-        last = self.level == len(self.L.cfg.fixation.levels) - 1
+        last = self.level == len(self.learner.cfg.fixation.levels) - 1
         if self.saturation.update(self.level_epoch, self.level_G[self.level]) and not last:
             self.level += 1
             self._start_level()
-        self.L.mark_time(i)
+        self.learner.mark_time(i)
         return float(np.mean(self.level_G))
 
 
@@ -106,58 +106,58 @@ class SaccadeStage:
     constraint: Constraint = CONSTRAINTS["eye_joint"]
 
     def __init__(self, learner: Learner):
-        self.L = learner
+        self.learner = learner
         self.ready = False
 
     @property
     def samples(self) -> int:
         """Eye babbles the saccade model learned from."""
-        return self.L.saccade_model.updates
+        return self.learner.saccade_model.updates
 
     def _start(self):
         """A head pose near home from which both eyes see the toy (the caretaker moves it if none)."""
-        L, cfg = self.L, self.L.cfg.saccade
-        head = L.body.head
+        learner, cfg = self.learner, self.learner.cfg.saccade
+        head = learner.body.head
         for _ in range(8):
-            pan, tilt = (s.home + L.rng.uniform(-cfg.start_spread, cfg.start_spread) for s in head.specs.values())
-            L.eyes.turn(pan, tilt)
-            look = L.eyes.look()
+            pan, tilt = (s.home + learner.rng.uniform(-cfg.start_spread, cfg.start_spread) for s in head.specs.values())
+            learner.eyes.turn(pan, tilt)
+            look = learner.eyes.look()
             if look.both:
                 return look
-        L.robot.playground.remove_toys()
-        L.robot.playground.scatter(1, L.robot.playground.regions["reach"])
-        L.clock.sleep(0.2)
+        learner.robot.playground.remove_toys()
+        learner.robot.playground.scatter(1, learner.robot.playground.regions["reach"])
+        learner.clock.sleep(0.2)
         return None
 
     def _trial(self) -> float | None:
         """Babble the eyes once (learning), then make one predicted saccade (acting); returns the
         retinal offset left after the saccade in half image widths, or None if no toy was in view."""
-        L, cfg = self.L, self.L.cfg.saccade
+        learner, cfg = self.learner, self.learner.cfg.saccade
         look = self._start()
         if look is None:
             return None
-        move = L.rng.normal(0.0, cfg.babble_std, 2)
+        move = learner.rng.normal(0.0, cfg.babble_std, 2)
         q = look.frame.head
-        L.eyes.turn(q["pan"] + move[0], q["tilt"] + move[1])
-        after = L.eyes.look()
+        learner.eyes.turn(q["pan"] + move[0], q["tilt"] + move[1])
+        after = learner.eyes.look()
         if not after.both:
             return None
         actual = np.array([after.frame.head["pan"] - q["pan"], after.frame.head["tilt"] - q["tilt"]])
-        L.saccade_model.learn(actual, look.offset, after.offset, q["tilt"])
-        result = L.eyes.saccade(after)
+        learner.saccade_model.learn(actual, look.offset, after.offset, q["tilt"])
+        result = learner.eyes.saccade(after)
         if result.offset is None:
             return 1.0
-        half_width = L.robot.head.camera_model.left.width / 2
-        return min(1.0, L.eyes.native_px(result.offset) / half_width)
+        half_width = learner.robot.head.camera_model.left.width / 2
+        return min(1.0, learner.eyes.native_px(result.offset) / half_width)
 
     def run_epoch(self, i: int) -> float:
         if not self.ready:
-            self.L.body.lift("eye_joint")
+            self.learner.body.lift("eye_joint")
             self.ready = True
-        trials = [self._trial() for _ in range(self.L.cfg.saccade.trials_per_epoch)]
+        trials = [self._trial() for _ in range(self.learner.cfg.saccade.trials_per_epoch)]
         done = [t for t in trials if t is not None]
         g = float(np.mean(done)) if done else 1.0
-        self.L.mark_time(i)
+        self.learner.mark_time(i)
         return g
 
 
@@ -167,7 +167,7 @@ class _ReachStage:
     pool_name = ""
 
     def __init__(self, learner: Learner):
-        self.L = learner
+        self.learner = learner
         self.data: tuple[np.ndarray, ...] | None = None
         self.cfg = getattr(learner.cfg, self.pool_name)
         self.outcomes: dict[str, int] = {}  # why tries gave no sample
@@ -175,7 +175,7 @@ class _ReachStage:
 
     @property
     def pool(self) -> SamplePool:
-        return self.L.pools[self.pool_name]
+        return self.learner.pools[self.pool_name]
 
     @property
     def samples(self) -> int:
@@ -184,21 +184,21 @@ class _ReachStage:
     def grip_toy(self) -> None:
         """The caretaker takes away a dropped toy; the free joints rise to their home pose; a toy is
         put in the hand."""
-        self.L.robot.playground.remove_toys()
-        arm = self.L.body.arm
+        self.learner.robot.playground.remove_toys()
+        arm = self.learner.body.arm
         arm.move({j: arm.specs[j].home for j in self.cfg.ranges}, timeout=3.0)
-        self.L.robot.playground.place_in_gripper()
+        self.learner.robot.playground.place_in_gripper()
 
     def babble(self) -> dict[str, float]:
         """A random pose of the free joints, within the arm movement range of this stage."""
-        return {j: self.L.rng.uniform(*r) for j, r in self.cfg.ranges.items()}
+        return {j: self.learner.rng.uniform(*r) for j, r in self.cfg.ranges.items()}
 
     def sample(self) -> tuple[np.ndarray, dict[str, float]] | str:
         """One (raw visual position, joints) sample, or why there is none this time."""
         raise NotImplementedError
 
     def collect(self) -> None:
-        L = self.L
+        learner = self.learner
         target = self.cfg.train_samples + self.cfg.test_samples
         self.grip_toy()
         while len(self.pool) < target:
@@ -209,15 +209,15 @@ class _ReachStage:
             result = self.sample()
             if isinstance(result, str):
                 self.outcomes[result] = self.outcomes.get(result, 0) + 1
-                if not L.robot.arm.tactile().contact:
+                if not learner.robot.arm.tactile().contact:
                     self.grip_toy()
                 continue
             P, q = result
-            self.pool.add(L.visual.normalise(P), L.joints.normalise(q))
-            L.sink.log_points(f"visual_space/{self.pool_name}", np.array(self.pool.inputs))
-            L.sink.log_scalar(f"samples/{self.pool_name}", len(self.pool))
-            L.mark_time(len(self.pool))
-        L.sink.log_event(f"{self.pool_name}: {len(self.pool)} samples from {self.tries} tries; "
+            self.pool.add(learner.visual.normalise(P), learner.joints.normalise(q))
+            learner.sink.log_points(f"visual_space/{self.pool_name}", np.array(self.pool.inputs))
+            learner.sink.log_scalar(f"samples/{self.pool_name}", len(self.pool))
+            learner.mark_time(len(self.pool))
+        learner.sink.log_event(f"{self.pool_name}: {len(self.pool)} samples from {self.tries} tries; "
                          f"misses: {self.outcomes or 'none'}")
 
     def prepare(self) -> None:
@@ -227,12 +227,12 @@ class _ReachStage:
         if self.data is None:
             self.prepare()
             self.collect()
-            self.data = self.pool.split(self.cfg.test_samples, self.L.seed)
+            self.data = self.pool.split(self.cfg.test_samples, self.learner.seed)
             self.init_network(self.data[0])
         Xtr, Ytr, Xte, Yte = self.data
-        self.L.r1.train_epoch(Xtr, Ytr, batch_size=self.L.cfg.r1.batch_size or None)
-        g = self.L.r1.mae(Xte, Yte)
-        self.L.sink.log_scalar(f"networks/R1/{self.pool_name}_test_error", g)
+        self.learner.r1.train_epoch(Xtr, Ytr, batch_size=self.learner.cfg.r1.batch_size or None)
+        g = self.learner.r1.mae(Xte, Yte)
+        self.learner.sink.log_scalar(f"networks/R1/{self.pool_name}_test_error", g)
         return g
 
     def init_network(self, X: np.ndarray) -> None:
@@ -246,23 +246,23 @@ class HandEyeStage(_ReachStage):
     pool_name = "hand_eye"
 
     def prepare(self) -> None:
-        L = self.L
-        L.body.lift("shoulder_elbow")
+        learner = self.learner
+        learner.body.lift("shoulder_elbow")
         # The constraint layer holds the wrist at its fixed angle while it is locked.
-        L.robot.arm.move({"wrist": L.cfg.wrist_fixed}, timeout=3.0)
+        learner.robot.arm.move({"wrist": learner.cfg.wrist_fixed}, timeout=3.0)
 
     def sample(self):
-        L = self.L
-        L.body.arm.move(self.babble(), timeout=3.0)
-        if not L.robot.arm.tactile().contact:
+        learner = self.learner
+        learner.body.arm.move(self.babble(), timeout=3.0)
+        if not learner.robot.arm.tactile().contact:
             return "dropped the toy"
-        fix = find_toy(L, move_arm=False)  # the toy is in the hand
+        fix = find_toy(learner, move_arm=False)  # the toy is in the hand
         if not fix.ok:
             return "could not fixate"
-        return fix.P, L.robot.arm.read()
+        return fix.P, learner.robot.arm.read()
 
     def init_network(self, X: np.ndarray) -> None:
-        self.L.r1.init(X, n_out=4)
+        self.learner.r1.init(X, n_out=4)
 
 
 class NearBodyStage(_ReachStage):
@@ -277,35 +277,35 @@ class NearBodyStage(_ReachStage):
     pool_name = "near_body"
 
     def prepare(self) -> None:
-        self.L.body.lift("wrist_gripper")
+        self.learner.body.lift("wrist_gripper")
 
     def sample(self):
-        L = self.L
+        learner = self.learner
         q = self.babble()
         wrist_start, wrist_limit = self.cfg.ranges["wrist"]
         # Unfold first: a hand left folded down by a try that did not reach the floor curls under the
         # chassis, and swinging it there shoves the whole robot (by up to 16 cm and 0.4 rad, measured).
-        L.body.arm.move({"wrist": wrist_start}, timeout=3.0)
-        L.body.arm.move(q | {"wrist": wrist_start}, timeout=3.0)
-        if not L.robot.arm.tactile().contact:
+        learner.body.arm.move({"wrist": wrist_start}, timeout=3.0)
+        learner.body.arm.move(q | {"wrist": wrist_start}, timeout=3.0)
+        if not learner.robot.arm.tactile().contact:
             return "dropped the toy"
-        if not lower_to_floor(L, wrist_limit):
+        if not lower_to_floor(learner, wrist_limit):
             # Held too high in the hand to reach the floor (or dropped): the caretaker seats it anew.
             self.grip_toy()
             return "toy did not reach the floor"
-        put_down = L.robot.arm.read()
-        release(L, put_down)
-        fix = find_toy(L)
+        put_down = learner.robot.arm.read()
+        release(learner, put_down)
+        fix = find_toy(learner)
         if not fix.ok:
             return "could not fixate"
-        attempt = grasp_at(L, put_down)
+        attempt = grasp_at(learner, put_down)
         if not attempt.success:
             return "pick-up failed"
-        return fix.P, L.robot.arm.read() | {n: put_down[n] for n in ("shoulder", "elbow", "wrist")}
+        return fix.P, learner.robot.arm.read() | {n: put_down[n] for n in ("shoulder", "elbow", "wrist")}
 
     def init_network(self, X: np.ndarray) -> None:
         # Keep what hand-eye learned: the centres move to the new samples, the weights stay.
-        r1 = self.L.r1
+        r1 = self.learner.r1
         if r1.initialised:
             r1.refit_centres(X)
         else:
@@ -316,18 +316,18 @@ class MobileStage:
     constraint: Constraint = CONSTRAINTS["wheel"]
 
     def __init__(self, learner: Learner):
-        self.L = learner
+        self.learner = learner
         self.data = None
         self.tries = 0  # walks started
 
     @property
     def samples(self) -> int:
         """Random walks that brought a toy into reach."""
-        return len(self.L.pools["mobile"])
+        return len(self.learner.pools["mobile"])
 
     def collect(self) -> None:
-        L, cfg = self.L, self.L.cfg.mobile
-        pool = L.pools["mobile"]
+        learner, cfg = self.learner, self.learner.cfg.mobile
+        pool = learner.pools["mobile"]
         target = cfg.train_walks + cfg.test_walks
         ends = []
         while len(pool) < target:
@@ -335,29 +335,30 @@ class MobileStage:
             if self.tries > 10 * target:
                 raise LearningError(f"mobile: only {len(pool)} of {target} walks reached a toy in "
                                    f"{self.tries - 1} tries")
-            sample = random_walk_sample(L)
+            sample = random_walk_sample(learner)
             if sample is None:
                 continue
             PA, MA, P_end = sample
             pool.add(PA, MA)
             ends.append(P_end)
-            L.mark_time(len(pool))
-        L.reach_goal = np.mean(ends, axis=0)
-        L.sink.log_event(f"mobile: {len(pool)} walks reached a toy out of {self.tries} started")
+            learner.mark_time(len(pool))
+        learner.reach_goal = np.mean(ends, axis=0)
+        learner.sink.log_event(f"mobile: {len(pool)} walks reached a toy out of {self.tries} started")
 
     def run_epoch(self, i: int) -> float:
-        L = self.L
+        learner = self.learner
         if self.data is None:
-            L.body.lift("wheel")
-            L.sink.log_event("game switched: simple -> complex (toys beyond reach, wheels free)")
+            learner.body.lift("wheel")
+            learner.sink.log_event("game switched: simple -> complex (toys beyond reach, wheels free)")
             self.collect()
-            Xtr, Ytr, Xte, Yte = L.pools["mobile"].split(L.cfg.mobile.test_walks, L.seed)
-            self.data = (L.encode_walk(Xtr), L.encode_motor(Ytr), L.encode_walk(Xte), L.encode_motor(Yte))
-            L.r2.init(self.data[0], n_out=2)
+            Xtr, Ytr, Xte, Yte = learner.pools["mobile"].split(learner.cfg.mobile.test_walks, learner.seed)
+            self.data = (learner.encode_walk(Xtr), learner.encode_motor(Ytr),
+                         learner.encode_walk(Xte), learner.encode_motor(Yte))
+            learner.r2.init(self.data[0], n_out=2)
         Xtr, Ytr, Xte, Yte = self.data
-        L.r2.train_epoch(Xtr, Ytr, batch_size=L.cfg.r2.batch_size or None)
-        g = L.r2.mae(Xte, Yte)
-        L.sink.log_scalar("networks/R2/test_error", g)
+        learner.r2.train_epoch(Xtr, Ytr, batch_size=learner.cfg.r2.batch_size or None)
+        g = learner.r2.mae(Xte, Yte)
+        learner.sink.log_scalar("networks/R2/test_error", g)
         return g
 
 
@@ -370,10 +371,10 @@ class LiftedWithNext:
     samples = 0
 
     def __init__(self, learner: Learner):
-        self.L = learner
+        self.learner = learner
 
     def lift(self) -> None:
-        self.L.body.lift(self.constraint.name)
+        self.learner.body.lift(self.constraint.name)
 
     def run_epoch(self, i: int) -> float:
         raise AssertionError("a stage lifted with the next one has no epochs")

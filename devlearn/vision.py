@@ -301,7 +301,7 @@ class VisualSpace:
     def _span(self) -> np.ndarray:
         return np.array([self.pan_range[1], self.tilt_range[1], self.disparity_range[1]]) - self._lo
 
-    def normalise(self, P: np.ndarray, clip: bool = False) -> np.ndarray:  # noqa: N803
+    def normalise(self, P: np.ndarray, clip: bool = False) -> np.ndarray:
         """``P`` (3,) or (N, 3) to the unit cube; ``clip`` bounds values outside the ranges."""
         out = (np.asarray(P, dtype=float) - self._lo) / self._span
         return np.clip(out, 0.0, 1.0) if clip else out
@@ -309,7 +309,7 @@ class VisualSpace:
     def denormalise(self, unit: np.ndarray) -> np.ndarray:
         return self._lo + np.asarray(unit, dtype=float) * self._span
 
-    def contains(self, P: np.ndarray) -> bool:  # noqa: N803
+    def contains(self, P: np.ndarray) -> bool:
         n = self.normalise(P)
         return bool(np.all((n >= 0) & (n <= 1)))
 

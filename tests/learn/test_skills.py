@@ -93,7 +93,7 @@ def test_release_near_the_wrist_limit_lifts_by_what_the_wrist_can_fold():
 def test_clear_view_parks_the_arm_on_the_side_away_from_the_toy(pan, parked):
     arm = ScriptedArm({"shoulder": 0.0, "elbow": -0.4, "wrist": 0.3, "gripper": 1.0})
     again = Fixation(True, np.array([pan, -0.6, 0.1]), 0.2, 1)
-    L = learner(arm)
-    L.eyes = SimpleNamespace(fixate=lambda: again)
-    assert skills.clear_view(L, Fixation(True, np.array([pan, -0.6, 0.1]), 0.2, 1)) is again
+    robot_learner = learner(arm)
+    robot_learner.eyes = SimpleNamespace(fixate=lambda: again)
+    assert skills.clear_view(robot_learner, Fixation(True, np.array([pan, -0.6, 0.1]), 0.2, 1)) is again
     assert arm.q["shoulder"] == getattr(SPECS["shoulder"], parked)
