@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from devlearn_config import shipped
 
 from robot_hal import (
     Arm,
@@ -23,7 +24,7 @@ from robot_hal import (
     configfile,
 )
 
-DEFAULT_CONFIG = Path(__file__).resolve().parents[1] / "config" / "sim.toml"
+DEFAULT_CONFIG = shipped("sim.toml")
 
 
 class _SlewingClock(ManualClock):

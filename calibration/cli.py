@@ -14,6 +14,8 @@ import re
 import time
 from pathlib import Path
 
+from devlearn_config import shipped
+
 from robot_hal import CameraModel, ConfigError
 
 DEFAULT_OUT = Path("config/stereo")
@@ -192,7 +194,7 @@ def run_export_sim(args: argparse.Namespace) -> int:
     from .camera_info import save_stereo_model
 
     # Only the [robot] table is needed: the sim cameras are the description's ideal pinholes.
-    path = args.config if args.config is not None else Path(__file__).resolve().parents[1] / "config" / "sim.toml"
+    path = args.config if args.config is not None else shipped("sim.toml")
     description = load(RobotDescription, Path(path), section="robot")
     model = description.camera.model()
     for written in save_stereo_model(args.out, model, args.name):

@@ -12,10 +12,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from devlearn_config import shipped
+
 from robot_hal import ConfigError, configfile
 from robot_hal.configfile import bounds
 
-PROFILES_DIR = Path(__file__).resolve().parents[1] / "config" / "profiles"
+PROFILES_DIR = shipped("profiles")
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,11 @@ import sys
 import threading
 from pathlib import Path
 
+from devlearn_config import shipped
+
 
 def main(argv: list[str] | None = None) -> int:
-    default = Path(__file__).resolve().parents[2] / "config" / "emulated.toml"
+    default = shipped("emulated.toml")
     parser = argparse.ArgumentParser(
         prog="python -m backends.dxl_emulator", description=__doc__.splitlines()[0]
     )

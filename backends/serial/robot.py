@@ -11,6 +11,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from devlearn_config import shipped
+
 from robot_hal import (
     ARM_JOINTS,
     HEAD_JOINTS,
@@ -40,8 +42,7 @@ from .rectify import rectifying_source
 
 log = logging.getLogger("backends.serial")
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
-DEFAULT_CONFIG = CONFIG_DIR / "emulated.toml"
+DEFAULT_CONFIG = shipped("emulated.toml")
 POSITION_JOINTS = HEAD_JOINTS + ARM_JOINTS
 
 

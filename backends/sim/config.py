@@ -10,11 +10,13 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from devlearn_config import shipped
+
 from robot_hal import ConfigError, RobotDescription
 from robot_hal.configfile import bounds, build, load, read_toml
 
 PACKAGE_DIR = Path(__file__).resolve().parent
-DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "sim.toml"
+DEFAULT_CONFIG = shipped("sim.toml")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,1 @@
+"""Learner profiles: quick, default, paper."""
