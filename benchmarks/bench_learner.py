@@ -8,7 +8,7 @@ Prints per seed and as mean +- std: hand-eye error at epoch 100 (or its last epo
 test error on the run's own held-out samples and on 512 samples it never saw (from the near-body pool
 the next seed's run collected: the same distribution, other toys), whether each stage saturated, the
 evaluation success rates and the run's wall time, beside the targets of the learner issue; writes the
-same as ``summary-PROFILE.json``.
+same as ``summary-PROFILE.json`` and publishes the table to docs/results/learner-PROFILE.md.
 """
 
 from __future__ import annotations
@@ -22,7 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from devlearn.rbf import RBFNetwork
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.results import publish, table  # noqa: E402
+from devlearn.rbf import RBFNetwork  # noqa: E402
 
 CROSS_SAMPLES = 512
 TARGETS = {"hand_eye_at_100": ("<", 0.05), "near_body_error_512": ("<=", 0.03), "near_body_success": (">=", 0.95),
@@ -85,25 +88,29 @@ def main() -> int:
     keys = ("hand_eye_at_100", "near_body_error", "near_body_error_512", "near_body_success", "mobile_success",
             "wall_s")
     keys = tuple(k for k in keys if all(k in r for r in rows.values()))
-    print(f"{'seed':>4} " + " ".join(f"{k:>18}" for k in keys) + "  unsaturated")
-    for seed, r in rows.items():
-        print(f"{seed:>4} " + " ".join(f"{r[k]:>18.4f}" for k in keys) + "  " + (",".join(r["unsaturated"]) or "-"))
     summary = {}
     for k in keys:
         v = np.array([r[k] for r in rows.values()])
         summary[k] = {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0}
-    print(f"{'mean':>4} " + " ".join(f"{summary[k]['mean']:>18.4f}" for k in keys))
-    print(f"{'std':>4} " + " ".join(f"{summary[k]['std']:>18.4f}" for k in keys))
+    lines = [(seed, *(f"{r[k]:.4f}" for k in keys), ", ".join(r["unsaturated"]) or "-") for seed, r in rows.items()]
+    lines.append(("mean +- std", *(f"{summary[k]['mean']:.4f} +- {summary[k]['std']:.4f}" for k in keys), ""))
+    verdicts = []
     for k, (op, target) in TARGETS.items():
-        if k not in summary:
-            continue
-        m = summary[k]["mean"]
-        met = m < target if op == "<" else m <= target if op == "<=" else m >= target
-        print(f"target {k} {op} {target}: mean {m:.4f} -> {'met' if met else 'NOT met'}")
+        if k in summary:
+            m = summary[k]["mean"]
+            met = m < target if op == "<" else m <= target if op == "<=" else m >= target
+            verdicts.append((k, f"{op} {target}", f"{m:.4f}", "met" if met else "NOT met"))
     if args.profile in WALL_TARGET_S:
         m = summary["wall_s"]["mean"]
-        print(f"target wall_s <= {WALL_TARGET_S[args.profile]:.0f}: mean {m:.0f} -> "
-              f"{'met' if m <= WALL_TARGET_S[args.profile] else 'NOT met'} (runs {args.jobs} at a time)")
+        verdicts.append(("wall_s", f"<= {WALL_TARGET_S[args.profile]:.0f}", f"{m:.0f}",
+                         "met" if m <= WALL_TARGET_S[args.profile] else "NOT met"))
+    body = "\n\n".join([
+        f"`{args.profile}` profile, seeds {', '.join(map(str, args.seeds))}, {args.jobs} runs at a time, "
+        "`--rerun off`. near_body_error_512: each run's R1 on 512 samples of the next seed's near-body pool.",
+        table(("seed", *keys, "unsaturated"), lines),
+        table(("target", "rule", "mean", "verdict"), verdicts)])
+    print(body)
+    publish(f"learner-{args.profile}", f"The learner over seeds, `{args.profile}` profile", body)
     (args.out / f"summary-{args.profile}.json").write_text(json.dumps({"seeds": rows, "summary": summary}, indent=1))
     return 0
 

@@ -1,20 +1,26 @@
 """RBF accuracy vs epochs on a smooth synthetic 3-D -> 4-D map (not a test; run as a script).
 
-    PYTHONPATH=$PWD /work/venv/bin/python tests/learn/bench_rbf.py [--map smooth|wavy]
+    python benchmarks/bench_rbf.py [--map smooth|wavy]
 
 Prints, per setting, the held-out MAE after 100 and 500 epochs and the first epoch below 0.05,
-for two seeds. 2,200 training and 512 test samples, as in the paper's hand-eye experiment.
+for two seeds, and publishes the table to docs/results/rbf-<map>.md. 2,200 training and 512 test
+samples, as in the paper's hand-eye experiment.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from devlearn.rbf import RBFNetwork
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.results import publish, table  # noqa: E402
+from devlearn.rbf import RBFNetwork  # noqa: E402
 
 
 def smooth_map(X: np.ndarray) -> np.ndarray:
@@ -67,11 +73,14 @@ SETTINGS: list[tuple[str, dict, int | None]] = [
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", choices=sorted(MAPS), default="smooth")
-    f = MAPS[parser.parse_args().map]
+    which = parser.parse_args().map
+    f = MAPS[which]
     rng = np.random.default_rng(0)
     X, Xt = rng.random((2200, 3)), rng.random((512, 3))
     Y, Yt = f(X), f(Xt)
-    print(f"constant-predictor test MAE {np.abs(Yt - Y.mean(0)).mean():.4f}")
+    constant = np.abs(Yt - Y.mean(0)).mean()
+    print(f"constant-predictor test MAE {constant:.4f}")
+    rows = []
     for name, kw, batch in SETTINGS:
         for seed in (0, 1):
             t0 = time.perf_counter()
@@ -84,12 +93,21 @@ def main() -> None:
                     at[ep] = m
                 if first is None and m < 0.05:
                     first = ep
+            seconds = time.perf_counter() - t0
             print(f"{name:46s} seed {seed}: MAE@100 {at[100]:.4f}  MAE@500 {at[500]:.4f}  "
-                  f"first<0.05 {first}  ({time.perf_counter() - t0:.1f} s)", flush=True)
+                  f"first<0.05 {first}  ({seconds:.1f} s)", flush=True)
+            rows.append((name, seed, f"{at[100]:.4f}", f"{at[500]:.4f}", first or "-", f"{seconds:.1f}"))
+    floors = []
     for k, w in [(6, math.sqrt(5)), (40, 0.3), (64, 0.2), (100, 0.15)]:
         net = RBFNetwork(k, w, 0.1, 0).init(X, Y, warm_start=True)
-        print(f"K={k} w={w:.3g} least-squares output layer (floor for these centres): "
-              f"MAE {net.mae(Xt, Yt):.4f}")
+        floors.append((k, f"{w:.3g}", f"{net.mae(Xt, Yt):.4f}"))
+        print(f"K={k} w={w:.3g} least-squares output layer (floor for these centres): MAE {floors[-1][2]}")
+    body = "\n\n".join([
+        f"{which} map, 2,200 training and 512 held-out samples; predicting the mean output gives {constant:.4f}.",
+        table(("setting", "seed", "MAE @100", "MAE @500", "first epoch < 0.05", "wall s"), rows),
+        "Least-squares output layer on the same centres (the floor training can reach):",
+        table(("centres", "width", "MAE"), floors)])
+    publish(f"rbf-{which}", f"RBF accuracy against epochs ({which} synthetic map)", body)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Speed of the PyBullet backend through the HAL, next to raw PyBullet doing the same work.
 
-Run: python benchmarks/bench_sim.py [--seconds S]   (not a test; prints one table)
+Run: python benchmarks/bench_sim.py [--seconds S]   (not a test; prints its table and publishes it
+to docs/results/sim-speed.md)
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from backends.sim import SimRobot  # noqa: E402
 from backends.sim.cameras import LIGHT_DIRECTION  # noqa: E402
+from benchmarks.results import publish, table  # noqa: E402
 
 
 def rate(fn, seconds: float) -> float:
@@ -160,13 +162,12 @@ def main() -> None:
     rows.append(("babbling sample, simulated s", f"{np.mean(sample_sim):.3f}", "", ""))
     robot.close()
 
-    width = max(len(r[0]) for r in rows)
-    print(f"{'measure':<{width}}  {'HAL':>12}  {'raw':>12}  {'HAL/raw':>8}")
-    for name, hal, raw, ratio in rows:
-        print(f"{name:<{width}}  {hal:>12}  {raw:>12}  {ratio:>8}")
-    print("HAL/raw divides rates for rates (1.00 = no overhead, higher is better) and times for times")
-    print(f"(1.00 = no overhead, lower is better). Ball still held after 30 babbling moves: {held}")
-
+    note = ("HAL/raw divides rates for rates (1.00 = no overhead, higher is better) and times for times "
+            f"(1.00 = no overhead, lower is better). Ball still held after 30 babbling moves: {held}. "
+            f"{t:g} s of wall time per measurement, HAL and raw calls interleaved.")
+    body = table(("measure", "HAL", "raw PyBullet", "HAL/raw"), rows)
+    print(body + "\n" + note)
+    publish("sim-speed", "Simulation speed through the HAL", body + "\n\n" + note)
 
 if __name__ == "__main__":
     main()
