@@ -54,6 +54,22 @@ class _Device:
         self.counters = counters
 
 
+def _clamp(values: Mapping[str, float], bounds: Mapping[str, tuple[float, float]],
+           reason: Literal["limit", "max_step"], requested: Mapping[str, float] | None = None,
+           ) -> tuple[dict[str, float], list[Clamp]]:
+    """Each value bounded to its ``(low, high)``, and a :class:`Clamp` for every one that changed
+    (``requested``: what the caller first asked for, when ``values`` were already clamped once).
+    The one clamp of the HAL: every command's limit and step checks go through it."""
+    out, clamps = {}, []
+    for name, want in values.items():
+        low, high = bounds[name]
+        value = min(max(float(want), low), high)
+        if value != want:
+            clamps.append(Clamp(name, float((requested or values)[name]), value, reason))
+        out[name] = value
+    return out, clamps
+
+
 def _check_finite(group: str, targets: Mapping[str, float], specs: Mapping[str, JointSpec]) -> None:
     for name, value in targets.items():
         if name not in specs:
@@ -66,6 +82,9 @@ class JointGroup(_Device, ABC):
     """Position-controlled joints (the head's pan/tilt, the arm's four joints)."""
 
     group = "joints"
+    # How often the HAL's own loops (``grasp_reflex``) send a step (s); a backend whose control loop
+    # runs at another rate sets its own.
+    control_period: float = 0.02
 
     def __init__(self, specs: Sequence[JointSpec], clock: Clock, lifecycle: Lifecycle, counters: SafetyCounters):
         super().__init__(clock, lifecycle, counters)
@@ -89,6 +108,15 @@ class JointGroup(_Device, ABC):
         keeping its goal: what ``move(effort=...)`` needs."""
         raise CommandError(f"{self.group}: this backend cannot limit joint torque (compliant moves)")
 
+    # -- limits ------------------------------------------------------------------------------------
+    def _limits(self) -> dict[str, tuple[float, float]]:
+        return {n: (s.lower, s.upper) for n, s in self.specs.items()}
+
+    def _count(self, clamps: list[Clamp]) -> None:
+        if clamps:
+            self.counters.count_clamps(tuple(clamps))
+            log.debug("%s: clamped %s", self.group, clamps)
+
     # -- public API -------------------------------------------------------------------------------
     def read(self) -> dict[str, float]:
         self.lifecycle.require_connected(f"{self.group}.read")
@@ -100,21 +128,11 @@ class JointGroup(_Device, ABC):
         self.lifecycle.require_enabled(f"{self.group}.command")
         _check_finite(self.group, targets, self.specs)
         present = self._read_positions()
-        sent, clamps = {}, []
-        for name, want in targets.items():
-            spec = self.specs[name]
-            value = min(max(float(want), spec.lower), spec.upper)
-            if value != want:
-                clamps.append(Clamp(name, float(want), value, "limit"))
-            step = value - present[name]
-            if abs(step) > spec.max_step:
-                stepped = present[name] + math.copysign(spec.max_step, step)
-                clamps.append(Clamp(name, float(want), stepped, "max_step"))
-                value = stepped
-            sent[name] = value
-        if clamps:
-            self.counters.count_clamps(tuple(clamps))
-            log.debug("%s: clamped %s", self.group, clamps)
+        limited, clamps = _clamp(targets, self._limits(), "limit")
+        steps = {n: (present[n] - self.specs[n].max_step, present[n] + self.specs[n].max_step) for n in limited}
+        sent, stepped = _clamp(limited, steps, "max_step", requested=targets)
+        clamps += stepped
+        self._count(clamps)
         if sent:
             self._write_goals(sent)
         return CommandResult({k: float(v) for k, v in targets.items()}, sent, tuple(clamps))
@@ -145,31 +163,28 @@ class JointGroup(_Device, ABC):
         try:
             return self._move(targets, timeout, tolerance, period, stall_s, stall_rad)
         finally:
-            # Hold first: at full torque the old goal would push on through the obstacle.
+            # Hold first: at full torque the old goal would push on through the obstacle. Where the
+            # joints stopped is a goal like any other, so it is limit-checked too.
             present = self._read_positions()
-            self._write_goals({n: present[n] for n in names})
+            held, clamps = _clamp({n: present[n] for n in names}, self._limits(), "limit")
+            self._count(clamps)
+            self._write_goals(held)
             self._set_effort({n: 1.0 for n in names})
 
     def _move(self, targets: Mapping[str, float], timeout: float, tolerance: float, period: float,
               stall_s: float, stall_rad: float) -> MoveResult:
-        goal, clamps = {}, []
-        for name, want in targets.items():
-            spec = self.specs[name]
-            goal[name] = min(max(float(want), spec.lower), spec.upper)
-            if goal[name] != want:
-                clamps.append(Clamp(name, float(want), goal[name], "limit"))
-        if clamps:
-            self.counters.count_clamps(tuple(clamps))
+        goal, clamps = _clamp(targets, self._limits(), "limit")
+        self._count(clamps)
         start = self.clock.now()
         last_change = start
         positions = self._read_positions()
         previous = dict(positions)
         while True:
+            # Waypoints of at most max_step: a long move is split, not clamped (nothing to report).
             waypoint = {}
             for name, g in goal.items():
-                step = g - positions[name]
                 limit = self.specs[name].max_step
-                waypoint[name] = positions[name] + max(-limit, min(limit, step))
+                waypoint[name] = positions[name] + max(-limit, min(limit, g - positions[name]))
             self._write_goals(waypoint)
             self.clock.sleep(period)
             positions = self._read_positions()
@@ -225,13 +240,31 @@ class Arm(JointGroup):
         self.lifecycle.require_connected("arm.tactile")
         return self._tactile()
 
+    def grasp_reflex(self, timeout: float = 2.0, settle: float = 0.0) -> TactileReading:
+        """The infant's grasp reflex, for a caretaker who puts a toy between the open fingers: close
+        the gripper toward its lower limit, one step (of at most ``max_step``) per control period,
+        until touch feels contact or ``timeout`` (s) ran out; then wait ``settle`` s (the squeeze
+        builds up) and return what touch says then. Every step is an ordinary ``command``: limited,
+        stepped and counted."""
+        self.lifecycle.require_enabled("arm.grasp_reflex")
+        spec = self.specs["gripper"]
+        deadline = self.clock.now() + timeout
+        while True:
+            present = self._read_positions()["gripper"]
+            self.command({"gripper": max(spec.lower, present - spec.max_step)})
+            if self._tactile().contact or self.clock.now() >= deadline:
+                break
+            self.clock.sleep(self.control_period)
+        self.clock.sleep(settle)
+        return self._tactile()
+
 
 class WheelBase(_Device, ABC):
     """Two driven wheels ``m1`` (left), ``m2`` (right), velocity-controlled.
 
     Wheel specs: ``lower``/``upper`` bound the velocity (rad/s), ``max_step`` one ``drive`` increment
     (rad of wheel rotation), ``max_velocity`` the speed ``drive`` uses. A deadman stops the wheels
-    when no velocity command came for ``deadman_s``; backends call ``_service()`` every control step.
+    when no velocity command came for ``deadman_s``; backends call ``service()`` every control step.
     """
 
     group = "base"
@@ -263,14 +296,8 @@ class WheelBase(_Device, ABC):
     def set_velocity(self, velocities: Mapping[str, float]) -> CommandResult:
         self.lifecycle.require_enabled("base.set_velocity")
         _check_finite(self.group, velocities, self.specs)
-        sent, clamps = {}, []
-        for name in self.names:
-            want = float(velocities.get(name, 0.0))
-            spec = self.specs[name]
-            value = min(max(want, spec.lower), spec.upper)
-            if value != want:
-                clamps.append(Clamp(name, want, value, "limit"))
-            sent[name] = value
+        wanted = {n: float(velocities.get(n, 0.0)) for n in self.names}
+        sent, clamps = _clamp(wanted, {n: (s.lower, s.upper) for n, s in self.specs.items()}, "limit")
         if clamps:
             self.counters.count_clamps(tuple(clamps))
         self._write_velocities(sent)
@@ -294,13 +321,8 @@ class WheelBase(_Device, ABC):
         """
         self.lifecycle.require_enabled("base.drive")
         _check_finite(self.group, increments, self.specs)
-        goal, clamps = {}, []
-        for name in self.names:
-            want = float(increments.get(name, 0.0))
-            limit = self.specs[name].max_step
-            goal[name] = max(-limit, min(limit, want))
-            if goal[name] != want:
-                clamps.append(Clamp(name, want, goal[name], "max_step"))
+        wanted = {n: float(increments.get(n, 0.0)) for n in self.names}
+        goal, clamps = _clamp(wanted, {n: (-s.max_step, s.max_step) for n, s in self.specs.items()}, "max_step")
         if clamps:
             self.counters.count_clamps(tuple(clamps))
         start_odo = self._read_odometry().positions
@@ -328,8 +350,14 @@ class WheelBase(_Device, ABC):
         result = CommandResult({k: float(v) for k, v in increments.items()}, goal, tuple(clamps))
         return MoveResult(result, done, reached, self.clock.now() - start)
 
+    def service(self) -> None:
+        """Run the deadman check now: a backend's control loop calls this every control step (the
+        simulated clock every control period, the serial driver on every bus read)."""
+        self._service()
+
     def _service(self) -> None:
-        """Deadman: stop the wheels when velocity commands stopped arriving."""
+        """Deadman: stop the wheels when velocity commands stopped arriving. A backend may extend it
+        (calling ``super()._service()``); callers use :meth:`service`."""
         if self._moving and self._last_command is not None and \
                 self.clock.now() - self._last_command > self.deadman_s:
             self.stop()

@@ -6,7 +6,7 @@ the gripper is one HAL joint driving both prismatic fingers; the front wheels ar
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -51,7 +51,7 @@ class SimClock:
             self.world.step(chunk)
             n -= chunk
             if self.world.steps % self._period_steps == 0 and self.base is not None:
-                self.base._service()
+                self.base.service()
 
 
 class _TorqueLimit:
@@ -60,10 +60,17 @@ class _TorqueLimit:
 
     _effort: dict[str, float]
     _goals: dict[str, float]
+    _read_positions: Callable[[], dict[str, float]]
+    _write_goals: Callable[[dict[str, float]], None]
 
     def _set_effort(self, fractions: dict[str, float]) -> None:
         self._effort.update(fractions)
         self._write_goals({n: self._goals[n] for n in fractions if n in self._goals})
+
+    def torque_on(self) -> None:
+        """Hold every joint where it is at full torque, as a servo does when its torque comes on."""
+        self._effort.clear()
+        self._write_goals(self._read_positions())
 
 
 class SimHead(_TorqueLimit, StereoHead):
@@ -111,6 +118,7 @@ class SimArm(_TorqueLimit, Arm):
         self.world = world
         grip = self.specs["gripper"]
         self._metres_per_unit = world.config.finger_travel / grip.span
+        self.control_period = world.config.control_period
 
     def gripper_to_finger(self, value: float) -> float:
         return (value - self.specs["gripper"].lower) * self._metres_per_unit

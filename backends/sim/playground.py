@@ -64,13 +64,9 @@ class SimPlayground(Playground):
         toy = world.add_toy(centre)
         pin = world.hold_in_place(toy)
         try:
-            # The reflex closes fully in one go (the target is the gripper's own lower limit).
-            robot.arm._write_goals({"gripper": grip.lower})
-            waited = 0.0
-            while waited < GRASP_REFLEX_S and not robot.arm.tactile().contact:
-                robot.clock.sleep(world.config.control_period)
-                waited += world.config.control_period
-            robot.clock.sleep(SETTLE_S)  # let the squeeze build up before letting go
+            # The reflex closes toward the gripper's own lower limit, then lets the squeeze build up
+            # before the caretaker lets go.
+            robot.arm.grasp_reflex(timeout=GRASP_REFLEX_S, settle=SETTLE_S)
         finally:
             world.release(pin)
         robot.clock.sleep(SETTLE_S)

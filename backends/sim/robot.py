@@ -17,8 +17,8 @@ class SimRobot(Robot):
     """One simulated robot with its own PyBullet client (several can live in one process).
 
     Deterministic: the same seed and the same calls give the same joint trajectories and images.
-    ``connect()`` builds the world with the joints at home and torque off; ``enable()`` servos them
-    to home; ``disable()`` leaves them limp, as real servos go.
+    ``connect()`` builds the world with the joints at home and torque off; ``enable()`` holds them
+    where they are (torque on, as real servos do); ``disable()`` leaves them limp.
     """
 
     backend: ClassVar[str] = "sim"
@@ -64,7 +64,8 @@ class SimRobot(Robot):
         self.reset_joints()
 
     def _enable(self) -> None:
-        self._servo_home()
+        # connect() and reset put every joint at home: torque on holds it there.
+        self._torque_on()
 
     def _disable(self) -> None:
         if not self.world.connected:
@@ -91,12 +92,12 @@ class SimRobot(Robot):
         for urdf_name, (angle, _) in zip(wheels, self.world.joint_states(wheels), strict=True):
             self.world.reset_joint(urdf_name, angle)
         if self.lifecycle.state == "enabled":
-            self._servo_home()
-            self.base.stop()
+            self._torque_on()
         else:
             self._disable()
 
-    def _servo_home(self) -> None:
-        self.head._write_goals({n: s.home for n, s in self.head.specs.items()})
-        self.arm._write_goals({n: s.home for n, s in self.arm.specs.items()})
-        self.base._write_velocities({n: 0.0 for n in self.base.names})
+    def _torque_on(self) -> None:
+        """Servos hold the pose they are in (after a reset: home), wheels stopped."""
+        self.head.torque_on()
+        self.arm.torque_on()
+        self.base.stop()
