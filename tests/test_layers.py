@@ -1,0 +1,75 @@
+"""The layering promises, checked on the source: only a HAL base class calls its backend's raw hooks,
+and the packages import only what their layer allows (the contracts are in .importlinter)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+import robot_hal.devices as devices
+import robot_hal.robot as robot
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("robot_hal", "backends", "devlearn", "calibration")
+BASE_CLASSES = (devices.JointGroup, devices.StereoHead, devices.Arm, devices.WheelBase, devices.Playground,
+                devices.Oracle, robot.Robot)
+# Modules still calling hooks from outside, fixed by other work in flight (the serial driver's
+# restructure): each is expected to fail until then. Remove an entry once its module is clean.
+KNOWN = {
+    "backends/serial/devices.py": "the operator playground's grasp reflex writes raw goals",
+    "backends/serial/robot.py": "the bus read services the wheel deadman through _service",
+}
+
+
+def hook_names() -> set[str]:
+    """Every ``_name`` the base classes define: the raw hooks a backend overrides and the private
+    helpers around them. None of them is anyone else's to call."""
+    return {name for cls in BASE_CLASSES for name in vars(cls) if name.startswith("_") and not name.startswith("__")}
+
+
+HOOKS = hook_names()
+
+
+def _own(node: ast.expr) -> bool:
+    """``self.x``, ``cls.x`` and ``super().x`` are the object's own; anything else is another's."""
+    if isinstance(node, ast.Name):
+        return node.id in ("self", "cls")
+    return isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "super"
+
+
+def foreign_hook_calls(source: str) -> list[str]:
+    """``line: call`` for every call of a hook on an object other than self, cls or super()."""
+    return [f"{node.lineno}: {ast.unparse(node.func)}()" for node in ast.walk(ast.parse(source))
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+            and node.func.attr in HOOKS and not _own(node.func.value)]
+
+
+def modules() -> list:
+    out = []
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            marks = [pytest.mark.xfail(reason=KNOWN[rel], strict=False)] if rel in KNOWN else []
+            out.append(pytest.param(path, id=rel, marks=marks))
+    return out
+
+
+def test_the_hook_list_is_the_documented_one():
+    documented = {"_read_positions", "_write_goals", "_set_effort", "_capture", "_tactile", "_write_velocities",
+                  "_read_odometry", "_service", "_connect", "_enable", "_disable", "_close"}
+    assert documented <= HOOKS
+
+
+def test_the_walker_finds_a_foreign_hook_call():
+    source = ("def f(self, robot):\n    robot.arm._write_goals({})\n    self._write_goals({})\n"
+              "    super()._service()\n    self.base._service()\n    robot.arm.command({})\n")
+    assert foreign_hook_calls(source) == ["2: robot.arm._write_goals()", "5: self.base._service()"]
+
+
+@pytest.mark.parametrize("path", modules())
+def test_only_base_classes_call_hooks(path):
+    calls = foreign_hook_calls(path.read_text())
+    assert not calls, f"{path.relative_to(ROOT)}: a raw hook called from outside its base class (use the " \
+        "public, clamped API):\n" + "\n".join(calls)
