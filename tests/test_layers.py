@@ -4,6 +4,13 @@ and the packages import only what their layer allows (the contracts are in .impo
 from __future__ import annotations
 
 import ast
+import configparser
+import os
+import re
+import shutil
+import subprocess
+import sys
+from functools import cache
 from pathlib import Path
 
 import pytest
@@ -20,6 +27,16 @@ BASE_CLASSES = (devices.JointGroup, devices.StereoHead, devices.Arm, devices.Whe
 KNOWN = {
     "backends/serial/devices.py": "the operator playground's grasp reflex writes raw goals",
     "backends/serial/robot.py": "the bus read services the wheel deadman through _service",
+}
+
+
+# Contracts that other work in flight makes true (the serial driver's restructure: calibration through
+# the registry, the protocol tables beside the driver, rectification without calibration/). Each is
+# expected to fail until then; remove an entry once it holds.
+KNOWN_BROKEN = {
+    "calibration": "calibration still builds sim and serial robots by hand",
+    "backends": "backends.serial.rectify imports calibration.camera_info",
+    "drivers": "backends.serial imports the protocol tables from backends.dxl_emulator, and the twin",
 }
 
 
@@ -73,3 +90,33 @@ def test_only_base_classes_call_hooks(path):
     calls = foreign_hook_calls(path.read_text())
     assert not calls, f"{path.relative_to(ROOT)}: a raw hook called from outside its base class (use the " \
         "public, clamped API):\n" + "\n".join(calls)
+
+
+def contract_ids() -> list:
+    config = configparser.ConfigParser()
+    config.read(ROOT / ".importlinter")
+    ids = [s.split(":", 2)[2] for s in config.sections() if s.startswith("importlinter:contract:")]
+    return [pytest.param(i, marks=[pytest.mark.xfail(reason=KNOWN_BROKEN[i], strict=False)] if i in KNOWN_BROKEN
+                         else []) for i in ids]
+
+
+@cache
+def lint_imports() -> str:
+    """lint-imports' report over every contract (one run: the import graph is built once)."""
+    exe = shutil.which("lint-imports", path=str(Path(sys.executable).parent)) or shutil.which("lint-imports")
+    if exe is None:
+        pytest.skip("import-linter is not installed (pip install -e '.[test]')")
+    done = subprocess.run([exe, "--no-cache", str(ROOT / ".importlinter")], cwd=ROOT, capture_output=True,
+                          text=True, timeout=120, env={**os.environ, "COLUMNS": "500"})  # no wrapped names
+    return done.stdout + done.stderr
+
+
+@pytest.mark.parametrize("contract", contract_ids())
+def test_import_contract(contract):
+    config = configparser.ConfigParser()
+    config.read(ROOT / ".importlinter")
+    name = config[f"importlinter:contract:{contract}"]["name"]
+    report = lint_imports()
+    verdict = re.search(re.escape(name) + r" (KEPT|BROKEN)", report)
+    assert verdict is not None, f"lint-imports did not check contract {contract!r}:\n{report}"
+    assert verdict.group(1) == "KEPT", report
