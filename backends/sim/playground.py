@@ -7,16 +7,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import TYPE_CHECKING
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from robot_hal import HalError, LifecycleError, Oracle, Playground, Region
+from robot_hal import Arm, Clock, HalError, LifecycleError, Oracle, Playground, Region
+from robot_hal.devices import Lifecycle
 
 from .world import FINGER_JOINTS, World
-
-if TYPE_CHECKING:
-    from .robot import SimRobot
 
 # How long the grasp reflex may take to close on a placed toy (simulated s).
 GRASP_REFLEX_S = 1.0
@@ -32,8 +30,22 @@ def _require_world(world: World, what: str) -> None:
         raise LifecycleError(f"{what}: robot is not connected (call connect() first)")
 
 
+@runtime_checkable
+class PlaygroundRobot(Protocol):
+    """What the simulated caretaker needs of the robot it plays with: the world the toys are in, the
+    arm whose grasp reflex closes on a toy, the clock, the lifecycle, and a way to put the joints at
+    home. SimRobot is one; the emulated robot's twin offers a view of its own."""
+
+    world: World
+    arm: Arm
+    clock: Clock
+    lifecycle: Lifecycle
+
+    def reset_joints(self) -> None: ...
+
+
 class SimPlayground(Playground):
-    def __init__(self, robot: SimRobot, regions: Mapping[str, Region]):
+    def __init__(self, robot: PlaygroundRobot, regions: Mapping[str, Region]):
         self.robot = robot
         self.world = robot.world
         self.regions = regions
@@ -123,7 +135,7 @@ class SimPlayground(Playground):
 class SimOracle(Oracle):
     """Ground truth of the simulation, in the robot base frame. EVALUATION ONLY."""
 
-    def __init__(self, robot: SimRobot):
+    def __init__(self, robot: PlaygroundRobot):
         self.robot = robot
         self.world = robot.world
 

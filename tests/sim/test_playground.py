@@ -143,3 +143,14 @@ def test_a_compliant_wrist_stops_on_the_floor_where_full_torque_pushes_the_robot
     fresh.playground.remove_toys()
     _, pushed, _ = _put_down(fresh, effort=None)
     assert pushed > 3 * max(moved, 1.0)
+
+
+def test_the_caretaker_needs_only_its_small_protocol(fresh):
+    from backends.sim.playground import PlaygroundRobot, SimPlayground
+
+    assert isinstance(fresh, PlaygroundRobot)
+    view = type("View", (), {"world": fresh.world, "arm": fresh.arm, "clock": fresh.clock,
+                             "lifecycle": fresh.lifecycle, "reset_joints": lambda self: None})()
+    assert isinstance(view, PlaygroundRobot)
+    caretaker = SimPlayground(view, fresh.playground.regions)  # no SimRobot needed
+    assert caretaker.scatter(1, fresh.playground.regions["reach"]) == 1
