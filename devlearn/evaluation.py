@@ -12,14 +12,15 @@ from .skills import park_arm, play_round, release
 
 
 def _trial(learner: Learner, game: str) -> dict:
-    pg = learner.robot.playground
+    pg = learner.body.playground
     pg.reset()
-    learner.robot.go_home()
+    learner.body.go_home()
     park_arm(learner)
     pg.scatter(1, pg.regions["reach" if game == "simple" else "beyond_reach"])
     learner.clock.sleep(0.3)
     attempt = play_round(learner, game)
-    oracle = learner.robot.oracle
+    # Ground truth is the evaluation's, never the learner's: it is outside the constraint layer.
+    oracle = learner.body.unwrapped.oracle
     if attempt.success and oracle is not None and not oracle.holding(learner.cfg.grasp.min_lift):
         attempt.success = False
         attempt.reason = "touch said held, but the toy was not lifted"

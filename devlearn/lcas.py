@@ -70,21 +70,25 @@ class Constraint:
     name: str
     kind: ConstraintKind
     ability: str
-    # What the constraint layer holds while this constraint is in force (joints, "resolution", "tactile").
+    # What the constraint layer holds while this constraint is in force: joint and wheel names,
+    # "resolution" (images at a lowered resolution), "tactile" (touch cannot be read).
     locks: tuple[str, ...]
     description: str = ""
 
 
-# Table 3, in lift order (a contract: the stages run in this order).
+# Table 3, in lift order (a contract: the stages run in this order). ``locks`` is the one place that
+# says what each constraint holds; devlearn.constraints enforces it. Touch comes with the toy in the
+# hand (hand-eye), not with near-body grasping as in the paper: hand-eye must feel whether the toy is
+# still held, or a dropped toy's place on the floor would be paired with the arm's joints.
 STAGES: tuple[Constraint, ...] = (
     Constraint("visual_resolution", ConstraintKind.SENSORY_MOTOR, "fixation", ("resolution",),
                "eyes see a low-resolution image, raised level by level"),
     Constraint("eye_joint", ConstraintKind.HARDWARE, "saccade", ("pan", "tilt"),
                "eye joints locked until fixation is learned"),
-    Constraint("shoulder_elbow", ConstraintKind.HARDWARE, "hand_eye", ("shoulder", "elbow"),
-               "shoulder and elbow locked; lifting them starts motor babbling for R1"),
-    Constraint("wrist_gripper", ConstraintKind.SENSORY_MOTOR, "near_body_grasping",
-               ("wrist", "gripper", "tactile"), "wrist, gripper and touch locked during hand-eye learning"),
+    Constraint("shoulder_elbow", ConstraintKind.HARDWARE, "hand_eye", ("shoulder", "elbow", "tactile"),
+               "shoulder, elbow and touch locked; lifting them starts motor babbling for R1"),
+    Constraint("wrist_gripper", ConstraintKind.SENSORY_MOTOR, "near_body_grasping", ("wrist", "gripper"),
+               "wrist and gripper locked during hand-eye learning"),
     Constraint("wheel", ConstraintKind.HARDWARE, "mobile_grasping", ("m1", "m2"),
                "wheels disabled until the simple game saturates; R2 is learned after"),
 )

@@ -68,11 +68,11 @@ def make_network(cfg: RbfConfig, seed: int) -> RBFNetwork:
 
 class Learner:
     def __init__(self, robot: Robot, cfg: LearnerConfig, sink: Sink, seed: int):
-        self.robot = robot
         self.cfg = cfg
         self.sink = sink
         self.seed = seed
         self.rng = np.random.default_rng(seed)
+        # The learner's only way to its robot: everything it senses and does passes the constraints.
         self.body = ConstrainedRobot(robot, cfg.fixation.levels[0])
         self.saccade_model = SaccadeModel(cfg.saccade.prior)
         native = robot.head.camera_model.left
@@ -107,12 +107,12 @@ class Learner:
 
     @property
     def clock(self):
-        return self.robot.clock
+        return self.body.clock
 
     def mark_time(self, step: int = 0) -> None:
         """Stamp the telemetry with the clock and log the joint state (and so the robot model's pose)."""
         self.sink.set_time(self.clock.now(), step)
-        head, arm = self.robot.head.read(), self.robot.arm.read()
+        head, arm = self.body.head.read(), self.body.arm.read()
         self.sink.log_joints("head", head)
         self.sink.log_joints("arm", arm)
         self.sink.log_robot_pose(head | arm)

@@ -24,7 +24,7 @@ def find_toy(learner: Learner, move_arm: bool = True) -> Fixation:
     v = learner.cfg.vision
     for attempt in range(2 if move_arm else 1):
         if attempt:
-            park_arm(learner, learner.robot.arm.read()["shoulder"])
+            park_arm(learner, learner.body.arm.read()["shoulder"])
         for t in np.linspace(*v.tilt_range, 4):
             for p in np.linspace(*v.pan_range, 5):
                 learner.eyes.turn(float(p), float(t))
@@ -51,10 +51,10 @@ def random_walk_sample(learner: Learner):
     Returns ``(PA_n, MA_n, P_end)`` when the toy came into reach (Eqs 5-6), or None when the walk
     lost the toy or ran out of steps (the toy is then placed anew)."""
     cfg = learner.cfg.mobile
-    learner.robot.playground.reset()
-    learner.robot.go_home()
+    learner.body.playground.reset()
+    learner.body.go_home()
     park_arm(learner)
-    learner.robot.playground.scatter(1, learner.robot.playground.regions["beyond_reach"])
+    learner.body.playground.scatter(1, learner.body.playground.regions["beyond_reach"])
     learner.clock.sleep(0.2)
     fix = find_toy(learner)
     if not fix.ok:
@@ -101,9 +101,9 @@ def grasp_at(learner: Learner, q: dict[str, float], game: str = "simple") -> Gra
     arm.move({"wrist": q["wrist"], "elbow": above}, timeout=3.0)
     arm.move(q, timeout=3.0)
     arm.move({"gripper": arm.specs["gripper"].lower}, timeout=2.0)  # stalls on the toy
-    touched = learner.robot.arm.tactile().contact
+    touched = learner.body.arm.tactile().contact
     arm.move({"elbow": q["elbow"] + g.lift_elbow}, timeout=3.0)
-    held = learner.robot.arm.tactile().contact
+    held = learner.body.arm.tactile().contact
     return GraspAttempt(game, held, touched, held, None, q)
 
 
@@ -121,7 +121,7 @@ def lower_to_floor(learner: Learner, limit: float) -> bool:
     away, and holds there. The floor is felt when the wrist stopped short of the limit with the toy
     still in the hand."""
     result = learner.body.arm.move({"wrist": limit}, timeout=3.0, effort=learner.cfg.grasp.floor_effort)
-    return not result.reached and learner.robot.arm.tactile().contact
+    return not result.reached and learner.body.arm.tactile().contact
 
 
 def park_arm(learner: Learner, away_from: float = 0.0) -> None:
@@ -153,7 +153,7 @@ def release(learner: Learner, put_down: dict[str, float] | None = None) -> None:
 def approach(learner: Learner, fix: Fixation) -> tuple[Fixation, int]:
     """Drive with R2 until the toy is within reach (or the iterations run out)."""
     steps = 0
-    limit = learner.robot.base.specs["m1"].max_step
+    limit = learner.body.base.specs["m1"].max_step
     for _ in range(learner.cfg.mobile.approach_iterations):
         P = learner.visual.normalise(fix.P)
         if in_reach(learner, P):

@@ -48,8 +48,8 @@ class FixationStage:
             learner.body.lift("visual_resolution")  # the last level is the native resolution
         else:
             learner.body.set_resolution(tuple(size))
-        learner.robot.playground.reset()
-        learner.robot.go_home()
+        learner.body.playground.reset()
+        learner.body.go_home()
         self._place_toy()
         self.looks = []
         self.level_epoch = 0
@@ -62,8 +62,8 @@ class FixationStage:
         """The caretaker puts a toy where the (still fixed) eyes see it."""
         learner = self.learner
         for _ in range(20):
-            learner.robot.playground.remove_toys()
-            learner.robot.playground.scatter(1, learner.robot.playground.regions["reach"])
+            learner.body.playground.remove_toys()
+            learner.body.playground.scatter(1, learner.body.playground.regions["reach"])
             learner.clock.sleep(0.2)
             if learner.eyes.look().both:
                 return
@@ -124,8 +124,8 @@ class SaccadeStage:
             look = learner.eyes.look()
             if look.both:
                 return look
-        learner.robot.playground.remove_toys()
-        learner.robot.playground.scatter(1, learner.robot.playground.regions["reach"])
+        learner.body.playground.remove_toys()
+        learner.body.playground.scatter(1, learner.body.playground.regions["reach"])
         learner.clock.sleep(0.2)
         return None
 
@@ -147,7 +147,7 @@ class SaccadeStage:
         result = learner.eyes.saccade(after)
         if result.offset is None:
             return 1.0
-        half_width = learner.robot.head.camera_model.left.width / 2
+        half_width = learner.body.head.camera_model.left.width / 2
         return min(1.0, learner.eyes.native_px(result.offset) / half_width)
 
     def run_epoch(self, i: int) -> float:
@@ -184,10 +184,10 @@ class _ReachStage:
     def grip_toy(self) -> None:
         """The caretaker takes away a dropped toy; the free joints rise to their home pose; a toy is
         put in the hand."""
-        self.learner.robot.playground.remove_toys()
+        self.learner.body.playground.remove_toys()
         arm = self.learner.body.arm
         arm.move({j: arm.specs[j].home for j in self.cfg.ranges}, timeout=3.0)
-        self.learner.robot.playground.place_in_gripper()
+        self.learner.body.playground.place_in_gripper()
 
     def babble(self) -> dict[str, float]:
         """A random pose of the free joints, within the arm movement range of this stage."""
@@ -209,7 +209,7 @@ class _ReachStage:
             result = self.sample()
             if isinstance(result, str):
                 self.outcomes[result] = self.outcomes.get(result, 0) + 1
-                if not learner.robot.arm.tactile().contact:
+                if not learner.body.arm.tactile().contact:
                     self.grip_toy()
                 continue
             P, q = result
@@ -248,18 +248,18 @@ class HandEyeStage(_ReachStage):
     def prepare(self) -> None:
         learner = self.learner
         learner.body.lift("shoulder_elbow")
-        # The constraint layer holds the wrist at its fixed angle while it is locked.
-        learner.robot.arm.move({"wrist": learner.cfg.wrist_fixed}, timeout=3.0)
+        # The wrist stays locked, held at its fixed angle.
+        learner.body.hold_locked_at({"wrist": learner.cfg.wrist_fixed}, timeout=3.0)
 
     def sample(self):
         learner = self.learner
         learner.body.arm.move(self.babble(), timeout=3.0)
-        if not learner.robot.arm.tactile().contact:
+        if not learner.body.arm.tactile().contact:
             return "dropped the toy"
         fix = find_toy(learner, move_arm=False)  # the toy is in the hand
         if not fix.ok:
             return "could not fixate"
-        return fix.P, learner.robot.arm.read()
+        return fix.P, learner.body.arm.read()
 
     def init_network(self, X: np.ndarray) -> None:
         self.learner.r1.init(X, n_out=4)
@@ -287,13 +287,13 @@ class NearBodyStage(_ReachStage):
         # chassis, and swinging it there shoves the whole robot (by up to 16 cm and 0.4 rad, measured).
         learner.body.arm.move({"wrist": wrist_start}, timeout=3.0)
         learner.body.arm.move(q | {"wrist": wrist_start}, timeout=3.0)
-        if not learner.robot.arm.tactile().contact:
+        if not learner.body.arm.tactile().contact:
             return "dropped the toy"
         if not lower_to_floor(learner, wrist_limit):
             # Held too high in the hand to reach the floor (or dropped): the caretaker seats it anew.
             self.grip_toy()
             return "toy did not reach the floor"
-        put_down = learner.robot.arm.read()
+        put_down = learner.body.arm.read()
         release(learner, put_down)
         fix = find_toy(learner)
         if not fix.ok:
@@ -301,7 +301,7 @@ class NearBodyStage(_ReachStage):
         attempt = grasp_at(learner, put_down)
         if not attempt.success:
             return "pick-up failed"
-        return fix.P, learner.robot.arm.read() | {n: put_down[n] for n in ("shoulder", "elbow", "wrist")}
+        return fix.P, learner.body.arm.read() | {n: put_down[n] for n in ("shoulder", "elbow", "wrist")}
 
     def init_network(self, X: np.ndarray) -> None:
         # Keep what hand-eye learned: the centres move to the new samples, the weights stay.

@@ -43,3 +43,41 @@ def test_reads_pass_through(body):
     body.set_resolution((40, 30))
     assert body.head.capture().resolution == (40, 30)
 
+
+
+def test_locks_are_the_stages_own():
+    from devlearn.constraints import LOCKS
+    from devlearn.lcas import STAGES
+
+    assert LOCKS == {c.name: c.locks for c in STAGES}
+    assert {"m1", "m2"} <= set(LOCKS["wheel"])
+
+
+def test_touch_is_locked_until_the_toy_is_in_the_hand(body):
+    with pytest.raises(ConstraintError, match="touch"):
+        body.arm.tactile()
+    body.lift("visual_resolution")
+    body.lift("eye_joint")
+    with pytest.raises(ConstraintError, match="touch"):
+        body.arm.tactile()
+    body.lift("shoulder_elbow")
+    assert body.arm.tactile().contact is False
+
+
+def test_a_locked_joint_is_held_at_its_fixed_angle_only_through_the_layer(body):
+    body.lift("shoulder_elbow")
+    assert body.hold_locked_at({"wrist": 0.5}).reached  # locked: the layer puts it there
+    with pytest.raises(ConstraintError, match="not locked"):
+        body.hold_locked_at({"shoulder": 0.1})
+    with pytest.raises(ConstraintError, match="wrist"):
+        body.arm.move({"wrist": 0.2})
+
+
+def test_the_layer_forwards_explicitly_and_unwrapped_is_the_robot(body):
+    assert not hasattr(body.arm, "_write_goals") and not hasattr(body.arm, "grasp_reflex")
+    assert not hasattr(body, "oracle")
+    assert body.unwrapped.arm.tactile().contact is False  # the escape hatch is the plain robot
+    assert body.base.odometry().positions.keys() == {"m1", "m2"}
+    body.base.stop()  # always allowed
+    with pytest.raises(ValueError, match="unknown constraint"):
+        body.lift("tail")

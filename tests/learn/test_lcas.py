@@ -22,7 +22,8 @@ def test_table3_order_names_and_abilities():
                                            "mobile_grasping"]
     assert {k.value for k in ConstraintKind} == {"hardware", "sensory_motor", "cognitive", "maturational",
                                                  "environmental"}
-    assert STAGES[2].locks == ("shoulder", "elbow") and STAGES[4].locks == ("m1", "m2")
+    assert STAGES[2].locks == ("shoulder", "elbow", "tactile") and STAGES[4].locks == ("m1", "m2")
+    assert STAGES[3].locks == ("wrist", "gripper")  # touch comes with the toy in the hand (docs/learner.md)
 
 
 @pytest.mark.parametrize(
