@@ -2,7 +2,7 @@
 
 Pixel coordinates follow OpenCV and :class:`robot_hal.CameraModel`: ``u`` to the right, ``v``
 down, the centre of the top-left pixel at (0, 0). The learner never sees world coordinates; after
-fixation the target is described by ``P = (pan, tilt, disparity)`` (see :func:`visual_space`).
+fixation the target is described by ``P = (pan, tilt, disparity)`` (see devlearn.perception).
 """
 
 from __future__ import annotations
@@ -13,8 +13,6 @@ from typing import TYPE_CHECKING, Literal
 
 import cv2
 import numpy as np
-
-from robot_hal import JointSpec, StereoCameraModel
 
 if TYPE_CHECKING:
     from filterpy.kalman import KalmanFilter
@@ -239,37 +237,9 @@ class StereoTracker:
         self.right.reset()
 
 
-def visual_space(
-    pan: float,
-    tilt: float,
-    left_uv: tuple[float, float],
-    right_uv: tuple[float, float],
-    camera: StereoCameraModel,
-    pan_sign: float = -1.0,
-    tilt_sign: float = -1.0,
-) -> np.ndarray:
-    """``P = (gaze pan, gaze tilt, disparity)`` of a target seen at ``left_uv`` and ``right_uv``.
-
-    After fixation the target is near the image centre, so the gaze direction is the eye joints
-    plus the small residual retinal offset (mean of both eyes) converted to an angle:
-    ``pan + pan_sign * atan((u - cx) / fx)``, likewise tilt with ``v``. The default signs assume
-    positive pan turns the head left and positive tilt raises it (a target right of / below the
-    image centre is at a smaller angle). Disparity is ``(u_l - cx_l)/fx_l - (u_r - cx_r)/fx_r``,
-    the pixel disparity normalised by the focal length (= baseline / depth for parallel cameras),
-    so it does not change with the image resolution. Angles in radians. ``camera`` must describe
-    the images the positions came from (``CameraModel.scaled`` at a lowered resolution).
-    """
-    lc, rc = camera.left, camera.right
-    xl, yl = (left_uv[0] - lc.cx) / lc.fx, (left_uv[1] - lc.cy) / lc.fy
-    xr, yr = (right_uv[0] - rc.cx) / rc.fx, (right_uv[1] - rc.cy) / rc.fy
-    gaze_pan = pan + pan_sign * math.atan((xl + xr) / 2)
-    gaze_tilt = tilt + tilt_sign * math.atan((yl + yr) / 2)
-    return np.array([gaze_pan, gaze_tilt, xl - xr])
-
-
 @dataclass(frozen=True)
 class VisualSpace:
-    """Maps ``P`` to [0, 1]^3 from configured ranges (pan/tilt from the head's joint limits)."""
+    """Maps ``P`` to [0, 1]^3 from the configured ranges (profile ``vision.*_range``)."""
 
     pan_range: tuple[float, float]
     tilt_range: tuple[float, float]
@@ -281,18 +251,6 @@ class VisualSpace:
             if not lo < hi:
                 raise ValueError(f"visual space: {name} range needs lower < upper, got ({lo}, {hi})")
 
-    @classmethod
-    def from_limits(cls, pan: JointSpec, tilt: JointSpec,
-                    disparity_range: tuple[float, float]) -> VisualSpace:
-        return cls((pan.lower, pan.upper), (tilt.lower, tilt.upper), tuple(disparity_range))
-
-    @classmethod
-    def disparity_for_depths(cls, baseline_m: float, near_m: float, far_m: float) -> tuple[float, float]:
-        """Normalised disparity range for targets between ``near_m`` and ``far_m`` (parallel cameras)."""
-        if not 0 < near_m < far_m:
-            raise ValueError(f"visual space: need 0 < near < far, got {near_m}, {far_m}")
-        return baseline_m / far_m, baseline_m / near_m
-
     @property
     def _lo(self) -> np.ndarray:
         return np.array([self.pan_range[0], self.tilt_range[0], self.disparity_range[0]])
@@ -301,17 +259,9 @@ class VisualSpace:
     def _span(self) -> np.ndarray:
         return np.array([self.pan_range[1], self.tilt_range[1], self.disparity_range[1]]) - self._lo
 
-    def normalise(self, P: np.ndarray, clip: bool = False) -> np.ndarray:
-        """``P`` (3,) or (N, 3) to the unit cube; ``clip`` bounds values outside the ranges."""
-        out = (np.asarray(P, dtype=float) - self._lo) / self._span
-        return np.clip(out, 0.0, 1.0) if clip else out
-
-    def denormalise(self, unit: np.ndarray) -> np.ndarray:
-        return self._lo + np.asarray(unit, dtype=float) * self._span
-
-    def contains(self, P: np.ndarray) -> bool:
-        n = self.normalise(P)
-        return bool(np.all((n >= 0) & (n <= 1)))
+    def normalise(self, P: np.ndarray) -> np.ndarray:
+        """``P`` (3,) or (N, 3) to the unit cube (values outside the ranges fall outside it)."""
+        return (np.asarray(P, dtype=float) - self._lo) / self._span
 
 
 def draw_detections(image: np.ndarray, detections, color=(255, 0, 0)) -> np.ndarray:

@@ -12,9 +12,7 @@ from devlearn.vision import (
     TrackState,
     VisualSpace,
     draw_detections,
-    visual_space,
 )
-from robot_hal import CameraModel, JointSpec, StereoCameraModel
 
 YELLOW = (240, 220, 30)
 
@@ -143,35 +141,12 @@ def test_stereo_tracker_on_synthetic_images_through_occlusion():
             assert s.left.status == "predicting" and s.right.status == "tracking"
 
 
-def test_visual_space_geometry():
-    cam = CameraModel(160, 120, 100.0, 100.0, 79.5, 59.5)
-    stereo = StereoCameraModel(cam, cam, 0.06)
-    # Centred in both eyes but with a disparity: gaze = joints; disparity = baseline / depth.
-    depth = 0.4
-    d_px = 100.0 * 0.06 / depth
-    P = visual_space(0.3, -0.5, (79.5 + d_px / 2, 59.5), (79.5 - d_px / 2, 59.5), stereo)
-    np.testing.assert_allclose(P, [0.3, -0.5, 0.06 / depth])
-    # A residual offset of 10 px to the right and 5 px down lowers pan and tilt by the matching angle.
-    P = visual_space(0.0, 0.0, (89.5, 64.5), (89.5, 64.5), stereo)
-    np.testing.assert_allclose(P, [-math.atan(0.1), -math.atan(0.05), 0.0])
-    # Normalised disparity does not depend on the resolution.
-    small = StereoCameraModel(cam.scaled(40, 30), cam.scaled(40, 30), 0.06)
-    c = small.left
-    P2 = visual_space(0.0, 0.0, (c.cx + d_px / 8, c.cy), (c.cx - d_px / 8, c.cy), small)
-    assert P2[2] == pytest.approx(0.06 / depth)
-
-
 def test_visual_space_normaliser():
-    pan = JointSpec("pan", -1.2, 1.2, 0.6, 3.0)
-    tilt = JointSpec("tilt", -1.2, 0.4, 0.6, 3.0, home=-0.6)
-    disp = VisualSpace.disparity_for_depths(0.06, 0.15, 1.2)
-    assert disp == pytest.approx((0.05, 0.4))
-    vs = VisualSpace.from_limits(pan, tilt, disp)
+    vs = VisualSpace((-1.2, 1.2), (-1.2, 0.4), (0.05, 0.4))
     np.testing.assert_allclose(vs.normalise([0.0, -0.4, 0.225]), [0.5, 0.5, 0.5])
     batch = np.array([[-1.2, -1.2, 0.05], [1.2, 0.4, 0.4]])
     np.testing.assert_allclose(vs.normalise(batch), [[0, 0, 0], [1, 1, 1]])
-    np.testing.assert_allclose(vs.denormalise(vs.normalise(batch)), batch)
-    assert not vs.contains([2.0, 0, 0.1]) and vs.normalise([2.0, 0, 0.1], clip=True)[0] == 1.0
+    assert vs.normalise([2.0, 0, 0.1])[0] > 1  # outside the range is allowed: the ranges only scale
     with pytest.raises(ValueError, match="disparity range"):
         VisualSpace((-1, 1), (-1, 1), (0.3, 0.3))
 
