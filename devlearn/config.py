@@ -40,6 +40,10 @@ class VisionConfig:
     pan_range: tuple[float, float] = (-0.6, 0.6)
     tilt_range: tuple[float, float] = (-1.1, -0.1)
     disparity_range: tuple[float, float] = (0.03, 0.15)
+    # Looking for a toy not in view, the head scans the visual workspace in this grid of tilt rows
+    # and pan columns: coarse enough to be quick, fine enough that the toy lands in one eye's view.
+    scan_tilts: int = field(default=4, metadata=bounds(ge=1))
+    scan_pans: int = field(default=5, metadata=bounds(ge=1))
 
 
 @dataclass(frozen=True)
@@ -66,6 +70,8 @@ class SaccadeConfig:
     max_steps: int = field(default=8, metadata=bounds(ge=1))
     # Eye moves end within this of their goal (rad; ~0.2 px at 160x120) before the next look.
     settle_rad: float = field(default=0.002, metadata=bounds(gt=0))
+    # An eye move not settled by then (s) is looked through anyway: the next saccade corrects it.
+    settle_timeout_s: float = field(default=2.0, metadata=bounds(gt=0))
 
 
 @dataclass(frozen=True)
@@ -151,6 +157,26 @@ class RecordingConfig:
 
 
 @dataclass(frozen=True)
+class TimingConfig:
+    """How long the learner waits for its body and for the caretaker (s, on the robot's clock)."""
+
+    # An arm move not there by then has stalled or is blocked; the skill goes on from where it is.
+    arm_move_s: float = field(default=3.0, metadata=bounds(gt=0))
+    # Opening the hand, or closing it on a toy (a close on a toy stalls sooner than that).
+    gripper_move_s: float = field(default=2.0, metadata=bounds(gt=0))
+    # Loosening the grip before letting go of a toy on the floor: a small move.
+    loosen_move_s: float = field(default=1.0, metadata=bounds(gt=0))
+    # A toy the caretaker just put down rolls a little: let it rest before looking.
+    toy_settle_s: float = field(default=0.2, metadata=bounds(ge=0))
+    # The same at the start of an evaluation trial, after the robot went home.
+    trial_settle_s: float = field(default=0.3, metadata=bounds(ge=0))
+    # Fixation: how many placements the caretaker tries for a toy the eyes see from home.
+    placement_tries: int = field(default=20, metadata=bounds(ge=1))
+    # Saccade: head poses tried for a view of the toy before the caretaker places it anew.
+    view_tries: int = field(default=8, metadata=bounds(ge=1))
+
+
+@dataclass(frozen=True)
 class LearnerConfig:
     profile: str
     lcas: LcasConfig = LcasConfig()
@@ -165,6 +191,7 @@ class LearnerConfig:
     mobile: MobileConfig = MobileConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
     recording: RecordingConfig = RecordingConfig()
+    timing: TimingConfig = TimingConfig()
     # Fixed wrist angle (rad) while the wrist/gripper constraint holds.
     wrist_fixed: float = 0.3
 

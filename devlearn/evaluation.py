@@ -17,7 +17,7 @@ def _trial(learner: Learner, game: str) -> dict:
     learner.body.go_home()
     park_arm(learner)
     pg.scatter(1, pg.regions["reach" if game == "simple" else "beyond_reach"])
-    learner.clock.sleep(0.3)
+    learner.clock.sleep(learner.cfg.timing.trial_settle_s)
     attempt = play_round(learner, game)
     # Ground truth is the evaluation's, never the learner's: it is outside the constraint layer.
     oracle = learner.body.unwrapped.oracle

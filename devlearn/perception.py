@@ -118,7 +118,7 @@ class Eyes:
 
     def turn(self, pan: float, tilt: float) -> None:
         """Move the eyes and let them settle: a capture during the move would see a blur of poses."""
-        self.head.move({"pan": pan, "tilt": tilt}, timeout=2.0, tolerance=self.cfg.settle_rad)
+        self.head.move({"pan": pan, "tilt": tilt}, timeout=self.cfg.settle_timeout_s, tolerance=self.cfg.settle_rad)
 
     def saccade(self, look: Look) -> Look:
         """One predicted saccade toward the target of ``look``; returns the look after it."""

@@ -25,8 +25,8 @@ def find_toy(learner: Learner, move_arm: bool = True) -> Fixation:
     for attempt in range(2 if move_arm else 1):
         if attempt:
             park_arm(learner, learner.body.arm.read()["shoulder"])
-        for t in np.linspace(*v.tilt_range, 4):
-            for p in np.linspace(*v.pan_range, 5):
+        for t in np.linspace(*v.tilt_range, v.scan_tilts):
+            for p in np.linspace(*v.pan_range, v.scan_pans):
                 learner.eyes.turn(float(p), float(t))
                 look = learner.eyes.look()
                 if look.offset is not None:
@@ -55,7 +55,7 @@ def random_walk_sample(learner: Learner):
     learner.body.go_home()
     park_arm(learner)
     learner.body.playground.scatter(1, learner.body.playground.regions["beyond_reach"])
-    learner.clock.sleep(0.2)
+    learner.clock.sleep(learner.cfg.timing.toy_settle_s)
     fix = find_toy(learner)
     if not fix.ok:
         return None
@@ -90,19 +90,19 @@ class GraspAttempt:
 def grasp_at(learner: Learner, q: dict[str, float], game: str = "simple") -> GraspAttempt:
     """Open loop, as in the paper: go above the joints ``q`` with the hand open, descend, close,
     lift, and let touch say whether the toy is held."""
-    g = learner.cfg.grasp
+    g, wait = learner.cfg.grasp, learner.cfg.timing
     arm = learner.body.arm
     q = dict(q, gripper=g.open_gripper)
     above = q["elbow"] + g.approach_elbow
     # Raise, swing over, point the hand down, descend: one joint group at a time, so the hand never
     # sweeps low across the toy.
-    arm.move({"gripper": g.open_gripper, "elbow": min(above, arm.read()["elbow"])}, timeout=3.0)
-    arm.move({"shoulder": q["shoulder"]}, timeout=3.0)
-    arm.move({"wrist": q["wrist"], "elbow": above}, timeout=3.0)
-    arm.move(q, timeout=3.0)
-    arm.move({"gripper": arm.specs["gripper"].lower}, timeout=2.0)  # stalls on the toy
+    arm.move({"gripper": g.open_gripper, "elbow": min(above, arm.read()["elbow"])}, timeout=wait.arm_move_s)
+    arm.move({"shoulder": q["shoulder"]}, timeout=wait.arm_move_s)
+    arm.move({"wrist": q["wrist"], "elbow": above}, timeout=wait.arm_move_s)
+    arm.move(q, timeout=wait.arm_move_s)
+    arm.move({"gripper": arm.specs["gripper"].lower}, timeout=wait.gripper_move_s)  # stalls on the toy
     touched = learner.body.arm.tactile().contact
-    arm.move({"elbow": q["elbow"] + g.lift_elbow}, timeout=3.0)
+    arm.move({"elbow": q["elbow"] + g.lift_elbow}, timeout=wait.arm_move_s)
     held = learner.body.arm.tactile().contact
     return GraspAttempt(game, held, touched, held, None, q)
 
@@ -120,17 +120,18 @@ def lower_to_floor(learner: Learner, limit: float) -> bool:
     the wrist stops where the held toy meets the floor, without pressing it in or pushing the robot
     away, and holds there. The floor is felt when the wrist stopped short of the limit with the toy
     still in the hand."""
-    result = learner.body.arm.move({"wrist": limit}, timeout=3.0, effort=learner.cfg.grasp.floor_effort)
+    result = learner.body.arm.move({"wrist": limit}, timeout=learner.cfg.timing.arm_move_s,
+                                   effort=learner.cfg.grasp.floor_effort)
     return not result.reached and learner.body.arm.tactile().contact
 
 
 def park_arm(learner: Learner, away_from: float = 0.0) -> None:
     """Lift the arm and swing it to the side away from ``away_from`` (a shoulder angle), so it
     does not hide toys from the eyes."""
-    arm = learner.body.arm
-    arm.move({"wrist": arm.specs["wrist"].home, "elbow": arm.specs["elbow"].home}, timeout=3.0)
+    arm, wait = learner.body.arm, learner.cfg.timing.arm_move_s
+    arm.move({"wrist": arm.specs["wrist"].home, "elbow": arm.specs["elbow"].home}, timeout=wait)
     shoulder = arm.specs["shoulder"]
-    arm.move({"shoulder": shoulder.lower if away_from >= 0 else shoulder.upper}, timeout=3.0)
+    arm.move({"shoulder": shoulder.lower if away_from >= 0 else shoulder.upper}, timeout=wait)
 
 
 def release(learner: Learner, put_down: dict[str, float] | None = None) -> None:
@@ -138,15 +139,15 @@ def release(learner: Learner, put_down: dict[str, float] | None = None) -> None:
     (a squeezed toy springs out when the fingers open at once), open the hand, lift it almost straight
     up (elbow up, wrist folded by as much: the hand keeps its pitch, so the fingers do not sweep the
     toy), and park the arm away from the toy (raised to its home pose, then swung aside)."""
-    g = learner.cfg.grasp
+    g, wait = learner.cfg.grasp, learner.cfg.timing
     arm = learner.body.arm
     now = arm.read()
-    arm.move({"gripper": now["gripper"] + g.loosen}, timeout=1.0)
+    arm.move({"gripper": now["gripper"] + g.loosen}, timeout=wait.loosen_move_s)
     learner.clock.sleep(g.settle_s)
-    arm.move({"gripper": g.open_gripper}, timeout=2.0)
+    arm.move({"gripper": g.open_gripper}, timeout=wait.gripper_move_s)
     q = put_down or now
     wrist = min(arm.specs["wrist"].upper, now["wrist"] + g.retreat)
-    arm.move({"elbow": now["elbow"] - (wrist - now["wrist"]), "wrist": wrist}, timeout=3.0)
+    arm.move({"elbow": now["elbow"] - (wrist - now["wrist"]), "wrist": wrist}, timeout=wait.arm_move_s)
     park_arm(learner, q["shoulder"])
 
 

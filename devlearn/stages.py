@@ -61,10 +61,10 @@ class FixationStage:
     def _place_toy(self) -> None:
         """The caretaker puts a toy where the (still fixed) eyes see it."""
         learner = self.learner
-        for _ in range(20):
+        for _ in range(learner.cfg.timing.placement_tries):
             learner.body.playground.remove_toys()
             learner.body.playground.scatter(1, learner.body.playground.regions["reach"])
-            learner.clock.sleep(0.2)
+            learner.clock.sleep(learner.cfg.timing.toy_settle_s)
             if learner.eyes.look().both:
                 return
         raise LearningError("fixation: no toy placement in the reach region is visible from the home pose")
@@ -118,7 +118,7 @@ class SaccadeStage:
         """A head pose near home from which both eyes see the toy (the caretaker moves it if none)."""
         learner, cfg = self.learner, self.learner.cfg.saccade
         head = learner.body.head
-        for _ in range(8):
+        for _ in range(learner.cfg.timing.view_tries):
             pan, tilt = (s.home + learner.rng.uniform(-cfg.start_spread, cfg.start_spread) for s in head.specs.values())
             learner.eyes.turn(pan, tilt)
             look = learner.eyes.look()
@@ -126,7 +126,7 @@ class SaccadeStage:
                 return look
         learner.body.playground.remove_toys()
         learner.body.playground.scatter(1, learner.body.playground.regions["reach"])
-        learner.clock.sleep(0.2)
+        learner.clock.sleep(learner.cfg.timing.toy_settle_s)
         return None
 
     def _trial(self) -> float | None:
@@ -186,7 +186,7 @@ class _ReachStage:
         put in the hand."""
         self.learner.body.playground.remove_toys()
         arm = self.learner.body.arm
-        arm.move({j: arm.specs[j].home for j in self.cfg.ranges}, timeout=3.0)
+        arm.move({j: arm.specs[j].home for j in self.cfg.ranges}, timeout=self.learner.cfg.timing.arm_move_s)
         self.learner.body.playground.place_in_gripper()
 
     def babble(self) -> dict[str, float]:
@@ -249,11 +249,11 @@ class HandEyeStage(_ReachStage):
         learner = self.learner
         learner.body.lift("shoulder_elbow")
         # The wrist stays locked, held at its fixed angle.
-        learner.body.hold_locked_at({"wrist": learner.cfg.wrist_fixed}, timeout=3.0)
+        learner.body.hold_locked_at({"wrist": learner.cfg.wrist_fixed}, timeout=learner.cfg.timing.arm_move_s)
 
     def sample(self):
         learner = self.learner
-        learner.body.arm.move(self.babble(), timeout=3.0)
+        learner.body.arm.move(self.babble(), timeout=learner.cfg.timing.arm_move_s)
         if not learner.body.arm.tactile().contact:
             return "dropped the toy"
         fix = find_toy(learner, move_arm=False)  # the toy is in the hand
@@ -285,8 +285,9 @@ class NearBodyStage(_ReachStage):
         wrist_start, wrist_limit = self.cfg.ranges["wrist"]
         # Unfold first: a hand left folded down by a try that did not reach the floor curls under the
         # chassis, and swinging it there shoves the whole robot (by up to 16 cm and 0.4 rad, measured).
-        learner.body.arm.move({"wrist": wrist_start}, timeout=3.0)
-        learner.body.arm.move(q | {"wrist": wrist_start}, timeout=3.0)
+        wait = learner.cfg.timing.arm_move_s
+        learner.body.arm.move({"wrist": wrist_start}, timeout=wait)
+        learner.body.arm.move(q | {"wrist": wrist_start}, timeout=wait)
         if not learner.body.arm.tactile().contact:
             return "dropped the toy"
         if not lower_to_floor(learner, wrist_limit):

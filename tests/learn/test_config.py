@@ -19,3 +19,17 @@ def test_the_paper_profile_keeps_plain_descent_and_cg_refuses_mini_batches(tmp_p
     bad.write_text('extends = "quick"\n[r1]\nbatch_size = 32\n')
     with pytest.raises(ConfigError, match="r1.*full batches"):
         load_profile(str(bad))
+
+
+def test_the_learners_timings_come_from_the_profile(tmp_path):
+    from devlearn.config import TimingConfig
+
+    for name in ("default", "quick", "paper"):
+        cfg = load_profile(name)
+        # The values the skills had built in before they moved here: the figures depend on them.
+        assert cfg.timing == TimingConfig(arm_move_s=3.0, gripper_move_s=2.0, loosen_move_s=1.0, toy_settle_s=0.2,
+                                          trial_settle_s=0.3, placement_tries=20, view_tries=8)
+        assert (cfg.vision.scan_tilts, cfg.vision.scan_pans, cfg.saccade.settle_timeout_s) == (4, 5, 2.0)
+    mine = tmp_path / "slow.toml"
+    mine.write_text('extends = "quick"\n[timing]\narm_move_s = 6.0\n')
+    assert load_profile(str(mine)).timing.arm_move_s == 6.0

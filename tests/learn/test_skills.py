@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from devlearn import skills
-from devlearn.config import GraspConfig
+from devlearn.config import GraspConfig, TimingConfig
 from devlearn.perception import Fixation
 from robot_hal import JointSpec, TactileReading
 
@@ -50,8 +50,8 @@ class ScriptedArm:
 
 
 def learner(arm: ScriptedArm, **grasp) -> SimpleNamespace:
-    cfg = SimpleNamespace(grasp=GraspConfig(**grasp))
-    return SimpleNamespace(body=SimpleNamespace(arm=arm), robot=SimpleNamespace(arm=arm), cfg=cfg,
+    cfg = SimpleNamespace(grasp=GraspConfig(**grasp), timing=TimingConfig())
+    return SimpleNamespace(body=SimpleNamespace(arm=arm), cfg=cfg,
                            clock=SimpleNamespace(sleep=lambda s: None))
 
 
