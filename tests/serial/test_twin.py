@@ -14,7 +14,7 @@ import pytest
 from backends.serial import DEFAULT_CONFIG, SerialRobot
 from backends.serial.operator import TerminalPrompt
 from backends.twin import DigitalTwin, TwinCameraSource, TwinPlayground
-from devlearn.config import GraspConfig
+from devlearn.config import GraspConfig, TimingConfig
 from devlearn.skills import lower_to_floor
 from robot_hal import HalError
 
@@ -96,7 +96,7 @@ def test_a_compliant_wrist_puts_a_held_toy_on_the_floor_through_goal_pwm(robot):
     store = wrist.store
     wrist.store = lambda name, value: (written.append(value) if name == "goal_pwm" else None, store(name, value))
     learner = SimpleNamespace(body=SimpleNamespace(arm=robot.arm), robot=robot,
-                              cfg=SimpleNamespace(grasp=GraspConfig(floor_effort=0.1)))
+                              cfg=SimpleNamespace(grasp=GraspConfig(floor_effort=0.1), timing=TimingConfig()))
     try:
         assert lower_to_floor(learner, limit=1.9), "the wrist reached its limit: no floor felt"
     finally:
