@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("devlearn.commands.evaluate", "play new games with a trained run's skills"),
     "doctor": ("devlearn.commands.doctor", "diagnose the servo bus and CAN nodes of a physical robot"),
     "calibrate": ("calibration.cli", "calibrate the stereo cameras or the servos"),
+    "experiment": ("devlearn.commands.experiment", "run a grid of runs on Ray and report them (mean +- std over runs)"),
 }
 
 

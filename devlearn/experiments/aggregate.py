@@ -1,0 +1,191 @@
+"""From run folders to numbers: each run's metrics, groups of runs (same curriculum and overrides),
+mean +- std [n], and the paper's claims checked against them.
+
+Reads only run folders (report.json, config.json, pools/), plus experiment.json when there is one
+(for the grid's overrides), so it works on a half-finished experiment and on run folders copied
+from elsewhere.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .folder import EXPERIMENT_FILE, FAILURES_FILE, REPORT_FILE
+
+SUCCESS_ERROR = 0.1  # the paper: an average error below 0.1 is a success on robot hardware
+HAND_EYE_LEARNED = 0.05  # the paper: hand-eye is learned when R1's error is below 0.05 (after ~500 epochs)
+STAGE_NAMES = {"visual_resolution": "fixation", "eye_joint": "saccade", "shoulder_elbow": "hand_eye",
+               "wrist_gripper": "near_body", "wheel": "mobile"}
+
+
+@dataclass
+class Run:
+    id: str
+    folder: Path
+    report: dict
+    config: dict
+    overrides: dict = field(default_factory=dict)
+
+    @property
+    def curriculum(self) -> str:
+        return self.report.get("curriculum", "developmental")
+
+    def stage(self, name: str) -> dict:
+        return next(s for s in self.report["stages"] if s["constraint"] == name)
+
+    def near_body_test(self) -> tuple[np.ndarray, np.ndarray]:
+        """R1's held-out near-body samples (normalised joints) and each one's error, in the order the
+        run's report lists them: the pool split again exactly as the run split it."""
+        from ..learner import SamplePool
+
+        with np.load(self.folder / "pools" / "near_body.npz") as z:
+            pool = SamplePool.from_state_dict({k: z[k] for k in z.files})
+        n_test = self.config["learner"]["near_body"]["test_samples"]
+        _, _, _, Y = pool.split(n_test, self.report["seed"])
+        return Y, np.asarray(self.report["networks"]["R1"]["per_sample_error"])
+
+
+def _first_below(curve: list[float], level: float) -> int | None:
+    return next((i + 1 for i, g in enumerate(curve) if g < level), None)
+
+
+def run_metrics(run: Run) -> dict[str, float | None]:
+    """Every per-run number the report aggregates (None where it does not apply, e.g. hand-eye in a
+    direct run)."""
+    r = run.report
+    m: dict[str, float | None] = {}
+    r1_err = np.asarray(r["networks"]["R1"]["per_sample_error"])
+    m["near_body_test_error"] = r["networks"]["R1"]["test_error"]
+    m["near_body_test_below_0.1"] = float((r1_err < SUCCESS_ERROR).mean())
+    m["mobile_test_error"] = r["networks"]["R2"]["test_error"]
+    hand_eye, near = run.stage("shoulder_elbow"), run.stage("wrist_gripper")
+    m["hand_eye_final_error"] = hand_eye["G_final"]
+    m[f"hand_eye_epochs_below_{HAND_EYE_LEARNED}"] = _first_below(hand_eye["G"], HAND_EYE_LEARNED) if hand_eye["G"] else None
+    m["near_body_final_G"] = near["G_final"]
+    for st in r["stages"]:
+        name = STAGE_NAMES.get(st["constraint"], st["constraint"])
+        m[f"epochs_{name}"] = st["epochs"] if st["G"] else None
+        if "tries" in st:
+            m[f"tries_{name}"] = st["tries"]
+    m["reach_tries"] = (m.get("tries_hand_eye") or 0) + (m.get("tries_near_body") or 0)
+    m["near_body_train_samples"] = run.config["learner"]["near_body"]["train_samples"]
+    c = r["comparison"]
+    if c.get("developmental"):
+        # Fig. 9 within one run: the same near-body pool, the same number of epochs, R1 trained
+        # developmentally (hand-eye first) against R1 trained directly from scratch.
+        m["fig9_developmental_final"] = c["developmental"][-1]
+        m["fig9_direct_final"] = c["direct"][-1]
+        m["fig9_gap_final"] = c["developmental"][-1] - c["direct"][-1]
+        m["fig9_gap_mean"] = float(np.mean(np.subtract(c["developmental"], c["direct"])))
+    for name, ev in r["evaluation"].items():
+        m[f"grasp_{name}"] = ev["success_rate"]
+    m["wall_s"] = r["wall_s"]
+    return m
+
+
+def stats(values: list) -> dict:
+    v = [float(x) for x in values if x is not None and math.isfinite(float(x))]
+    if not v:
+        return {"mean": None, "std": None, "n": 0}
+    return {"mean": float(np.mean(v)), "std": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0, "n": len(v)}
+
+
+def load_runs(root: Path) -> tuple[list[Run], dict | None, dict[str, str]]:
+    """The finished runs under ``root`` (an experiment folder, or any folder of run folders), the
+    experiment's metadata if any, and the failures it recorded."""
+    meta_path = root / EXPERIMENT_FILE
+    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else None
+    overrides = {j["id"]: j["overrides"] for j in meta["runs"]} if meta else {}
+    failures_path = root / FAILURES_FILE
+    failures = json.loads(failures_path.read_text()) if failures_path.is_file() else {}
+    runs = []
+    for report in sorted(root.rglob(REPORT_FILE)):
+        folder = report.parent
+        if not (folder / "config.json").is_file():
+            continue
+        runs.append(Run(folder.name, folder, json.loads(report.read_text()),
+                        json.loads((folder / "config.json").read_text()), overrides.get(folder.name, {})))
+    failures = {k: v for k, v in failures.items() if k not in {r.id for r in runs}}
+    return runs, meta, failures
+
+
+def group_key(run: Run) -> tuple:
+    return run.curriculum, run.report.get("profile"), json.dumps(run.overrides, sort_keys=True)
+
+
+def groups(runs: list[Run]) -> list[dict]:
+    by: dict[tuple, list[Run]] = {}
+    for run in runs:
+        by.setdefault(group_key(run), []).append(run)
+    out = []
+    for (curriculum, profile, overrides), members in sorted(by.items(), key=lambda kv: (kv[0][2], kv[0][0])):
+        per_run = [run_metrics(r) for r in members]
+        names = list(dict.fromkeys(k for m in per_run for k in m))
+        out.append({"curriculum": curriculum, "profile": profile, "overrides": json.loads(overrides),
+                    "n": len(members), "runs": [r.id for r in members],
+                    "metrics": {k: stats([m.get(k) for m in per_run]) for k in names},
+                    "_runs": members})
+    return out
+
+
+# -- the paper's claims ------------------------------------------------------------------------------
+# metric -> (paper's value, claim, test): a test on our mean, None for "every run reaches it", or
+# "value only" where the paper gives a number but no claim to test. The numbers are from section 4.
+PAPER_VALUES = {
+    "near_body_test_error": (0.07, "near-body test error below 0.1 (a success; paper: about 0.07 on 512 samples)",
+                             lambda m: m < SUCCESS_ERROR),
+    f"hand_eye_epochs_below_{HAND_EYE_LEARNED}": (500, "hand-eye error falls below 0.05 (paper: after about 500 epochs)",
+                                                  None),
+    "near_body_final_G": (0.06, "near-body training error converges (paper: to about 0.06)", "value only"),
+}
+
+
+def claims(group_list: list[dict]) -> list[dict]:
+    """Fig. 9's claim (developmental learns faster than direct), in epochs and in samples, per
+    profile and overrides; every row carries n and says whether the claim holds here."""
+    out = []
+    by_setting: dict[str, dict[str, dict]] = {}
+    for g in group_list:
+        by_setting.setdefault(json.dumps([g["profile"], g["overrides"]], sort_keys=True), {})[g["curriculum"]] = g
+    for setting, pair in by_setting.items():
+        profile, overrides = json.loads(setting)
+        where = profile + "".join(f", {k} = {v}" for k, v in overrides.items())
+        dev, direct = pair.get("developmental"), pair.get("direct")
+        if dev:
+            gap = dev["metrics"].get("fig9_gap_final", stats([]))
+            wins = sum(1 for r in dev["_runs"] if run_metrics(r).get("fig9_gap_final", 0) < 0)
+            out.append({"claim": "Fig. 9 in epochs: after as many epochs, developmental R1's error is below R1 "
+                                 "trained directly on the same near-body samples",
+                        "setting": where, "paper": "developmental below direct over the first 2,000 epochs",
+                        "ours": f"gap {_fmt(gap)} (developmental - direct; below in {wins} of {gap['n']} runs)",
+                        "n": gap["n"], "holds": _holds(gap)})
+        if dev and direct:
+            e_dev, e_dir = dev["metrics"]["near_body_test_error"], direct["metrics"]["near_body_test_error"]
+            t_dev, t_dir = dev["metrics"]["reach_tries"], direct["metrics"]["reach_tries"]
+            lower = e_dev["mean"] < e_dir["mean"]
+            fewer = t_dev["mean"] <= t_dir["mean"]
+            holds = True if lower and fewer else False if not lower else None
+            out.append({"claim": "Fig. 9 in samples: the developmental curriculum's R1 is better for the arm "
+                                 "tries it used (hand-eye + near-body) than the direct curriculum's",
+                        "setting": where, "paper": "not measured (epochs only)",
+                        "ours": f"error {_fmt(e_dev)} with {_fmt(t_dev, 0)} tries against {_fmt(e_dir)} with "
+                                f"{_fmt(t_dir, 0)} tries",
+                        "n": min(e_dev["n"], e_dir["n"]), "holds": holds})
+    return out
+
+
+def _holds(gap: dict) -> bool | None:
+    if not gap["n"]:
+        return None
+    return gap["mean"] < 0
+
+
+def _fmt(s: dict, digits: int = 4) -> str:
+    if s["mean"] is None:
+        return "-"
+    return f"{s['mean']:.{digits}f} ± {s['std']:.{digits}f} [{s['n']}]"

@@ -1,0 +1,120 @@
+"""Ray as the engine of an experiment: one task per run, at most one run per CPU.
+
+With no address Ray starts on this machine (loopback only: ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``
+is set before Ray starts, so every listener is on 127.0.0.1); with ``--address`` the driver joins
+an existing cluster. Each task is a streaming generator (:func:`task.run_job`), so a checkpoint
+reaches the driver's experiment folder after every stage and an interrupted experiment resumes
+from there, wherever its runs were.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import time
+from collections.abc import Callable
+
+from ..errors import UsageError
+from .folder import ExperimentFolder
+from .spec import RunJob
+
+INSTALL_HINT = "Ray is not installed: pip install 'devlearn[experiments]' (or pip install 'ray[default]')"
+
+
+def import_ray():
+    """Ray, with loopback-only listeners for a local instance; a UsageError saying how to install it."""
+    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+    try:
+        import ray
+    except ImportError:
+        raise UsageError(INSTALL_HINT) from None
+    return ray
+
+
+def check_address(address: str) -> None:
+    """Fail fast (one line) when nothing listens at a ``host:port`` address; Ray itself would retry
+    for a minute. ``auto`` and ``ray://`` client addresses are left to Ray."""
+    if address == "auto" or "://" in address:
+        return
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        raise UsageError(f"--address {address}: expected HOST:PORT of a Ray head (e.g. 10.0.0.5:6379), auto or ray://")
+    try:
+        socket.create_connection((host, int(port)), timeout=3).close()
+    except OSError as e:
+        raise UsageError(f"--address {address}: no Ray cluster answers there ({e.strerror or e})") from None
+
+
+class RayEngine:
+    def __init__(self, address: str | None = None, workers: int | None = None):
+        if workers is not None and workers < 1:
+            raise UsageError(f"--workers {workers}: need at least 1")
+        self.ray = import_ray()
+        if address:
+            check_address(address)
+        options = dict(include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+        try:
+            if address:
+                self.ray.init(address=address, **options)
+            else:
+                self.ray.init(num_cpus=workers or os.cpu_count() or 1, **options)
+        except (ConnectionError, RuntimeError, ValueError) as e:
+            where = f"--address {address}" if address else "local Ray"
+            raise UsageError(f"{where}: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
+        self.slots = workers or max(1, int(self.ray.cluster_resources().get("CPU", 1)))
+        from .task import run_job
+
+        # One CPU per run; no automatic retry: a run whose node died is recorded as failed and
+        # resumes from its last checkpoint when the experiment is run again.
+        self._remote = self.ray.remote(num_cpus=1, max_retries=0)(run_job)
+
+    def info(self) -> dict:
+        nodes = [n for n in self.ray.nodes() if n.get("Alive")]
+        return {"name": "ray", "version": self.ray.__version__, "nodes": len(nodes),
+                "cpus": int(self.ray.cluster_resources().get("CPU", 0)), "slots": self.slots}
+
+    def shutdown(self) -> None:
+        self.ray.shutdown()
+
+    def run(self, jobs: list[RunJob], folder: ExperimentFolder, on_result: Callable[[str, dict], None]) -> None:
+        """Run ``jobs`` (at most ``slots`` at once), writing every snapshot into ``folder``; calls
+        ``on_result(run_id, {"kind", "error", "wall_s"})`` as each run ends. On an interrupt the
+        runs still going are cancelled (their last checkpoint stays in the folder) and it re-raises."""
+        queue = list(jobs)
+        inflight: dict = {}  # generator -> job
+        try:
+            while queue or inflight:
+                while queue and len(inflight) < self.slots:
+                    job = queue.pop(0)
+                    partial = folder.partial(job.id)
+                    if partial is None:
+                        folder.reset(job.id)  # a folder without a checkpoint has nothing to resume
+                    inflight[self._remote.remote(job.as_dict(), partial)] = job
+                ready, _ = self.ray.wait(list(inflight), num_returns=1, timeout=1.0)
+                for gen in ready:
+                    job = inflight[gen]
+                    try:
+                        item = self.ray.get(next(gen))
+                    except StopIteration:
+                        del inflight[gen]
+                        continue
+                    except self.ray.exceptions.RayError as e:
+                        del inflight[gen]
+                        lines = str(e).strip().splitlines()
+                        on_result(job.id, {"kind": "failed", "wall_s": None,
+                                           "error": f"{type(e).__name__}: {lines[-1] if lines else ''}".strip()})
+                        continue
+                    if item["files"]:
+                        folder.store(job.id, item["files"], finished=item["kind"] == "finished")
+                    if item["kind"] != "checkpoint":
+                        on_result(job.id, item)
+        except BaseException:
+            for gen in inflight:
+                try:
+                    self.ray.cancel(gen)
+                except Exception:  # noqa: BLE001 - best effort while stopping; shutdown follows
+                    pass
+            time.sleep(0.5)  # let the cancelled tasks stop their runs (SIGTERM) before Ray goes away
+            raise
+

@@ -1,0 +1,105 @@
+"""The experiment folder on the driver: what was asked, which runs are done, and the run folders.
+
+    OUT/experiment.json   the spec as resolved (every run's job), its fingerprint, the engine last used
+    OUT/spec.toml         the spec file as given
+    OUT/runs/<run id>/    one ordinary run folder per run, as ``devlearn --backend ...`` writes it
+    OUT/failures.json     run id -> the one-line error of its last attempt
+
+A run is finished when its folder holds report.json, half-finished when it holds a checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+from ..checkpoint import MANIFEST, write_bytes_atomic, write_json_atomic
+from ..errors import UsageError
+from .spec import Spec
+
+EXPERIMENT_FILE = "experiment.json"
+FAILURES_FILE = "failures.json"
+REPORT_FILE = "report.json"
+
+
+class ExperimentFolder:
+    def __init__(self, root: Path):
+        self.root = root
+        self.runs_dir = root / "runs"
+
+    # -- identity -------------------------------------------------------------------------------------
+    def read_meta(self) -> dict | None:
+        path = self.root / EXPERIMENT_FILE
+        if not path.is_file():
+            return None
+        try:
+            return json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise UsageError(f"{path}: unreadable ({e})") from None
+
+    def claim(self, spec: Spec) -> bool:
+        """Make this folder the spec's experiment, or check it already is; True when it was new.
+        A folder holding another experiment, or anything else, is left untouched (UsageError)."""
+        meta = self.read_meta()
+        if meta is not None:
+            if meta.get("fingerprint") != spec.fingerprint:
+                raise UsageError(f"--out {self.root}: holds another experiment ({meta.get('name')!r} from "
+                                 f"{meta.get('spec')}, or this spec or its profile changed); choose another --out")
+            return False
+        if self.root.exists() and (not self.root.is_dir() or any(self.root.iterdir())):
+            raise UsageError(f"--out {self.root}: not empty and not an experiment folder; choose another --out")
+        self.root.mkdir(parents=True, exist_ok=True)
+        write_bytes_atomic(self.root / "spec.toml", spec.path.read_bytes())
+        write_json_atomic(self.root / EXPERIMENT_FILE, {
+            "name": spec.name, "spec": str(spec.path), "fingerprint": spec.fingerprint, "backend": spec.backend,
+            "profile": spec.profile, "record": spec.record, "fixed": spec.fixed, "swept": spec.swept,
+            "runs": [r.as_dict() for r in spec.runs], "engine": None})
+        return True
+
+    def set_engine(self, engine: dict) -> None:
+        meta = self.read_meta() or {}
+        write_json_atomic(self.root / EXPERIMENT_FILE, {**meta, "engine": engine})
+
+    # -- runs -----------------------------------------------------------------------------------------
+    def run_dir(self, run_id: str) -> Path:
+        return self.runs_dir / run_id
+
+    def finished(self, run_id: str) -> bool:
+        return (self.run_dir(run_id) / REPORT_FILE).is_file()
+
+    def partial(self, run_id: str) -> dict[str, bytes] | None:
+        """The files of a half-finished run (to resume from its checkpoint), or None."""
+        folder = self.run_dir(run_id)
+        if not (folder / MANIFEST).is_file():
+            return None
+        return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*"))
+                if p.is_file() and not p.name.startswith(".")}
+
+    def store(self, run_id: str, files: dict[str, bytes], finished: bool) -> None:
+        """Write a run folder's files as they came from its node. The checkpoint manifest (and for a
+        finished run report.json) go last, so a driver killed mid-write leaves a resumable folder;
+        files the new manifest no longer uses are removed."""
+        folder = self.run_dir(run_id)
+        last = [MANIFEST, REPORT_FILE]
+        for rel in sorted(files, key=lambda r: (r in last, last.index(r) if r in last else 0, r)):
+            write_bytes_atomic(folder / rel, files[rel])
+        stale = [p for p in folder.rglob("*") if p.is_file() and p.relative_to(folder).as_posix() not in files]
+        for p in stale:
+            p.unlink()
+
+    def reset(self, run_id: str) -> None:
+        shutil.rmtree(self.run_dir(run_id), ignore_errors=True)
+
+    # -- failures -------------------------------------------------------------------------------------
+    def failures(self) -> dict[str, str]:
+        path = self.root / FAILURES_FILE
+        return json.loads(path.read_text()) if path.is_file() else {}
+
+    def set_failure(self, run_id: str, error: str | None) -> None:
+        failures = self.failures()
+        if error is None:
+            failures.pop(run_id, None)
+        else:
+            failures[run_id] = error
+        write_json_atomic(self.root / FAILURES_FILE, failures)

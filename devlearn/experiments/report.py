@@ -1,0 +1,109 @@
+"""``devlearn experiment report DIR``: figures/, results.json and results.md of an experiment folder
+(finished or not), stamped with the commit, the machine and the date."""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import subprocess
+from pathlib import Path
+
+from ..checkpoint import write_bytes_atomic, write_json_atomic
+from ..errors import UsageError
+from .aggregate import HAND_EYE_LEARNED, PAPER_VALUES, claims, groups, load_runs
+from .plots import write_figures
+
+# The metrics results.md tabulates, in this order (results.json has every metric).
+TABLE = ["near_body_test_error", "near_body_test_below_0.1", "near_body_final_G", "hand_eye_final_error",
+         f"hand_eye_epochs_below_{HAND_EYE_LEARNED}", "fig9_developmental_final", "fig9_direct_final",
+         "fig9_gap_final", "mobile_test_error", "grasp_near_body", "grasp_mobile", "epochs_fixation",
+         "epochs_saccade", "epochs_hand_eye", "epochs_near_body", "epochs_mobile", "tries_hand_eye",
+         "tries_near_body", "tries_mobile", "reach_tries", "wall_s"]
+
+
+def stamp() -> dict:
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "-C", str(here), "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True, timeout=10).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    return {"commit": commit, "machine": f"{platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs)",
+            "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")}
+
+
+def _cell(s: dict, metric: str) -> str:
+    if s["mean"] is None:
+        return "-"
+    digits = 0 if metric.startswith(("epochs", "tries", "reach", "hand_eye_epochs")) else 1 if metric == "wall_s" else 4
+    if metric.startswith("grasp") or metric.endswith("below_0.1"):
+        return f"{s['mean']:.0%} ± {s['std']:.0%} [{s['n']}]"
+    return f"{s['mean']:.{digits}f} ± {s['std']:.{digits}f} [{s['n']}]"
+
+
+def _paper_holds(metric: str, s: dict, n_group: int) -> tuple[str, str]:
+    if metric not in PAPER_VALUES:
+        return "", ""
+    value, _, test = PAPER_VALUES[metric]
+    if s["mean"] is None:  # does not apply (hand-eye of a direct run) or no data
+        return str(value), ""
+    if test == "value only":
+        return str(value), ""
+    if test is None:  # reached at all, by every run?
+        return str(value), "yes" if s["n"] == n_group else f"no ({n_group - s['n']} of {n_group} runs never)"
+    return str(value), "yes" if test(s["mean"]) else "no"
+
+
+def results_markdown(result: dict, figures: list[Path]) -> str:
+    e, r, st = result["engine"] or {}, result["runs"], result["stamp"]
+    lines = [f"# Experiment {result['name']}", "",
+             f"Written by `devlearn experiment report` at commit {st['commit'] or 'unknown'} on {st['machine']}, "
+             f"{st['date']}. Engine: {e.get('name', '-')} {e.get('version', '')}, {e.get('nodes', '-')} node(s), "
+             f"{e.get('cpus', '-')} CPUs. Runs: {r['total']} in the grid, {r['finished']} finished, "
+             f"{r['failed']} failed. Every cell is mean ± std [n runs].", ""]
+    gs = result["groups"]
+    if gs:
+        heads = [f"{g['curriculum']}{''.join(f', {k} = {v}' for k, v in g['overrides'].items())} ({g['profile']})"
+                 for g in gs]
+        lines += ["| metric | " + " | ".join(heads) + " | paper | paper's claim holds |",
+                  "|---|" + "---|" * len(gs) + "---|---|"]
+        for metric in TABLE:
+            cells = [g["metrics"].get(metric, {"mean": None}) for g in gs]
+            if all(c["mean"] is None for c in cells):
+                continue
+            verdicts = [_paper_holds(metric, c, g["n"]) for c, g in zip(cells, gs, strict=True)]
+            paper = next((v[0] for v in verdicts if v[0]), "")
+            holds = ", ".join(f"{g['curriculum'][:3]}: {v[1]}" for g, v in zip(gs, verdicts, strict=True) if v[1])
+            lines.append(f"| {metric} | " + " | ".join(_cell(c, metric) for c in cells) + f" | {paper} | {holds} |")
+        lines.append("")
+    if result["claims"]:
+        lines += ["## Fig. 9: does development help?", "", "| claim | setting | paper | ours | n | holds |",
+                  "|---|---|---|---|---|---|"]
+        for c in result["claims"]:
+            holds = {True: "yes", False: "no", None: "undecided (more tries; see sample_efficiency.png)"}[c["holds"]]
+            lines.append(f"| {c['claim']} | {c['setting']} | {c['paper']} | {c['ours']} | {c['n']} | {holds} |")
+        lines.append("")
+    if result["failures"]:
+        lines += ["## Failed runs", ""] + [f"- `{k}`: {v}" for k, v in sorted(result["failures"].items())] + [""]
+    lines += ["## Figures", ""] + [f"![{p.stem}](figures/{p.name})" for p in figures] + [""]
+    return "\n".join(lines)
+
+
+def write_report(root: Path) -> list[Path]:
+    if not root.is_dir():
+        raise UsageError(f"{root}: no such experiment folder")
+    runs, meta, failures = load_runs(root)
+    if not runs:
+        raise UsageError(f"{root}: no finished run folder (report.json) in it yet")
+    gs = groups(runs)
+    figures = write_figures(gs, list((meta or {}).get("swept", {})), root / "figures")
+    result = {"name": (meta or {}).get("name", root.name), "stamp": stamp(),
+              "engine": (meta or {}).get("engine"),
+              "runs": {"total": len(meta["runs"]) if meta else len(runs) + len(failures), "finished": len(runs),
+                       "failed": len(failures)},
+              "groups": [{k: v for k, v in g.items() if k != "_runs"} for g in gs],
+              "claims": claims(gs), "failures": failures, "figures": [f"figures/{p.name}" for p in figures]}
+    out = [write_json_atomic(root / "results.json", result)]
+    out.append(write_bytes_atomic(root / "results.md", results_markdown(result, figures).encode()))
+    return out + figures

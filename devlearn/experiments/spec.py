@@ -1,0 +1,229 @@
+"""An experiment spec (TOML) and the grid of runs it names.
+
+    backend = "sim"
+    profile = "quick"                 # a shipped profile name, or a TOML path relative to the spec
+    seeds = [0, 1]                    # or {start = 0, count = 50}
+    curricula = ["developmental", "direct"]
+    record = false                    # bring each run's .rrd recording back too
+    [overrides]                       # any profile key by its dotted name
+    "lcas.phi" = [0.01, 0.02]         # a list sweeps; a list of lists sweeps a key whose value is a list
+    "near_body.test_samples" = 512    # one value applies to every run
+
+The runs are the product seeds x curricula x every swept value. Every run's profile is resolved here,
+on the driver, into plain data, so the nodes need no file of the spec's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, get_args, get_origin, get_type_hints
+
+from devlearn_experiments import shipped
+
+from robot_hal import ConfigError, backend_names, configfile
+
+from ..checkpoint import config_fingerprint
+from ..config import LearnerConfig, load_profile
+from ..stages import CURRICULA
+
+SPEC_KEYS = ("name", "backend", "profile", "seeds", "curricula", "record", "overrides")
+SHIPPED_SPECS = shipped()
+
+
+@dataclass(frozen=True)
+class RunJob:
+    """One cell of the grid: everything a node needs to make the run folder."""
+
+    id: str
+    backend: str
+    seed: int
+    curriculum: str
+    overrides: dict  # dotted key -> value, only the swept and fixed overrides of the spec
+    learner: dict  # the whole resolved profile as plain data
+    record: bool
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Spec:
+    path: Path
+    name: str
+    backend: str
+    profile: str  # the profile's own name (quick, default, paper, or the TOML file's stem)
+    seeds: tuple[int, ...]
+    curricula: tuple[str, ...]
+    record: bool
+    fixed: dict  # dotted key -> one value
+    swept: dict  # dotted key -> list of values
+    runs: tuple[RunJob, ...]
+
+    @property
+    def fingerprint(self) -> str:
+        """What makes two invocations the same experiment: the runs and what each one runs."""
+        return config_fingerprint([r.as_dict() for r in self.runs])
+
+
+def spec_path(given: str) -> Path:
+    """A spec file path, or the name of a shipped spec (``quick-smoke`` -> its shipped copy)."""
+    path = Path(given)
+    if path.exists() or given.endswith(".toml") or "/" in given:
+        return path
+    shipped = SHIPPED_SPECS / f"{given}.toml"
+    if shipped.exists():
+        return shipped
+    names = ", ".join(sorted(p.stem for p in SHIPPED_SPECS.glob("*.toml")))
+    raise ConfigError(f"{given}: no such spec file or shipped spec (shipped: {names})")
+
+
+def _fail(path: Path, key: str, msg: str) -> ConfigError:
+    return ConfigError(f"{path}: {key}: {msg}")
+
+
+def _field_type(path: Path, dotted: str) -> Any:
+    """The declared type of a profile key (``lcas.phi`` -> float); an unknown key fails here."""
+    tp: Any = LearnerConfig
+    walked = []
+    for part in dotted.split("."):
+        walked.append(part)
+        if dataclasses.is_dataclass(tp):
+            fields = {f.name for f in dataclasses.fields(tp)} - {"profile"}
+            if part not in fields:
+                raise _fail(path, f"overrides.{dotted}",
+                            f"unknown profile key {'.'.join(walked)!r} (expected one of: {', '.join(sorted(fields))})")
+            tp = get_type_hints(tp)[part]
+        elif get_origin(tp) in (dict, Mapping):
+            tp = get_args(tp)[1]
+        else:
+            raise _fail(path, f"overrides.{dotted}", f"{'.'.join(walked[:-1])!r} has no keys below it")
+    if dataclasses.is_dataclass(tp):
+        raise _fail(path, f"overrides.{dotted}", "names a whole table; override its keys one by one")
+    return tp
+
+
+def _nest(dotted: dict) -> dict:
+    out: dict = {}
+    for key, value in dotted.items():
+        *parents, leaf = key.split(".")
+        node = out
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return out
+
+
+def _value_text(v: Any) -> str:
+    return re.sub(r"[^A-Za-z0-9._+-]", "_", json.dumps(v, separators=(",", ":")).strip('"'))
+
+
+def run_id(curriculum: str, seed: int, swept: dict) -> str:
+    return "-".join([curriculum, f"s{seed}", *(f"{k}={_value_text(v)}" for k, v in swept.items())])
+
+
+def _seeds(path: Path, value: Any) -> tuple[int, ...]:
+    if isinstance(value, Mapping):
+        extra = sorted(set(value) - {"start", "count"})
+        if extra or "count" not in value:
+            raise _fail(path, "seeds", "expected a list of integers or a table {start = S, count = N}")
+        start, count = value.get("start", 0), value["count"]
+        if not all(isinstance(x, int) and not isinstance(x, bool) for x in (start, count)) or count < 1 or start < 0:
+            raise _fail(path, "seeds", f"start must be an integer >= 0 and count >= 1, got {dict(value)}")
+        return tuple(range(start, start + count))
+    if not isinstance(value, list) or not value:
+        raise _fail(path, "seeds", f"expected a non-empty list of integers or {{start, count}}, got {value!r}")
+    for s in value:
+        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+            raise _fail(path, "seeds", f"expected integers >= 0, got {s!r}")
+    if len(set(value)) != len(value):
+        raise _fail(path, "seeds", "a seed is listed twice")
+    return tuple(value)
+
+
+def _curricula(path: Path, value: Any) -> tuple[str, ...]:
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, list) or not value:
+        raise _fail(path, "curricula", f"expected a non-empty list of {', '.join(CURRICULA)}, got {value!r}")
+    for c in value:
+        if c not in CURRICULA:
+            raise _fail(path, "curricula", f"expected {' or '.join(CURRICULA)}, got {c!r}")
+    if len(set(value)) != len(value):
+        raise _fail(path, "curricula", "a curriculum is listed twice")
+    return tuple(value)
+
+
+def _overrides(path: Path, value: Any) -> tuple[dict, dict]:
+    if not isinstance(value, Mapping):
+        raise _fail(path, "overrides", f"expected a table of dotted profile keys, got {value!r}")
+    fixed, swept = {}, {}
+    for key, v in value.items():
+        if isinstance(v, Mapping):
+            raise _fail(path, f"overrides.{key}", "expected a value or a list of values, not a table "
+                                                  "(quote dotted keys: \"lcas.phi\" = ...)")
+        tp = _field_type(path, key)
+        takes_list = get_origin(tp) is tuple
+        sweep = isinstance(v, list) and (not takes_list or (bool(v) and all(isinstance(x, list) for x in v)))
+        if sweep:
+            if not v:
+                raise _fail(path, f"overrides.{key}", "an empty list sweeps nothing")
+            if len({json.dumps(x) for x in v}) != len(v):
+                raise _fail(path, f"overrides.{key}", "a value is listed twice")
+            swept[key] = list(v)
+        else:
+            fixed[key] = v
+    return fixed, swept
+
+
+def load_spec(given: str | Path) -> Spec:
+    """Read and check a spec; every error is a ConfigError naming the file and the key."""
+    path = spec_path(str(given))
+    data = configfile.read_toml(path)
+    unknown = sorted(set(data) - set(SPEC_KEYS))
+    if unknown:
+        raise _fail(path, unknown[0], f"unknown key (expected one of: {', '.join(SPEC_KEYS)})")
+    for key in ("profile", "seeds", "curricula"):
+        if key not in data:
+            raise _fail(path, key, "missing required key")
+    backend = data.get("backend", "sim")
+    if backend not in backend_names():
+        raise _fail(path, "backend", f"expected one of {', '.join(backend_names())}, got {backend!r}")
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name:
+        raise _fail(path, "name", f"expected a string, got {name!r}")
+    record = data.get("record", False)
+    if not isinstance(record, bool):
+        raise _fail(path, "record", f"expected true or false, got {record!r}")
+    profile = data["profile"]
+    if not isinstance(profile, str) or not profile:
+        raise _fail(path, "profile", f"expected a profile name or a .toml path, got {profile!r}")
+    if profile.endswith(".toml") or "/" in profile:
+        profile = str((path.parent / profile).resolve())
+    seeds = _seeds(path, data["seeds"])
+    curricula = _curricula(path, data["curricula"])
+    fixed, swept = _overrides(path, data.get("overrides", {}))
+
+    runs, profile_name = [], None
+    for values in itertools.product(*swept.values()):
+        point = dict(zip(swept, values, strict=True))
+        overrides = {**fixed, **point}
+        try:
+            cfg = load_profile(profile, _nest(overrides))
+        except ConfigError as e:
+            where = f" (with {', '.join(f'{k} = {v!r}' for k, v in point.items())})" if point else ""
+            raise ConfigError(f"{path}: profile {data['profile']!r}{where}: {e}") from None
+        profile_name = cfg.profile
+        learner = configfile.to_plain(cfg)
+        for curriculum in curricula:
+            for seed in seeds:
+                runs.append(RunJob(run_id(curriculum, seed, point), backend, seed, curriculum, overrides, learner,
+                                   record))
+    if len({r.id for r in runs}) != len(runs):
+        raise _fail(path, "overrides", "two swept values give the same run folder name")
+    return Spec(path, name, backend, profile_name, seeds, curricula, record, fixed, swept, tuple(runs))
