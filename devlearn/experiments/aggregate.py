@@ -65,7 +65,8 @@ def run_metrics(run: Run) -> dict[str, float | None]:
     m["mobile_test_error"] = r["networks"]["R2"]["test_error"]
     hand_eye, near = run.stage("shoulder_elbow"), run.stage("wrist_gripper")
     m["hand_eye_final_error"] = hand_eye["G_final"]
-    m[f"hand_eye_epochs_below_{HAND_EYE_LEARNED}"] = _first_below(hand_eye["G"], HAND_EYE_LEARNED) if hand_eye["G"] else None
+    below = _first_below(hand_eye["G"], HAND_EYE_LEARNED) if hand_eye["G"] else None
+    m[f"hand_eye_epochs_below_{HAND_EYE_LEARNED}"] = below
     m["near_body_final_G"] = near["G_final"]
     for st in r["stages"]:
         name = STAGE_NAMES.get(st["constraint"], st["constraint"])
@@ -139,7 +140,7 @@ def groups(runs: list[Run]) -> list[dict]:
 PAPER_VALUES = {
     "near_body_test_error": (0.07, "near-body test error below 0.1 (a success; paper: about 0.07 on 512 samples)",
                              lambda m: m < SUCCESS_ERROR),
-    f"hand_eye_epochs_below_{HAND_EYE_LEARNED}": (500, "hand-eye error falls below 0.05 (paper: after about 500 epochs)",
+    f"hand_eye_epochs_below_{HAND_EYE_LEARNED}": (500, "hand-eye error falls below 0.05 (paper: after ~500 epochs)",
                                                   None),
     "near_body_final_G": (0.06, "near-body training error converges (paper: to about 0.06)", "value only"),
 }

@@ -24,19 +24,21 @@ def _label(g: dict, what: str = "") -> str:
     return f"{g['curriculum']}{' ' + what if what else ''}{' (' + over + ')' if over else ''}, n={g['n']}"
 
 
-def band(ax, curves: list[list[float]], label: str, ls: str = "-", color=None) -> None:
-    """Mean ± std over runs at each epoch (1-based), over the runs that reached it."""
-    curves = [c for c in curves if c]
-    if not curves:
+def band(ax, curves: list[list[float]], label: str, ls: str = "-", color=None, starts: list[int] | None = None) -> None:
+    """Mean ± std over runs at each epoch, over the runs that reached it. A curve's first value is
+    at epoch 1, or at ``starts[i]`` (e.g. epochs counted from a release)."""
+    keep = [i for i, c in enumerate(curves) if c]
+    if not keep:
         return
-    width = max(len(c) for c in curves)
-    a = np.full((len(curves), width), np.nan)
-    for i, c in enumerate(curves):
-        a[i, :len(c)] = c
-    n = (~np.isnan(a)).sum(axis=0)
+    curves = [curves[i] for i in keep]
+    starts = [starts[i] for i in keep] if starts is not None else [1] * len(curves)
+    lo, hi = min(starts), max(s + len(c) for s, c in zip(starts, curves, strict=True))
+    a = np.full((len(curves), hi - lo), np.nan)
+    for i, (s0, c) in enumerate(zip(starts, curves, strict=True)):
+        a[i, s0 - lo:s0 - lo + len(c)] = c
     mean = np.nanmean(a, axis=0)
-    std = np.where(n > 1, np.nanstd(np.where(n > 1, a, 0), axis=0, ddof=0), 0.0)
-    x = np.arange(1, width + 1)
+    std = np.nan_to_num(np.nanstd(a, axis=0))
+    x = np.arange(lo, hi)
     (line,) = ax.plot(x, mean, ls=ls, lw=1.4, color=color, label=label)
     ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2, lw=0)
 
@@ -60,20 +62,21 @@ def _finish(fig, ax, path: Path) -> Path:
 
 
 def fig4(groups: list[dict], path: Path) -> Path:
-    """R1's test error per epoch through hand-eye and near-body; the wrist/gripper release marked
-    (mean epoch over runs, its spread shaded)."""
-    fig, ax = _axes("R1 through hand-eye and near-body (Fig. 4)", "epoch", "test error (normalised joints)", log=True)
+    """R1's test error per epoch through hand-eye and near-body. Runs release the wrist and gripper
+    at different epochs, so the curves are aligned at the release (epoch 0): hand-eye to the left,
+    near-body to the right; a direct run has near-body only, from epoch 1."""
+    fig, ax = _axes("R1 through hand-eye and near-body (Fig. 4)", "epoch, counted from the wrist/gripper release",
+                    "test error (normalised joints)", log=True)
     for g in groups:
         runs = g["_runs"]
         if g["curriculum"] == "developmental":
-            band(ax, [r.report["comparison"]["developmental"] for r in runs], _label(g))
             lifts = [r.report["comparison"]["lifted_at_epoch"] for r in runs]
-            ax.axvline(np.mean(lifts) + 0.5, color="grey", ls=":", lw=1,
-                       label=f"wrist, gripper released (epoch {np.mean(lifts):.0f} ± {np.std(lifts):.0f})")
-            if np.std(lifts) > 0:
-                ax.axvspan(np.mean(lifts) - np.std(lifts), np.mean(lifts) + np.std(lifts), color="grey", alpha=0.1)
+            band(ax, [r.report["comparison"]["developmental"] for r in runs],
+                 _label(g, f"(hand-eye {np.mean(lifts):.0f} ± {np.std(lifts):.0f} epochs)"),
+                 starts=[1 - k for k in lifts])
         else:
             band(ax, [r.report["comparison"]["direct"] for r in runs], _label(g, "(near-body only)"), ls="--")
+    ax.axvline(0.5, color="grey", ls=":", lw=1, label="wrist, gripper released")
     ax.axhline(0.05, color="red", lw=0.8, ls="-.", label="0.05 (hand-eye learned, paper)")
     return _finish(fig, ax, path)
 
@@ -87,7 +90,8 @@ def fig5(groups: list[dict], path: Path) -> Path:
             ok = np.mean([np.mean(np.asarray(c) < SUCCESS_ERROR) for c in curves])
             band(ax, curves, f"{_label(g)}, {ok:.0%} < 0.1", ls=STYLE[g["curriculum"]])
         ax.axhline(SUCCESS_ERROR, color="red", lw=1, ls="--", label="0.1 (success)")
-        n_test = max((len(r.report["networks"][net]["per_sample_error"]) for g in groups for r in g["_runs"]), default=0)
+        n_test = max((len(r.report["networks"][net]["per_sample_error"]) for g in groups for r in g["_runs"]),
+                     default=0)
         ax.set(title=f"{net} test errors, {n_test} held-out {pool} samples (Fig. 5)",
                xlabel="test sample (sorted by error)", ylabel="mean abs error")
         ax.grid(alpha=0.3)
@@ -106,7 +110,8 @@ def fig7(groups: list[dict], path: Path) -> Path:
 def fig9(groups: list[dict], path: Path) -> Path:
     """Developmental R1 against direct: the baseline trained in each developmental run on the same
     near-body pool for as many epochs (dotted), and the direct curriculum's own R1 (dashed)."""
-    fig, ax = _axes("Developmental vs direct (Fig. 9)", "epoch (R1 training)", "test error (normalised joints)", log=True)
+    fig, ax = _axes("Developmental vs direct (Fig. 9)", "epoch (R1 training)", "test error (normalised joints)",
+                    log=True)
     for g in groups:
         runs = g["_runs"]
         if g["curriculum"] == "developmental":

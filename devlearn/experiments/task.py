@@ -101,7 +101,8 @@ def run_job(job: dict, partial: dict[str, bytes] | None) -> Iterator[dict]:
     proc = None
     try:
         with log.open("wb") as err:
-            proc = subprocess.Popen([sys.executable, "-m", "devlearn.cli", *devlearn_argv(job, run_dir, profile, resume)],
+            argv = [sys.executable, "-m", "devlearn.cli", *devlearn_argv(job, run_dir, profile, resume)]
+            proc = subprocess.Popen(argv,
                                     stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL,
                                     preexec_fn=_die_with_parent if sys.platform == "linux" else None)
             seen = None
