@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import UsageError
-    from ..experiments.engine import RayEngine, import_ray
+    from ..experiments.engine import RayEngine, check_address, import_ray
     from ..experiments.folder import ExperimentFolder
     from ..experiments.progress import ExperimentProgress
     from ..experiments.spec import load_spec
@@ -46,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
     import_ray()  # without Ray: the install hint, exit 2
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: need at least 1")
+    if args.address:
+        check_address(args.address)  # before the folder is made: an unreachable cluster writes nothing
     out = args.out or Path("runs") / f"experiment-{spec.name}"
     folder = ExperimentFolder(out)
     folder.claim(spec)
@@ -65,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
                      f"{engine.slots} at once; folder {out}")
 
         def on_result(run_id: str, item: dict) -> None:
-            folder.set_failure(run_id, item.get("error") if item["kind"] == "failed" else None)
+            folder.record_attempt(run_id, item)
             progress.result(run_id, item)
 
         previous = signal.signal(signal.SIGTERM, _on_sigterm)

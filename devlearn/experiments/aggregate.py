@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .folder import EXPERIMENT_FILE, FAILURES_FILE, REPORT_FILE
+from .folder import ATTEMPTS_FILE, EXPERIMENT_FILE, REPORT_FILE
 
 SUCCESS_ERROR = 0.1  # the paper: an average error below 0.1 is a success on robot hardware
 HAND_EYE_LEARNED = 0.05  # the paper: hand-eye is learned when R1's error is below 0.05 (after ~500 epochs)
@@ -102,8 +102,9 @@ def load_runs(root: Path) -> tuple[list[Run], dict | None, dict[str, str]]:
     meta_path = root / EXPERIMENT_FILE
     meta = json.loads(meta_path.read_text()) if meta_path.is_file() else None
     overrides = {j["id"]: j["overrides"] for j in meta["runs"]} if meta else {}
-    failures_path = root / FAILURES_FILE
-    failures = json.loads(failures_path.read_text()) if failures_path.is_file() else {}
+    attempts_path = root / ATTEMPTS_FILE
+    attempts = json.loads(attempts_path.read_text()) if attempts_path.is_file() else {}
+    failures = {k: a["error"] for k, a in attempts.items() if a["result"] == "failed"}
     runs = []
     for report in sorted(root.rglob(REPORT_FILE)):
         folder = report.parent

@@ -102,7 +102,7 @@ class RayEngine:
                     except self.ray.exceptions.RayError as e:
                         del inflight[gen]
                         lines = str(e).strip().splitlines()
-                        on_result(job.id, {"kind": "failed", "wall_s": None,
+                        on_result(job.id, {"kind": "failed", "wall_s": None, "node": None,
                                            "error": f"{type(e).__name__}: {lines[-1] if lines else ''}".strip()})
                         continue
                     if item["files"]:

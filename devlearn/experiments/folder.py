@@ -3,7 +3,8 @@
     OUT/experiment.json   the spec as resolved (every run's job), its fingerprint, the engine last used
     OUT/spec.toml         the spec file as given
     OUT/runs/<run id>/    one ordinary run folder per run, as ``devlearn --backend ...`` writes it
-    OUT/failures.json     run id -> the one-line error of its last attempt
+    OUT/attempts.json     run id -> its last attempt: finished or failed (with the one-line error),
+                          the node that ran it, its wall time
 
 A run is finished when its folder holds report.json, half-finished when it holds a checkpoint.
 """
@@ -19,7 +20,7 @@ from ..errors import UsageError
 from .spec import Spec
 
 EXPERIMENT_FILE = "experiment.json"
-FAILURES_FILE = "failures.json"
+ATTEMPTS_FILE = "attempts.json"
 REPORT_FILE = "report.json"
 
 
@@ -91,15 +92,17 @@ class ExperimentFolder:
     def reset(self, run_id: str) -> None:
         shutil.rmtree(self.run_dir(run_id), ignore_errors=True)
 
-    # -- failures -------------------------------------------------------------------------------------
-    def failures(self) -> dict[str, str]:
-        path = self.root / FAILURES_FILE
+    # -- attempts -----------------------------------------------------------------------------------
+    def attempts(self) -> dict[str, dict]:
+        path = self.root / ATTEMPTS_FILE
         return json.loads(path.read_text()) if path.is_file() else {}
 
-    def set_failure(self, run_id: str, error: str | None) -> None:
-        failures = self.failures()
-        if error is None:
-            failures.pop(run_id, None)
-        else:
-            failures[run_id] = error
-        write_json_atomic(self.root / FAILURES_FILE, failures)
+    def record_attempt(self, run_id: str, item: dict) -> None:
+        attempts = self.attempts()
+        attempts[run_id] = {"result": item["kind"], "error": item.get("error"), "node": item.get("node"),
+                            "wall_s": item.get("wall_s")}
+        write_json_atomic(self.root / ATTEMPTS_FILE, attempts)
+
+    def failures(self) -> dict[str, str]:
+        """Run id -> error of the runs whose last attempt failed and that have not finished since."""
+        return {k: a["error"] for k, a in self.attempts().items() if a["result"] == "failed" and not self.finished(k)}

@@ -75,6 +75,16 @@ def _relocate_robot_config(run_dir: Path, backend: str) -> None:
         path.write_text(json.dumps(saved, indent=2, sort_keys=True) + "\n")
 
 
+def _node() -> str:
+    """This machine's name and, inside Ray, the node's id (several nodes can share one machine)."""
+    try:
+        import ray
+
+        return f"{os.uname().nodename}/{ray.get_runtime_context().get_node_id()[:12]}"
+    except Exception:  # noqa: BLE001 - outside Ray (a direct call) there is no node id
+        return os.uname().nodename
+
+
 def devlearn_argv(job: dict, run_dir: Path, profile: Path, resume: bool) -> list[str]:
     rerun = ["--rerun", "save" if job["record"] else "off"]
     if resume:
@@ -117,7 +127,7 @@ def run_job(job: dict, partial: dict[str, bytes] | None) -> Iterator[dict]:
         ok = proc.returncode == 0 and (run_dir / "report.json").exists()
         error = None if ok else (lines[-1].strip() if lines else f"devlearn exited with code {proc.returncode}")
         yield {"kind": "finished" if ok else "failed", "error": error, "wall_s": time.monotonic() - t0,
-               "node": os.uname().nodename,
+               "node": _node(),
                "files": folder_files(run_dir, job["record"]) if run_dir.exists() else {}}
     finally:
         if proc is not None and proc.poll() is None:  # cancelled: stop the run as Ctrl-C would
