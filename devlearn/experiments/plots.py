@@ -183,7 +183,12 @@ def sweep(groups: list[dict], key: str, path: Path) -> Path:
             mine = [g for g in groups if g["curriculum"] == curriculum and key in g["overrides"]]
             if not mine:
                 continue
-            values = sorted({json.dumps(g["overrides"][key]) for g in mine}, key=lambda v: json.loads(v))
+            values = sorted({json.dumps(g["overrides"][key]) for g in mine})
+            numeric = all(isinstance(json.loads(v), int | float) for v in values)
+            if numeric:
+                values.sort(key=json.loads)
+            else:  # list or text values: one category each, in the order of their text
+                ax.set_xticks(range(len(values)), values, fontsize=7)
             for metric in metrics:
                 xs, ys, es = [], [], []
                 for v in values:
@@ -191,7 +196,7 @@ def sweep(groups: list[dict], key: str, path: Path) -> Path:
                              for r in g["_runs"]]
                     cells = [c for c in cells if c is not None]
                     if cells:
-                        xs.append(json.loads(v))
+                        xs.append(json.loads(v) if numeric else values.index(v))
                         ys.append(np.mean(cells))
                         es.append(np.std(cells))
                 if xs:

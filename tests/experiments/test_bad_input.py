@@ -37,7 +37,8 @@ def test_unreachable_address_exit_2_before_anything_runs(tmp_path, capsys):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     out = tmp_path / "out"
-    assert main(["experiment", "run", str(spec_file(tmp_path)), "--out", str(out), "--address", f"127.0.0.1:{port}"]) == 2
+    argv = ["experiment", "run", str(spec_file(tmp_path)), "--out", str(out), "--address", f"127.0.0.1:{port}"]
+    assert main(argv) == 2
     assert f"--address 127.0.0.1:{port}: no Ray cluster answers there" in one_line_error(capsys)
     assert not out.exists()
 

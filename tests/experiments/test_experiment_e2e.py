@@ -1,0 +1,124 @@
+"""`devlearn experiment run` + `report` end to end on a local Ray: interrupted (Ctrl-C) after the
+first run, rerun (the finished run is skipped, the half-finished one resumes from its checkpoint,
+the failing ones are recorded and the rest go on), reported; and a run made inside the experiment
+gives the same figures as the same seed and profile run alone."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from exp_helpers import FIGURES, check_run_folder, cli, write_spec  # noqa: E402
+
+# Two good runs and two that fail at once (a toy colour range the ball detector refuses when it starts).
+SPEC = """name = "e2e"
+profile = "micro.toml"
+seeds = [0]
+curricula = ["developmental", "direct"]
+[overrides]
+"vision.hsv_low" = [[20, 100, 100], [100, 100, 100]]
+"""
+GOOD = "vision.hsv_low=_20_100_100_"
+FIRST, SECOND = f"developmental-s0-{GOOD}", f"direct-s0-{GOOD}"
+
+
+def wait_for(predicate, proc, what: str, timeout: float = 600) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert proc.poll() is None, f"the driver exited before {what}: {proc.stderr.read()}"
+        assert time.monotonic() < deadline, f"no {what} in {timeout} s"
+        time.sleep(0.2)
+
+
+@pytest.fixture(scope="module")
+def experiment(tmp_path_factory):
+    root = tmp_path_factory.mktemp("exp")
+    spec = write_spec(root / "spec", SPEC)
+    out, alone = root / "out", root / "alone"
+    # The same seed and profile, run alone, beside the experiment.
+    standalone = subprocess.Popen(cli("--backend", "sim", "--profile", str(root / "spec" / "micro.toml"), "--seed", "0",
+                                      "--rerun", "off", "--out", str(alone)),
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    first = subprocess.Popen(cli("experiment", "run", str(spec), "--out", str(out), "--workers", "1"),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: (out / "runs" / FIRST / "report.json").exists(), first, "first run")
+    wait_for(lambda: (out / "runs" / SECOND / "checkpoint.json").exists(), first, "checkpoint of the second run")
+    first.send_signal(signal.SIGINT)  # Ctrl-C
+    _, first_err = first.communicate(timeout=120)
+    finished_before = (out / "runs" / FIRST / "report.json").read_bytes()
+    checkpoint_before = json.loads((out / "runs" / SECOND / "checkpoint.json").read_text())["stage"]
+    second = subprocess.run(cli("experiment", "run", str(spec), "--out", str(out)), capture_output=True, text=True,
+                            timeout=900)
+    report = subprocess.run(cli("experiment", "report", str(out)), capture_output=True, text=True, timeout=300)
+    _, alone_err = standalone.communicate(timeout=900)
+    assert standalone.returncode == 0, alone_err
+    return {"out": out, "alone": alone, "first": first, "first_err": first_err, "second": second, "report": report,
+            "finished_before": finished_before, "checkpoint_before": checkpoint_before}
+
+
+def test_ctrl_c_stops_the_workers_and_keeps_the_finished_run(experiment):
+    assert experiment["first"].returncode == 130, experiment["first_err"]
+    last = experiment["first_err"].strip().splitlines()[-1]
+    assert "interrupted" in last and "1/4 finished runs kept" in last, last
+    assert "[1/4 done, 0 failed, ETA" in experiment["first_err"]
+
+
+def test_rerun_skips_the_finished_run_resumes_the_half_finished_and_records_failures(experiment):
+    out, second = experiment["out"], experiment["second"]
+    assert second.returncode == 1, second.stderr  # two runs failed
+    assert "1 finished before, 1 to resume" in second.stderr
+    assert (out / "runs" / FIRST / "report.json").read_bytes() == experiment["finished_before"]
+    resumed = json.loads((out / "runs" / SECOND / "report.json").read_text())
+    assert resumed["resumed_at_stage"] == experiment["checkpoint_before"] + 1
+    for run, curriculum in ((FIRST, "developmental"), (SECOND, "direct")):
+        check_run_folder(out / "runs" / run, curriculum)
+    attempts = json.loads((out / "attempts.json").read_text())
+    failed = {k: a for k, a in attempts.items() if a["result"] == "failed"}
+    assert sorted(failed) == ["developmental-s0-vision.hsv_low=_100_100_100_", "direct-s0-vision.hsv_low=_100_100_100_"]
+    for a in failed.values():
+        assert len(a["error"].splitlines()) == 1 and "hsv_low (100, 100, 100)" in a["error"], a["error"]
+    assert "2/4 finished, 2 failed" in second.stderr.strip().splitlines()[-1]
+
+
+def test_report_writes_the_six_figures_and_results_json(experiment):
+    out = experiment["out"]
+    assert experiment["report"].returncode == 0, experiment["report"].stderr
+    for name in [*FIGURES, "sweep_vision.hsv_low.png"]:
+        assert (out / "figures" / name).stat().st_size > 10_000, name
+    result = json.loads((out / "results.json").read_text())
+    assert result["engine"]["name"] == "ray" and result["engine"]["nodes"] == 1 and result["engine"]["cpus"] >= 1
+    assert result["runs"] == {"total": 4, "finished": 2, "failed": 2}
+    assert [(g["curriculum"], g["n"]) for g in result["groups"]] == [("developmental", 1), ("direct", 1)]
+    for g in result["groups"]:
+        assert g["profile"] == "micro" and g["overrides"] == {"vision.hsv_low": [20, 100, 100]}
+        for metric in ("near_body_test_error", "grasp_near_body", "grasp_mobile"):
+            assert set(g["metrics"][metric]) == {"mean", "std", "n"} and g["metrics"][metric]["n"] == 1
+    dev = result["groups"][0]["metrics"]
+    report = json.loads((out / "runs" / FIRST / "report.json").read_text())
+    assert dev["near_body_test_error"]["mean"] == report["networks"]["R1"]["test_error"]
+    assert dev["hand_eye_epochs_below_0.05"]["n"] in (0, 1)
+    text = (out / "results.md").read_text()
+    assert "| near_body_test_error |" in text and "paper's claim holds" in text and "## Failed runs" in text
+
+
+def _without_wall_times(obj):
+    if isinstance(obj, dict):
+        return {k: _without_wall_times(v) for k, v in obj.items() if k != "wall_s"}
+    if isinstance(obj, list):
+        return [_without_wall_times(v) for v in obj]
+    return obj
+
+
+def test_a_run_inside_the_experiment_equals_the_same_run_alone(experiment):
+    inside, alone = experiment["out"] / "runs" / FIRST, experiment["alone"]
+    for png in sorted((alone / "figures").glob("*.png")):
+        assert (inside / "figures" / png.name).read_bytes() == png.read_bytes(), png.name
+    a, b = (json.loads((d / "report.json").read_text()) for d in (inside, alone))
+    assert _without_wall_times(a) == _without_wall_times(b)
+    ca, cb = (json.loads((d / "config.json").read_text()) for d in (inside, alone))
+    assert ca["fingerprint"] == cb["fingerprint"] and ca["learner"] == cb["learner"]
