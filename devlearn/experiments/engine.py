@@ -9,12 +9,14 @@ from there, wherever its runs were.
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import socket
 import time
 from collections.abc import Callable
 
+from ..checkpoint import MANIFEST
 from ..errors import UsageError
 from .folder import ExperimentFolder
 from .spec import RunJob
@@ -79,7 +81,8 @@ class RayEngine:
 
     def run(self, jobs: list[RunJob], folder: ExperimentFolder, on_result: Callable[[str, dict], None]) -> None:
         """Run ``jobs`` (at most ``slots`` at once), writing every snapshot into ``folder``; calls
-        ``on_result(run_id, {"kind", "error", "wall_s"})`` as each run ends. On an interrupt the
+        ``on_result(run_id, item)`` after each stage (kind "checkpoint", with the stage index) and as
+        each run ends (kind "finished" or "failed", with the error, wall time and node). On an interrupt the
         runs still going are cancelled (their last checkpoint stays in the folder) and it re-raises."""
         queue = list(jobs)
         inflight: dict = {}  # generator -> job
@@ -107,8 +110,9 @@ class RayEngine:
                         continue
                     if item["files"]:
                         folder.store(job.id, item["files"], finished=item["kind"] == "finished")
-                    if item["kind"] != "checkpoint":
-                        on_result(job.id, item)
+                    if item["kind"] == "checkpoint" and MANIFEST in item["files"]:
+                        item["stage"] = json.loads(item["files"][MANIFEST])["stage"]
+                    on_result(job.id, item)
         except BaseException:
             for gen in inflight:
                 try:

@@ -32,6 +32,10 @@ class ExperimentProgress:
             return "unknown"
         return _duration(left * (sum(self.walls) / len(self.walls)) / max(1, min(self.slots, left)))
 
+    def checkpoint(self, run_id: str, stage: int | None) -> None:
+        if stage is not None:
+            self.say(f"    {run_id}: stage {stage + 1} done, checkpoint saved")
+
     def result(self, run_id: str, item: dict) -> None:
         if item["kind"] == "finished":
             self.done += 1
