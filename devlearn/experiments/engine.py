@@ -114,11 +114,24 @@ class RayEngine:
                         item["stage"] = json.loads(item["files"][MANIFEST])["stage"]
                     on_result(job.id, item)
         except BaseException:
-            for gen in inflight:
-                try:
-                    self.ray.cancel(gen)
-                except Exception:  # noqa: BLE001 - best effort while stopping; shutdown follows
-                    pass
-            time.sleep(0.5)  # let the cancelled tasks stop their runs (SIGTERM) before Ray goes away
+            self._cancel(list(inflight))
             raise
+
+    def _cancel(self, gens: list, grace_s: float = 20.0) -> None:
+        """Cancel the runs still going and give each task time to stop its run (SIGTERM, as Ctrl-C
+        on a standalone run) and remove its scratch folder before Ray goes away."""
+        for gen in gens:
+            try:
+                self.ray.cancel(gen)
+            except Exception:  # noqa: BLE001 - best effort while stopping; shutdown follows
+                pass
+        deadline = time.monotonic() + grace_s
+        for gen in gens:
+            while time.monotonic() < deadline:
+                try:
+                    self.ray.get(next(gen), timeout=max(0.1, deadline - time.monotonic()))
+                except StopIteration:
+                    break
+                except Exception:  # noqa: BLE001 - cancelled, or timed out: either way it is over
+                    break
 

@@ -122,3 +122,17 @@ def test_a_run_inside_the_experiment_equals_the_same_run_alone(experiment):
     assert _without_wall_times(a) == _without_wall_times(b)
     ca, cb = (json.loads((d / "config.json").read_text()) for d in (inside, alone))
     assert ca["fingerprint"] == cb["fingerprint"] and ca["learner"] == cb["learner"]
+
+
+def test_report_works_on_run_folders_copied_from_elsewhere(experiment, tmp_path):
+    import shutil
+
+    for run in (FIRST, SECOND):
+        shutil.copytree(experiment["out"] / "runs" / run, tmp_path / "copied" / run)
+    done = subprocess.run(cli("experiment", "report", str(tmp_path / "copied")), capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    result = json.loads((tmp_path / "copied" / "results.json").read_text())
+    assert result["runs"] == {"total": 2, "finished": 2, "failed": 0} and result["engine"] is None
+    assert [(g["curriculum"], g["n"], g["overrides"]) for g in result["groups"]] == [("developmental", 1, {}),
+                                                                                     ("direct", 1, {})]
