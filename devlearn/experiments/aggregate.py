@@ -168,6 +168,11 @@ def claims(group_list: list[dict]) -> list[dict]:
                         "n": gap["n"], "holds": _holds(gap)})
         if dev and direct:
             e_dev, e_dir = dev["metrics"]["near_body_test_error"], direct["metrics"]["near_body_test_error"]
+            out.append({"claim": "Fig. 4 after the release: the developmental curriculum's near-body R1 ends below "
+                                 "the direct curriculum's (held-out test error)",
+                        "setting": where, "paper": "error after the rise still lower than direct learning",
+                        "ours": f"{_fmt(e_dev)} against {_fmt(e_dir)}", "n": min(e_dev["n"], e_dir["n"]),
+                        "holds": e_dev["mean"] < e_dir["mean"]})
             t_dev, t_dir = dev["metrics"]["reach_tries"], direct["metrics"]["reach_tries"]
             lower = e_dev["mean"] < e_dir["mean"]
             fewer = t_dev["mean"] <= t_dir["mean"]

@@ -138,7 +138,7 @@ def fig10(groups: list[dict], path: Path) -> Path:
             ax.scatter(*Y[~bad, :3].T, marker="o", s=6, alpha=0.5, label=f"error ≤ 0.1 ({(~bad).sum()})")
             ax.scatter(*Y[bad, :3].T, marker="^", s=18, color="red", label=f"error > 0.1 ({bad.sum()})")
             ax.legend(fontsize=7, title=f"n={len(tests)} runs, {len(Y)} samples", title_fontsize=7)
-        ax.set(xlabel="j1 shoulder", ylabel="j2 elbow", zlabel="j3 wrist")
+        ax.set(xlabel="j1 shoulder (normalised)", ylabel="j2 elbow (normalised)", zlabel="j3 wrist (normalised)")
         ax.set_title(f"{curriculum}: near-body test samples (Fig. 10)", fontsize=9)
     _save(fig, path)
     return path

@@ -35,6 +35,23 @@ def wait_for(predicate, proc, what: str, timeout: float = 600) -> None:
         time.sleep(0.2)
 
 
+def wait_for_no_runs_of(run_id: str, timeout: float = 30) -> list[str]:
+    """Command lines of devlearn runs of ``run_id`` still alive after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while True:
+        alive = []
+        for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+            try:
+                cmd = cmdline.read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            if "devlearn.cli" in cmd and f"/{run_id}" in cmd and "devlearn-experiment-" in cmd:
+                alive.append(cmd)
+        if not alive or time.monotonic() > deadline:
+            return alive
+        time.sleep(0.5)
+
+
 @pytest.fixture(scope="module")
 def experiment(tmp_path_factory):
     root = tmp_path_factory.mktemp("exp")
@@ -50,6 +67,7 @@ def experiment(tmp_path_factory):
     wait_for(lambda: (out / "runs" / SECOND / "checkpoint.json").exists(), first, "checkpoint of the second run")
     first.send_signal(signal.SIGINT)  # Ctrl-C
     _, first_err = first.communicate(timeout=120)
+    orphans = wait_for_no_runs_of(SECOND)
     finished_before = (out / "runs" / FIRST / "report.json").read_bytes()
     checkpoint_before = json.loads((out / "runs" / SECOND / "checkpoint.json").read_text())["stage"]
     second = subprocess.run(cli("experiment", "run", str(spec), "--out", str(out)), capture_output=True, text=True,
@@ -58,7 +76,7 @@ def experiment(tmp_path_factory):
     _, alone_err = standalone.communicate(timeout=900)
     assert standalone.returncode == 0, alone_err
     return {"out": out, "alone": alone, "first": first, "first_err": first_err, "second": second, "report": report,
-            "finished_before": finished_before, "checkpoint_before": checkpoint_before}
+            "finished_before": finished_before, "checkpoint_before": checkpoint_before, "orphans": orphans}
 
 
 def test_ctrl_c_stops_the_workers_and_keeps_the_finished_run(experiment):
@@ -66,6 +84,7 @@ def test_ctrl_c_stops_the_workers_and_keeps_the_finished_run(experiment):
     last = experiment["first_err"].strip().splitlines()[-1]
     assert "interrupted" in last and "1/4 finished runs kept" in last, last
     assert "[1/4 done, 0 failed, ETA" in experiment["first_err"]
+    assert not experiment["orphans"], "a run went on after Ctrl-C"
 
 
 def test_rerun_skips_the_finished_run_resumes_the_half_finished_and_records_failures(experiment):

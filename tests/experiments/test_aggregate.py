@@ -1,0 +1,70 @@
+"""Aggregation over run folders: mean ± std [n] per group, and the paper's claims decided from them."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from devlearn.experiments.aggregate import claims, groups, load_runs, stats
+
+STAGES = ["visual_resolution", "eye_joint", "shoulder_elbow", "wrist_gripper", "wheel"]
+
+
+def fake_run(root: Path, run_id: str, curriculum: str, seed: int, near_error: float, gap: float, tries: int) -> None:
+    """A run folder with the report.json fields aggregation reads (values chosen by the test)."""
+    hand_eye = [0.2, 0.04, 0.03] if curriculum == "developmental" else []
+    stages = []
+    for name in STAGES:
+        g = hand_eye if name == "shoulder_elbow" else [0.1, near_error] if name == "wrist_gripper" else [0.5, 0.01]
+        st = {"constraint": name, "ability": name, "saturated": True, "epochs": len(g), "samples": 10,
+              "G_final": g[-1] if g else None, "wall_s": 1.0, "G": g}
+        if name in ("shoulder_elbow", "wrist_gripper", "wheel") and g:
+            st["tries"] = tries
+        stages.append(st)
+    comparison = ({"developmental": hand_eye + [0.1, near_error], "direct": [0.2, 0.1, 0.05, 0.04, near_error - gap],
+                   "lifted_at_epoch": 3} if curriculum == "developmental" else
+                  {"developmental": None, "direct": [0.1, near_error], "lifted_at_epoch": 0})
+    report = {"curriculum": curriculum, "profile": "p", "seed": seed, "wall_s": 5.0, "stages": stages,
+              "networks": {"R1": {"test_error": near_error, "per_sample_error": [near_error, 0.2]},
+                           "R2": {"test_error": 0.02, "per_sample_error": [0.02]}},
+              "comparison": comparison,
+              "evaluation": {"near_body": {"success_rate": 1.0}, "mobile": {"success_rate": 0.5}}}
+    folder = root / run_id
+    folder.mkdir(parents=True)
+    (folder / "report.json").write_text(json.dumps(report))
+    (folder / "config.json").write_text(json.dumps({"learner": {"near_body": {"train_samples": 8,
+                                                                               "test_samples": 2}}}))
+
+
+def test_stats_are_mean_sample_std_and_n_ignoring_missing_values():
+    assert stats([1.0, 3.0, None]) == {"mean": 2.0, "std": pytest.approx(np.sqrt(2)), "n": 2}
+    assert stats([4]) == {"mean": 4.0, "std": 0.0, "n": 1} and stats([None]) == {"mean": None, "std": None, "n": 0}
+
+
+@pytest.mark.parametrize(("dev_error", "dev_tries", "direct_tries", "in_samples"), [
+    (0.01, 20, 20, True),     # lower error, no more tries: development helps in samples
+    (0.03, 20, 40, False),    # higher error: it does not
+    (0.01, 40, 20, None),     # lower error but more tries: this grid cannot say
+])
+def test_claims_in_epochs_and_in_samples(tmp_path, dev_error, dev_tries, direct_tries, in_samples):
+    for seed in (0, 1):
+        fake_run(tmp_path, f"developmental-s{seed}", "developmental", seed, dev_error + seed * 0.001, gap=0.005,
+                 tries=dev_tries // 2)
+        fake_run(tmp_path, f"direct-s{seed}", "direct", seed, 0.02, gap=0, tries=direct_tries)
+    runs, meta, failures = load_runs(tmp_path)
+    gs = groups(runs)
+    assert meta is None and failures == {} and [(g["curriculum"], g["n"]) for g in gs] == [("developmental", 2),
+                                                                                          ("direct", 2)]
+    dev = gs[0]["metrics"]
+    assert dev["near_body_test_error"] == {"mean": pytest.approx(dev_error + 0.0005),
+                                           "std": pytest.approx(np.std([dev_error, dev_error + 0.001], ddof=1)),
+                                           "n": 2}
+    assert dev["hand_eye_epochs_below_0.05"] == {"mean": 2.0, "std": 0.0, "n": 2}
+    assert gs[1]["metrics"]["hand_eye_epochs_below_0.05"]["n"] == 0  # a direct run has no hand-eye stage
+    assert dev["reach_tries"]["mean"] == dev_tries and dev["near_body_test_below_0.1"]["mean"] == 0.5
+    by_claim = {c["claim"].split(":")[0]: c for c in claims(gs)}
+    # The developmental runs' own direct baseline ends 0.005 lower: Fig. 9 in epochs does not hold.
+    assert by_claim["Fig. 9 in epochs"]["holds"] is False and by_claim["Fig. 9 in epochs"]["n"] == 2
+    assert by_claim["Fig. 9 in samples"]["holds"] is in_samples
+    assert by_claim["Fig. 4 after the release"]["holds"] is (dev_error < 0.02)
