@@ -45,12 +45,24 @@ def profile_toml(learner: dict) -> str:
 
 
 def folder_files(run_dir: Path, record: bool) -> dict[str, bytes]:
-    """Every file of a run folder by relative path; ``.rrd`` recordings only when asked."""
-    out = {}
-    for p in sorted(run_dir.rglob("*")):
-        if p.is_file() and not p.name.startswith(".") and (record or p.suffix != ".rrd"):
-            out[p.relative_to(run_dir).as_posix()] = p.read_bytes()
-    return out
+    """Every file of a run folder by relative path (``.rrd`` recordings only when asked), read while
+    the run may be writing its next checkpoint: read again until the manifest's files are all there."""
+    for _ in range(20):
+        out = {}
+        for p in sorted(run_dir.rglob("*")):
+            if p.is_file() and not p.name.startswith(".") and (record or p.suffix != ".rrd"):
+                try:
+                    out[p.relative_to(run_dir).as_posix()] = p.read_bytes()
+                except FileNotFoundError:  # replaced by the checkpoint being written
+                    continue
+        try:
+            files = json.loads(out[MANIFEST])["files"].values() if MANIFEST in out else []
+        except (json.JSONDecodeError, KeyError):
+            files = None
+        if files is not None and all(f["path"] in out for f in files):
+            return out
+        time.sleep(0.05)
+    raise RuntimeError(f"{run_dir}: no consistent snapshot of the checkpoint")
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
