@@ -68,3 +68,29 @@ def test_claims_in_epochs_and_in_samples(tmp_path, dev_error, dev_tries, direct_
     assert by_claim["Fig. 9 in epochs"]["holds"] is False and by_claim["Fig. 9 in epochs"]["n"] == 2
     assert by_claim["Fig. 9 in samples"]["holds"] is in_samples
     assert by_claim["Fig. 4 after the release"]["holds"] is (dev_error < 0.02)
+
+
+def test_report_of_a_numeric_sweep_writes_a_figure_per_swept_key(tmp_path):
+    from devlearn.experiments.report import write_report
+
+    jobs = []
+    for phi in (0.01, 0.02):
+        for curriculum in ("developmental", "direct"):
+            run_id = f"{curriculum}-s0-lcas.phi={phi}"
+            fake_run(tmp_path / "runs", run_id, curriculum, 0, 0.01 + phi, gap=0.001, tries=20)
+            jobs.append({"id": run_id, "overrides": {"lcas.phi": phi}})
+    (tmp_path / "experiment.json").write_text(json.dumps({"name": "sweep", "runs": jobs + [
+        {"id": "direct-s1-lcas.phi=0.01", "overrides": {"lcas.phi": 0.01}}], "swept": {"lcas.phi": [0.01, 0.02]},
+        "engine": {"name": "ray", "version": "x", "nodes": 1, "cpus": 2}}))
+    (tmp_path / "attempts.json").write_text(json.dumps({"direct-s1-lcas.phi=0.01": {
+        "result": "failed", "error": "LearningError: boom", "node": "n", "wall_s": 1.0}}))
+    write_report(tmp_path)
+    result = json.loads((tmp_path / "results.json").read_text())
+    assert result["runs"] == {"total": 5, "finished": 4, "failed": 1}
+    assert [(g["curriculum"], g["overrides"]) for g in result["groups"]] == [
+        ("developmental", {"lcas.phi": 0.01}), ("direct", {"lcas.phi": 0.01}),
+        ("developmental", {"lcas.phi": 0.02}), ("direct", {"lcas.phi": 0.02})]
+    assert len(result["claims"]) == 3 * 2  # three claims per swept value
+    for name in ("fig4", "fig5", "fig7", "fig9", "fig10", "sample_efficiency", "sweep_lcas.phi"):
+        assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 5_000, name
+    assert "`direct-s1-lcas.phi=0.01`: LearningError: boom" in (tmp_path / "results.md").read_text()
