@@ -67,6 +67,9 @@ def run(args: argparse.Namespace) -> int:
                      f"{engine.slots} at once; folder {out}")
 
         def on_result(run_id: str, item: dict) -> None:
+            if item["kind"] == "started":
+                progress.started(run_id)
+                return
             if item["kind"] == "checkpoint":
                 progress.checkpoint(run_id, item.get("stage"))
                 return

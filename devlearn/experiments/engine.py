@@ -81,7 +81,8 @@ class RayEngine:
 
     def run(self, jobs: list[RunJob], folder: ExperimentFolder, on_result: Callable[[str, dict], None]) -> None:
         """Run ``jobs`` (at most ``slots`` at once), writing every snapshot into ``folder``; calls
-        ``on_result(run_id, item)`` after each stage (kind "checkpoint", with the stage index) and as
+        ``on_result(run_id, item)`` as each run is sent (kind "started"), after each stage (kind
+        "checkpoint", with the stage index) and as
         each run ends (kind "finished" or "failed", with the error, wall time and node). On an interrupt the
         runs still going are cancelled (their last checkpoint stays in the folder) and it re-raises."""
         queue = list(jobs)
@@ -94,6 +95,7 @@ class RayEngine:
                     if partial is None:
                         folder.reset(job.id)  # a folder without a checkpoint has nothing to resume
                     inflight[self._remote.remote(job.as_dict(), partial)] = job
+                    on_result(job.id, {"kind": "started"})
                 ready, _ = self.ray.wait(list(inflight), num_returns=1, timeout=1.0)
                 for gen in ready:
                     job = inflight[gen]
