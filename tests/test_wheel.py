@@ -14,7 +14,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 TOP_LEVEL = {"robot_hal": "robot_hal", "backends": "backends", "devlearn": "devlearn", "calibration": "calibration",
-             "config": "devlearn_config"}  # source folder -> import name in the wheel
+             "config": "devlearn_config", "experiments": "devlearn_experiments"}  # source folder -> import name
 
 
 @pytest.fixture(scope="module")
