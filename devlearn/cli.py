@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("devlearn.commands.run", "play the whole curriculum (the default when no command is given)"),
     "check": ("devlearn.commands.check", "connect to a robot and run the HAL conformance checker"),
     "evaluate": ("devlearn.commands.evaluate", "play new games with a trained run's skills"),
+    "view": ("devlearn.commands.view", "open a run's Rerun recording in the viewer (or say how, without a display)"),
     "doctor": ("devlearn.commands.doctor", "diagnose the servo bus and CAN nodes of a physical robot"),
     "calibrate": ("calibration.cli", "calibrate the stereo cameras or the servos"),
 }

@@ -33,6 +33,7 @@ def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progre
     for name, game, n in (("near_body", "simple", near_body_trials), ("mobile", "complex", mobile_trials)):
         attempts = []
         for k in range(n):
+            learner.sink.begin_try()
             attempts.append(_trial(learner, game))
             if progress is not None:
                 progress(name, k + 1, n, sum(a["success"] for a in attempts))

@@ -179,6 +179,8 @@ class LCASScheduler:
         stage = self.stages[k]
         c = stage.constraint
         hist = StageHistory(c.name, c.ability)
+        done = sum(h.epochs for h in self.history)  # the epoch timeline runs on across stages
+        self.sink.set_epoch(done + 1)
         skipped = getattr(stage, "skipped", None)
         if skipped:  # lifted now, learned in the next stage (the direct curriculum's hand-eye)
             stage.lift()
@@ -189,6 +191,7 @@ class LCASScheduler:
         self.sink.log_event(f"constraint {c.name} lifted: learning {c.ability} (up to {limit} epochs)")
         t0 = self.wall_clock()
         for i in range(1, limit + 1):
+            self.sink.set_epoch(done + i)
             g = float(stage.run_epoch(i))
             hist.G.append(g)
             hist.epochs = i

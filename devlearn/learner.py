@@ -116,6 +116,7 @@ class Learner:
         self.sink.log_joints("head", head)
         self.sink.log_joints("arm", arm)
         self.sink.log_robot_pose(head | arm)
+        self.sink.log_odometry(self.robot.base.odometry().positions)
 
     def state_dict(self) -> dict:
         """JSON-able learner state (networks and pools are saved as arrays beside it)."""

@@ -1,21 +1,32 @@
 """The Rerun telemetry sink: the only module of devlearn that imports rerun (rerun-sdk 0.41).
 
-Entity layout (the default blueprint shows these):
-``camera/{left,right}/image`` and ``.../ball`` (detections as 2-D points with radii, tracks as
-``.../track``), ``joints/<group>/<joint>`` scalars, any ``log_scalar`` path as given (e.g.
-``train/R1/mae``, ``lcas/<stage>/G``), ``events`` text log, ``grasp/log`` text and
-``grasp/success`` scalar, ``log_points`` paths as 3-D points, the robot model under ``robot``
-with one joint transform per joint under ``robot/joint_transforms/<joint>``. Timelines:
-``sim_time`` (seconds) and ``step``.
+Entity layout (docs/recording.md has the full table; the default blueprint shows every part):
+
+- ``camera/{left,right}``: the eye's pinhole (a frustum in 3-D), its ``image`` (JPEG) and the
+  detections found in that very image, ``ball`` (and ``track`` for a tracking caller).
+- ``robot/...``: the URDF; ``robot/joint_transforms/<joint>`` poses it (wheels included);
+  ``world/chassis`` places it by the robot's own dead reckoning; ``world/floor``.
+- ``estimate/toy``: where the learner believes a toy is (the grasp point of R1's arm pose).
+- ``sim/truth/toys``: the simulator's true toy positions (hidden in the blueprint).
+- ``lcas/<stage>/G``, ``networks/<net>/...``: learning curves, one point per epoch.
+- ``samples/<pool>``, ``visual_space/<pool>``, ``joints/<group>/<joint>``, ``events``, ``grasp/*``.
+
+Timelines: ``epoch`` (global, increasing across stages; every curve and event carries it),
+``sim_time`` (the robot clock, seconds), ``try`` (one per sample try and evaluation trial).
 """
 
 from __future__ import annotations
 
+import math
 import os
+import socket
+import subprocess
 import sys
-from collections.abc import Mapping, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
+from urllib.parse import urlparse
 
 import numpy as np
 import rerun as rr
@@ -26,16 +37,36 @@ from robot_hal import StereoFrame
 
 from .telemetry import Level, Sink
 
-Mode = Literal["save", "spawn", "connect"]
-DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
+Mode = Literal["save", "spawn", "connect", "serve"]
+MODES = ("save", "spawn", "connect", "serve")
+DEFAULT_PORT = 9876
+DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
+DEFAULT_JPEG_QUALITY = 80
+# Paths whose records are learning curves: one point per epoch, on the epoch timeline.
+CURVE_PREFIXES = ("lcas/", "networks/")
+# The camera optical frame (x right, y down, z forward) in the tilt link (x forward, y left, z up),
+# columns = the optical axes; the lenses sit LENS_FORWARD ahead of the link origin (robot.urdf).
+OPTICAL_IN_LINK = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+LENS_FORWARD = 0.02
+CAMERA_LINK = "tilt_link"
+# Between the finger pads, in the hand link (the child of the wrist joint).
+GRASP_POINT = (0.17, 0.0, 0.0)
+HAND_JOINT = "wrist"
+# HAL wheel names -> URDF wheel joints (m1 front left, m2 front right).
+WHEEL_JOINTS = {"m1": "front_left_wheel_joint", "m2": "front_right_wheel_joint"}
 
 
 class RerunSinkError(RuntimeError):
-    """The Rerun sink could not be opened (no display for the viewer, no server to connect to, ...)."""
+    """The Rerun sink could not be opened (no display for the viewer, a bad path, ...)."""
 
 
 def default_blueprint() -> rrb.Blueprint:
-    """Cameras on the left; robot, learning curves and events on the right."""
+    """Cameras on the left; the 3-D world, learning curves and logs on the right; opens on ``epoch``."""
+    world = rrb.Spatial3DView(
+        origin="/", name="world",
+        contents=["world/**", "robot/**", "- robot/**/collision_geometries/**", "camera/**", "estimate/**",
+                  "sim/truth/**"],
+        overrides={"sim/truth": rrb.EntityBehavior(visible=False)})
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -43,20 +74,23 @@ def default_blueprint() -> rrb.Blueprint:
                 rrb.Spatial2DView(origin="camera/right", name="right eye"),
             ),
             rrb.Vertical(
-                rrb.Spatial3DView(origin="/", contents=["robot/**", "visual/**"], name="robot"),
+                world,
                 rrb.Horizontal(
-                    rrb.TimeSeriesView(origin="train", name="network error"),
+                    rrb.TimeSeriesView(origin="networks", name="network error"),
                     rrb.TimeSeriesView(origin="lcas", name="LCAS G(i)"),
                 ),
                 rrb.Tabs(
                     rrb.TextLogView(origin="events", name="events"),
-                    rrb.TimeSeriesView(origin="joints", name="joints"),
                     rrb.TextLogView(origin="grasp", name="grasps"),
+                    rrb.TimeSeriesView(origin="samples", name="samples"),
+                    rrb.TimeSeriesView(origin="joints", name="joints"),
+                    rrb.Spatial3DView(origin="visual_space", name="visual space"),
                 ),
                 row_shares=[3, 2, 2],
             ),
             column_shares=[2, 3],
         ),
+        rrb.TimePanel(timeline="epoch", expanded=False),
         collapse_panels=True,
     )
 
@@ -67,14 +101,32 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-class RerunSink(Sink):
-    """Telemetry into a Rerun recording: saved to ``path`` (.rrd), a spawned viewer, or a running one.
+def _reachable(host: str, port: int, timeout: float) -> str | None:
+    """None if something accepts TCP connections at host:port, else why not."""
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            return None
+    except OSError as exc:
+        return exc.strerror or str(exc)
 
-    ``joint_map`` renames HAL joint names to URDF joint names for :meth:`log_robot_pose`
-    (identity by default; joints the URDF lacks are ignored and counted in ``unknown_joints``).
-    Images dominate a recording's size (160x120 RGB is 57 kB a frame per eye), so ``image_every``
-    keeps one stereo pair in n (detections are logged every time) and ``jpeg_quality`` (1-100)
-    stores them JPEG-compressed instead of raw.
+
+def _warn(text: str) -> None:
+    print(f"devlearn: warning: {text}", file=sys.stderr, flush=True)
+
+
+class RerunSink(Sink):
+    """Telemetry into a Rerun recording.
+
+    Modes: ``save`` writes ``path`` (.rrd); ``serve`` also serves the recording over gRPC on ``bind``
+    (``(host, port)``, default 127.0.0.1:9876) for a viewer to connect to; ``connect`` also streams
+    to the viewer at ``url``; ``spawn`` starts a viewer bound to 127.0.0.1 and streams to it. Every mode
+    but ``spawn`` without a path writes the file. A viewer that cannot be reached, or stops answering,
+    costs one warning line: the file goes on being written. Connects and the final flush are bounded
+    by ``connect_timeout`` and ``flush_timeout`` seconds.
+
+    ``joint_map`` renames HAL joint names to URDF joint names for :meth:`log_robot_pose` (joints the
+    URDF lacks are ignored and counted in ``unknown_joints``). Images are stored JPEG-compressed at
+    ``jpeg_quality`` (None: raw); ``image_every`` keeps one stereo pair in n, with its detections.
     """
 
     def __init__(
@@ -82,65 +134,173 @@ class RerunSink(Sink):
         mode: Mode,
         path: str | os.PathLike | None = None,
         url: str | None = None,
+        bind: tuple[str, int] | None = None,
         app_id: str = "devlearn",
         joint_map: Mapping[str, str] | None = None,
         blueprint: rrb.Blueprint | None = None,
         image_every: int = 1,
-        jpeg_quality: int | None = None,
+        jpeg_quality: int | None = DEFAULT_JPEG_QUALITY,
+        connect_timeout: float = 2.0,
+        flush_timeout: float = 10.0,
+        warn: Callable[[str], None] = _warn,
     ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"rerun sink: mode must be save, spawn, connect or serve, got {mode!r}")
         if image_every < 1:
             raise ValueError(f"rerun sink: image_every must be >= 1, got {image_every}")
         if jpeg_quality is not None and not 1 <= jpeg_quality <= 100:
             raise ValueError(f"rerun sink: jpeg_quality must be in 1..100, got {jpeg_quality}")
+        if mode == "save" and path is None:
+            raise ValueError("rerun sink: mode 'save' needs a path for the .rrd file")
         self.mode = mode
         self.image_every = int(image_every)
         self.jpeg_quality = jpeg_quality
-        self._stereo_count = 0
-        self.joint_map = dict(joint_map or {})
+        self.flush_timeout = float(flush_timeout)
+        self.warn = warn
+        self.joint_map = {**WHEEL_JOINTS, **(joint_map or {})}
         self.unknown_joints: set[str] = set()
+        self.path = Path(path) if path is not None else None
+        self.url: str | None = None  # where a viewer connects (serve) or what we stream to (connect, spawn)
+        self.viewer: subprocess.Popen | None = None  # the viewer process of spawn mode
         self._urdf: UrdfTree | None = None
         self._closed = False
+        self._stereo_count = 0
+        self._sim_s = 0.0
+        self._epoch: int | None = None
+        self._try = 0
+        self._resolution: dict[str, tuple[int, int]] = {}
+        self._camera = None  # StereoCameraModel, from describe_robot
+        self._oracle = None
+        self._wheel = (0.04, 0.2)  # radius, track (m)
+        self._odometry: dict[str, float] | None = None
+        self._pose = np.zeros(3)  # x, y, yaw from dead reckoning
         bp = blueprint if blueprint is not None else default_blueprint()
         self.rec = rr.RecordingStream(app_id)
-        try:
-            if mode == "save":
-                if path is None:
-                    raise ValueError("rerun sink: mode 'save' needs a path for the .rrd file")
-                self.path = Path(path)
+        sinks: list[Any] = []
+        if self.path is not None:
+            try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                self.rec.save(self.path, default_blueprint=bp)
-            elif mode == "spawn":
-                if not _has_display():
-                    raise RerunSinkError(
-                        "rerun spawn: no display to open the viewer on (DISPLAY/WAYLAND_DISPLAY unset); "
-                        "use --rerun save to record to the run folder, or --rerun connect URL")
-                self.rec.spawn(default_blueprint=bp)
-            elif mode == "connect":
-                self.rec.connect_grpc(url or DEFAULT_URL, default_blueprint=bp)
-            else:
-                raise ValueError(f"rerun sink: mode must be save, spawn or connect, got {mode!r}")
-        except (RerunSinkError, ValueError):
-            raise
+            except OSError as exc:
+                raise RerunSinkError(f"rerun: cannot write {self.path}: {exc.strerror or exc}") from None
+            sinks.append(rr.FileSink(str(self.path)))
+        if mode == "serve":
+            host, port = bind or ("127.0.0.1", DEFAULT_PORT)
+            if _reachable(host, port, 0.2) is None:
+                raise RerunSinkError(f"rerun serve: {host}:{port} is already in use; pick another with "
+                                     "--rerun-bind HOST:PORT")
+            sinks.append(rr.GrpcServerSink(bind_ip=host, port=port))
+            shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
+            self.url = f"rerun+http://{shown}:{port}/proxy"
+        elif mode == "spawn":
+            if not _has_display():
+                raise RerunSinkError(
+                    "rerun spawn: no display to open the viewer on (DISPLAY/WAYLAND_DISPLAY unset); "
+                    "use --rerun serve and connect a viewer from another machine, or --rerun save")
+            port = (bind or ("127.0.0.1", DEFAULT_PORT))[1]
+            self.url = f"rerun+http://127.0.0.1:{port}/proxy"
+            if _reachable("127.0.0.1", port, 0.2) is not None:  # no viewer there yet: start one on loopback
+                self.viewer = subprocess.Popen(
+                    [sys.executable, "-m", "rerun", "--bind", "127.0.0.1", "--port", str(port),
+                     "--expect-data-soon"],
+                    stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                    start_new_session=True)
+                deadline = time.monotonic() + max(connect_timeout, 10.0)
+                while _reachable("127.0.0.1", port, 0.2) is not None and time.monotonic() < deadline:
+                    time.sleep(0.1)
+            self._add_grpc(sinks, self.url, connect_timeout)
+        elif mode == "connect":
+            self.url = url or DEFAULT_URL
+            self._add_grpc(sinks, self.url, connect_timeout)
+        if not sinks:
+            raise RerunSinkError(f"rerun {mode}: nothing to record to (no file, and the viewer is unreachable)")
+        try:
+            self.rec.set_sinks(*sinks, default_blueprint=bp)
         except Exception as exc:  # the SDK raises plain RuntimeErrors from its native core
-            where = path if mode == "save" else (url or DEFAULT_URL) if mode == "connect" else "viewer"
-            raise RerunSinkError(f"rerun {mode} ({where}) failed: {exc}; try --rerun save") from exc
+            raise RerunSinkError(f"rerun {mode} failed: {exc}; try --rerun save") from exc
 
-    # ----- timeline -----------------------------------------------------------------------------
-    def set_time(self, sim_s: float, step: int) -> None:
-        self.rec.set_time("sim_time", duration=float(sim_s))
-        self.rec.set_time("step", sequence=int(step))
+    def _add_grpc(self, sinks: list, url: str, timeout: float) -> None:
+        parsed = urlparse(url)
+        if parsed.scheme not in ("rerun", "rerun+http", "rerun+https") or not parsed.hostname:
+            raise RerunSinkError(f"rerun connect {url}: expected rerun+http://HOST:PORT/proxy")
+        port = parsed.port or (443 if parsed.scheme == "rerun+https" else DEFAULT_PORT)
+        why = _reachable(parsed.hostname, port, timeout)
+        if why is not None:
+            self.warn(f"rerun viewer at {url} unreachable ({why}); recording to the file only")
+            return
+        sinks.append(rr.GrpcSink(url))
+
+    # ----- timelines ----------------------------------------------------------------------------
+    def set_time(self, sim_s: float, step: int) -> None:  # noqa: ARG002 - step is the caller's counter
+        self._sim_s = float(sim_s)
+        self.rec.set_time("sim_time", duration=self._sim_s)
+
+    def set_epoch(self, epoch: int) -> None:
+        self._epoch = int(epoch)
+        self.rec.set_time("epoch", sequence=self._epoch)
+        self.rec.disable_timeline("try")  # a try belongs to the collection it was part of
+
+    def begin_try(self) -> None:
+        self._try += 1
+        self.rec.set_time("try", sequence=self._try)
+
+    # ----- the robot and its world --------------------------------------------------------------
+    def describe_robot(self, robot: Any) -> None:
+        """What the 3-D scene needs from the robot, once: the URDF, the cameras, the wheels, the floor,
+        and in simulation the oracle (toy truth, read again with every stereo frame)."""
+        if getattr(robot, "urdf", None) is not None:
+            self.log_robot_model(robot.urdf)
+        desc = getattr(robot, "description", None)
+        if desc is not None:
+            self._wheel = (float(desc.wheel_radius), float(desc.track))
+        self._camera = robot.head.camera_model
+        self._oracle = robot.oracle
+        self.rec.log("world/floor", rr.Boxes3D(half_sizes=[[2.0, 2.0, 0.002]], centers=[[0, 0, -0.002]],
+                                               colors=[[200, 196, 184]], fill_mode="solid"), static=True)
+        # The URDF root sits on the floor at the dead-reckoned pose (the start pose until it drives).
+        self._log_chassis()
+        half = self._camera.baseline / 2
+        for eye, side in (("left", 1.0), ("right", -1.0)):
+            # Hangs camera/<eye> on the tilt link, so the frustum and its image follow the head.
+            self.rec.log(f"camera/{eye}/mount", rr.Transform3D(
+                translation=[LENS_FORWARD, side * half, 0.0], mat3x3=OPTICAL_IN_LINK,
+                parent_frame=CAMERA_LINK, child_frame=f"tf#/camera/{eye}"), static=True)
+
+    def _log_chassis(self) -> None:
+        x, y, yaw = self._pose
+        self.rec.log("world/chassis", rr.Transform3D(
+            translation=[x, y, self._wheel[0]], rotation=rr.RotationAxisAngle(axis=[0, 0, 1], radians=yaw),
+            parent_frame="tf#/world", child_frame="base_link"))
+
+    def log_odometry(self, positions: Mapping[str, float]) -> None:
+        """Wheel angles (rad, HAL names): the wheels turn in 3-D and the chassis moves by dead reckoning."""
+        left, right = (float(positions[n]) for n in WHEEL_JOINTS)
+        if self._odometry is not None:
+            radius, track = self._wheel
+            dl = (left - self._odometry["m1"]) * radius
+            dr = (right - self._odometry["m2"]) * radius
+            heading = self._pose[2] + (dr - dl) / (2 * track)
+            self._pose += [(dl + dr) / 2 * math.cos(heading), (dl + dr) / 2 * math.sin(heading), (dr - dl) / track]
+        self._odometry = {"m1": left, "m2": right}
+        self._log_chassis()
+        self.log_robot_pose({"m1": left, "m2": right})
 
     # ----- records ------------------------------------------------------------------------------
     def log_stereo(self, frame: StereoFrame, detections: Sequence[Any] = ()) -> None:
-        """Both images; ``detections`` is ``(left, right)``, each a Detection/TrackState/None or a list."""
-        pairs = list(detections) + [None] * (2 - len(detections))
-        with_images = self._stereo_count % self.image_every == 0
+        """Both images at their capture time, each with the detections found in it and the head pose
+        read with it; ``detections`` is ``(left, right)``, each a Detection/TrackState/None or a list."""
+        keep = self._stereo_count % self.image_every == 0
         self._stereo_count += 1
+        if not keep:
+            return
+        self.rec.set_time("sim_time", duration=float(frame.stamp_left))
+        self.log_joints("head", frame.head)
+        self.log_robot_pose(frame.head)
+        pairs = list(detections) + [None] * (2 - len(detections))
         for eye, img, dets in (("left", frame.left, pairs[0]), ("right", frame.right, pairs[1])):
-            if with_images:
-                image = rr.Image(img, color_model="RGB")
-                self.rec.log(f"camera/{eye}/image",
-                             image if self.jpeg_quality is None else image.compress(self.jpeg_quality))
+            self._log_pinhole(eye, img.shape[1], img.shape[0])
+            image = rr.Image(img, color_model="RGB")
+            self.rec.log(f"camera/{eye}/image",
+                         image if self.jpeg_quality is None else image.compress(self.jpeg_quality))
             items = dets if isinstance(dets, (list, tuple)) else [dets]
             balls = [d for d in items if d is not None and not hasattr(d, "status")]
             self.rec.log(f"camera/{eye}/ball", rr.Points2D(
@@ -150,12 +310,40 @@ class RerunSink(Sink):
                 tracks = [t for t in states if t.valid]
                 self.rec.log(f"camera/{eye}/track", rr.Points2D(
                     [[t.u, t.v] for t in tracks], radii=1.0, colors=[0, 220, 255]))
+        self._log_truth()
+        self.rec.set_time("sim_time", duration=self._sim_s)
+
+    def _log_pinhole(self, eye: str, width: int, height: int) -> None:
+        if self._resolution.get(eye) == (width, height):
+            return
+        self._resolution[eye] = (width, height)
+        if self._camera is None:
+            self.rec.log(f"camera/{eye}", rr.Pinhole(focal_length=float(width), width=width, height=height,
+                                                     image_plane_distance=0.08))
+            return
+        cam = getattr(self._camera, eye).scaled(width, height)
+        self.rec.log(f"camera/{eye}", rr.Pinhole(
+            image_from_camera=[[cam.fx, 0, cam.cx], [0, cam.fy, cam.cy], [0, 0, 1]], width=width, height=height,
+            camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.08))
+
+    def _log_truth(self) -> None:
+        if self._oracle is None:
+            return
+        toys = np.asarray(self._oracle.toy_positions(), dtype=np.float32).reshape(-1, 3)
+        self.rec.log("sim/truth/toys", rr.Points3D(toys, radii=0.02, colors=[60, 200, 60]),
+                     rr.CoordinateFrame("base_link"))
 
     def log_joints(self, group: str, positions: dict[str, float]) -> None:
         for name, value in positions.items():
             self.rec.log(f"joints/{group}/{name}", rr.Scalars(float(value)))
 
     def log_scalar(self, path: str, value: float) -> None:
+        if self._epoch is not None and path.startswith(CURVE_PREFIXES):
+            # Exactly one point per epoch, and only on the timelines a curve belongs to.
+            self.rec.send_columns(path, indexes=[rr.TimeColumn("epoch", sequence=[self._epoch]),
+                                                 rr.TimeColumn("sim_time", duration=[self._sim_s])],
+                                  columns=rr.Scalars.columns(scalars=[float(value)]))
+            return
         self.rec.log(path, rr.Scalars(float(value)))
 
     def log_event(self, text: str, level: Level = "INFO") -> None:
@@ -171,6 +359,30 @@ class RerunSink(Sink):
         self.rec.log("grasp/log", rr.TextLog(text, level="INFO" if success else "WARN"))
         if success is not None:
             self.rec.log("grasp/success", rr.Scalars(1.0 if success else 0.0))
+        joints = attempt.get("joints")
+        point = self.grasp_point(joints) if joints else None
+        if point is not None:  # the learner's estimate of the toy: where R1's arm pose puts the hand
+            self.rec.log("estimate/toy", rr.Points3D([point], radii=0.025, colors=[255, 160, 0]),
+                         rr.CoordinateFrame("base_link"))
+        self._log_truth()
+
+    def grasp_point(self, joints: Mapping[str, float]) -> np.ndarray | None:
+        """The grasp point in the URDF root frame for arm joints ``joints`` (HAL names), or None
+        without a URDF that has the hand."""
+        if self._urdf is None:
+            return None
+        chain = []
+        joint = self._urdf.get_joint_by_name(HAND_JOINT)
+        while joint is not None:
+            chain.append(joint)
+            joint = next((j for j in self._urdf.joints() if j.child_link == joint.parent_link), None)
+        if not chain:
+            return None
+        names = {self.joint_map.get(n, n): float(v) for n, v in joints.items()}
+        pose = np.eye(4)
+        for j in reversed(chain):
+            pose = pose @ _joint_pose(j, names.get(j.name, 0.0))
+        return (pose @ np.array([*GRASP_POINT, 1.0]))[:3]
 
     def log_robot_model(self, urdf_path: str | os.PathLike) -> None:
         """The URDF's geometry and fixed transforms (static) under ``robot``."""
@@ -198,17 +410,60 @@ class RerunSink(Sink):
             self.rec.log(f"robot/joint_transforms/{joint.name}", tf)
 
     def close(self) -> None:
-        """Flush and disconnect, which writes the .rrd footer. Idempotent."""
+        """Flush (bounded by ``flush_timeout``) and disconnect, which writes the .rrd footer. Idempotent,
+        and never raises: a viewer that stopped answering is one warning line."""
         if self._closed:
             return
         self._closed = True
-        self.rec.flush()
-        self.rec.disconnect()
+        try:
+            self.rec.flush(timeout_sec=self.flush_timeout)
+        except Exception as exc:
+            self.warn(f"rerun: flush did not finish within {self.flush_timeout:g} s ({_one_line(exc)}); "
+                      "the viewer may miss the last records")
+        try:
+            self.rec.disconnect()
+        except Exception as exc:
+            self.warn(f"rerun: disconnect failed ({_one_line(exc)})")
+
+
+def _joint_pose(joint: Any, value: float) -> np.ndarray:
+    """4x4 pose of a joint's child link in its parent link (URDF origin, then the motion)."""
+    pose = np.eye(4)
+    pose[:3, :3] = _rpy(*joint.origin_rpy)
+    pose[:3, 3] = joint.origin_xyz
+    motion = np.eye(4)
+    axis = np.asarray(joint.axis, dtype=float)
+    if joint.joint_type in ("revolute", "continuous"):
+        motion[:3, :3] = _axis_angle(axis / np.linalg.norm(axis), value)
+    elif joint.joint_type == "prismatic":
+        motion[:3, 3] = axis * value
+    return pose @ motion
+
+
+def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+def _rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    return (_axis_angle(np.array([0.0, 0, 1]), yaw) @ _axis_angle(np.array([0.0, 1, 0]), pitch)
+            @ _axis_angle(np.array([1.0, 0, 0]), roll))
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def _fmt(v: Any) -> str:
+    """Values of a grasp record, rounded for reading."""
+    if isinstance(v, bool) or v is None:
+        return str(v)
     if isinstance(v, float):
-        return f"{v:.4g}"
+        return f"{v:.3f}"
     if isinstance(v, np.ndarray):
         return np.array2string(v, precision=3)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items()) + "}"
     return str(v)

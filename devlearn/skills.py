@@ -65,6 +65,7 @@ def random_walk_sample(learner: Learner):
         forward = learner.rng.uniform(*cfg.step_forward)
         step = forward + learner.rng.uniform(-cfg.step_turn, cfg.step_turn, 2)
         result = learner.body.base.drive({"m1": float(step[0]), "m2": float(step[1])})
+        learner.mark_time()
         total += np.array([result.positions["m1"], result.positions["m2"]])
         fix = learner.eyes.fixate()
         if not fix.ok:
@@ -163,6 +164,7 @@ def approach(learner: Learner, fix: Fixation) -> tuple[Fixation, int]:
         n = max(1, int(np.ceil(np.max(np.abs(MA)) / limit)))
         for _ in range(n):
             learner.body.base.drive({"m1": float(MA[0] / n), "m2": float(MA[1] / n)})
+            learner.mark_time()
             steps += 1
         fix = find_toy(learner)
         if not fix.ok:

@@ -20,6 +20,7 @@ from .errors import LearningError
 from .lcas import STAGES, Constraint, Saturation
 from .learner import Learner, SamplePool
 from .skills import find_toy, grasp_at, lower_to_floor, random_walk_sample, release
+from .telemetry import counts_in_words
 
 CONSTRAINTS = {c.name: c for c in STAGES}
 
@@ -203,9 +204,10 @@ class _ReachStage:
         self.grip_toy()
         while len(self.pool) < target:
             self.tries += 1
+            learner.sink.begin_try()
             if self.tries > 4 * target:
                 raise LearningError(f"{self.pool_name}: only {len(self.pool)} of {target} samples after "
-                                   f"{self.tries - 1} tries ({self.outcomes})")
+                                   f"{self.tries - 1} tries (misses: {counts_in_words(self.outcomes)})")
             result = self.sample()
             if isinstance(result, str):
                 self.outcomes[result] = self.outcomes.get(result, 0) + 1
@@ -218,7 +220,7 @@ class _ReachStage:
             learner.sink.log_scalar(f"samples/{self.pool_name}", len(self.pool))
             learner.mark_time(len(self.pool))
         learner.sink.log_event(f"{self.pool_name}: {len(self.pool)} samples from {self.tries} tries; "
-                         f"misses: {self.outcomes or 'none'}")
+                         f"misses: {counts_in_words(self.outcomes)}")
 
     def prepare(self) -> None:
         raise NotImplementedError
@@ -232,6 +234,7 @@ class _ReachStage:
         Xtr, Ytr, Xte, Yte = self.data
         self.learner.r1.train_epoch(Xtr, Ytr, batch_size=self.learner.cfg.r1.batch_size or None)
         g = self.learner.r1.mae(Xte, Yte)
+        self.learner.sink.log_scalar(f"networks/R1/{self.pool_name}_train_error", self.learner.r1.mae(Xtr, Ytr))
         self.learner.sink.log_scalar(f"networks/R1/{self.pool_name}_test_error", g)
         return g
 
@@ -332,6 +335,7 @@ class MobileStage:
         ends = []
         while len(pool) < target:
             self.tries += 1
+            learner.sink.begin_try()
             if self.tries > 10 * target:
                 raise LearningError(f"mobile: only {len(pool)} of {target} walks reached a toy in "
                                    f"{self.tries - 1} tries")
@@ -341,6 +345,7 @@ class MobileStage:
             PA, MA, P_end = sample
             pool.add(PA, MA)
             ends.append(P_end)
+            learner.sink.log_scalar("samples/mobile", len(pool))
             learner.mark_time(len(pool))
         learner.reach_goal = np.mean(ends, axis=0)
         learner.sink.log_event(f"mobile: {len(pool)} walks reached a toy out of {self.tries} started")
@@ -358,6 +363,7 @@ class MobileStage:
         Xtr, Ytr, Xte, Yte = self.data
         learner.r2.train_epoch(Xtr, Ytr, batch_size=learner.cfg.r2.batch_size or None)
         g = learner.r2.mae(Xte, Yte)
+        learner.sink.log_scalar("networks/R2/train_error", learner.r2.mae(Xtr, Ytr))
         learner.sink.log_scalar("networks/R2/test_error", g)
         return g
 

@@ -23,13 +23,27 @@ Level = Literal["TRACE", "DEBUG", "INFO", "WARN", "ERROR", "CRITICAL"]
 class Sink:
     """Base sink: every method is a no-op, so a subclass overrides only what it shows.
 
-    ``set_time`` stamps the records that follow with simulation/clock seconds and a step counter.
+    ``set_time`` stamps the records that follow with simulation/clock seconds and a step counter;
+    ``set_epoch`` with the global epoch (counted across stages, set by the LCAS scheduler) and
+    ``begin_try`` starts the next try (of a sample collection or an evaluation trial).
     ``log_stereo`` takes a frame and, per eye, the detections drawn on it (a ``(left, right)``
     pair of ``Detection | None`` or lists of them). Joint positions are radians by joint name.
     """
 
     def set_time(self, sim_s: float, step: int) -> None:
         pass
+
+    def set_epoch(self, epoch: int) -> None:
+        pass
+
+    def begin_try(self) -> None:
+        pass
+
+    def describe_robot(self, robot: Any) -> None:
+        """Static facts a viewer needs (model, cameras, wheels); called once the robot is connected."""
+
+    def log_odometry(self, positions: dict[str, float]) -> None:
+        """Accumulated wheel angles (rad) by wheel name."""
 
     def log_stereo(self, frame: StereoFrame, detections: Sequence[Any] = ()) -> None:
         pass
@@ -77,6 +91,8 @@ class Record:
     args: tuple
     sim_s: float | None
     step: int | None
+    epoch: int | None = None
+    try_: int | None = None
 
 
 class MemorySink(Sink):
@@ -86,14 +102,27 @@ class MemorySink(Sink):
         self.records: list[Record] = []
         self.closed = False
         self._time: tuple[float | None, int | None] = (None, None)
+        self._epoch: int | None = None
+        self._try: int | None = None
+        self.tries = 0
 
     def _add(self, kind: str, *args: Any) -> None:
         if self.closed:
             raise RuntimeError(f"MemorySink: {kind} logged after close()")
-        self.records.append(Record(kind, args, *self._time))
+        self.records.append(Record(kind, args, *self._time, self._epoch, self._try))
 
     def set_time(self, sim_s: float, step: int) -> None:
         self._time = (float(sim_s), int(step))
+
+    def set_epoch(self, epoch: int) -> None:
+        self._epoch, self._try = int(epoch), None
+
+    def begin_try(self) -> None:
+        self.tries += 1
+        self._try = self.tries
+
+    def log_odometry(self, positions: dict[str, float]) -> None:
+        self._add("odometry", dict(positions))
 
     def log_stereo(self, frame: StereoFrame, detections: Sequence[Any] = ()) -> None:
         self._add("stereo", frame, tuple(detections))
@@ -146,6 +175,18 @@ class TeeSink(Sink):
     def set_time(self, sim_s: float, step: int) -> None:
         self._each("set_time", sim_s, step)
 
+    def set_epoch(self, epoch: int) -> None:
+        self._each("set_epoch", epoch)
+
+    def begin_try(self) -> None:
+        self._each("begin_try")
+
+    def describe_robot(self, robot: Any) -> None:
+        self._each("describe_robot", robot)
+
+    def log_odometry(self, positions: dict[str, float]) -> None:
+        self._each("log_odometry", positions)
+
     def log_stereo(self, frame: StereoFrame, detections: Sequence[Any] = ()) -> None:
         self._each("log_stereo", frame, detections)
 
@@ -172,3 +213,9 @@ class TeeSink(Sink):
 
     def close(self) -> None:
         self._each("close")
+
+
+def counts_in_words(counts: dict[str, int], none: str = "none") -> str:
+    """``{"could not fixate": 3, "dropped the toy": 1}`` as ``3 could not fixate, 1 dropped the toy``."""
+    items = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))
+    return ", ".join(f"{n} {what}" for what, n in items) if items else none

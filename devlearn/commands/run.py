@@ -31,8 +31,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="learner profile: quick, default, paper, or a TOML path (default: default)")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default: runs/<time>-<backend>-...)")
     parser.add_argument("--rerun", nargs="+", default=["save"], metavar="MODE",
-                        help="telemetry: save (a .rrd in the run folder, default), spawn (open the viewer), "
-                             "connect URL (stream to a running viewer), off")
+                        help="telemetry: save (a .rrd in the run folder, default), serve (also serve it live "
+                             "over gRPC, on 127.0.0.1 unless --rerun-bind), connect URL (also stream to a "
+                             "running viewer), spawn (also open a viewer here), off")
+    parser.add_argument("--rerun-bind", default=None, metavar="HOST:PORT",
+                        help="where --rerun serve listens (default 127.0.0.1:9876; 0.0.0.0:PORT exposes the "
+                             "unauthenticated stream to the whole network)")
     parser.add_argument("--curriculum", choices=CURRICULA, default=None,
                         help="developmental (default): the five LCAS stages; direct: shoulder and elbow are "
                              "freed with wrist and gripper, so R1 learns without the hand-eye stage (Fig. 9)")
@@ -42,22 +46,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def rerun_mode(rerun: list[str]) -> tuple[str, str | None]:
-    """``--rerun`` as (mode, url): save, spawn, off, or connect URL."""
-    if len(rerun) == 1 and rerun[0] in ("save", "spawn", "off"):
+    """``--rerun`` as (mode, url): save, serve, spawn, off, or connect URL."""
+    if len(rerun) == 1 and rerun[0] in ("save", "serve", "spawn", "off"):
         return rerun[0], None
     if len(rerun) == 2 and rerun[0] == "connect":
         return "connect", rerun[1]
-    raise UsageError(f"--rerun {' '.join(rerun)}: expected save, spawn, connect URL or off")
+    raise UsageError(f"--rerun {' '.join(rerun)}: expected save, serve, spawn, connect URL or off")
 
 
-def make_recorder(mode: str, url: str | None, path: Path, image_every: int) -> Sink | None:
+def rerun_bind(text: str | None, mode: str) -> tuple[str, int] | None:
+    """``--rerun-bind HOST:PORT`` (only with serve)."""
+    if text is None:
+        return None
+    if mode != "serve":
+        raise UsageError(f"--rerun-bind {text}: only with --rerun serve")
+    host, _, port = text.rpartition(":")
+    if not port.isdigit() or not 0 < int(port) < 65536:
+        raise UsageError(f"--rerun-bind {text}: expected HOST:PORT with a port in 1..65535")
+    return host.strip("[]") or "127.0.0.1", int(port)
+
+
+def make_recorder(mode: str, url: str | None, path: Path, image_every: int,
+                  bind: tuple[str, int] | None = None) -> Sink | None:
+    """The recording sink; every mode writes ``path``, a live viewer comes on top."""
     if mode == "off":
         return None
     from ..rerun_sink import RerunSink, RerunSinkError
 
     try:
-        where = {"url": url} if mode == "connect" else {"path": path}
-        return RerunSink(mode, image_every=image_every, **where)
+        return RerunSink(mode, path=path, url=url, bind=bind, image_every=image_every)
     except RerunSinkError as e:
         raise UsageError(str(e)) from None
 
@@ -102,6 +119,7 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
 
 def run(args: argparse.Namespace) -> int:
     mode, url = rerun_mode(args.rerun)  # a bad --rerun fails here, before a run folder is made
+    bind = rerun_bind(args.rerun_bind, mode)
     spec, run_dir, cfg, robot_path = _resolve(args)
     fingerprint = config_fingerprint(spec.as_dict())
     if args.resume is None:
@@ -117,25 +135,26 @@ def run(args: argparse.Namespace) -> int:
     robot = create_robot(spec.backend, robot_path, seed=spec.seed, **robot_options(args))
     # A resumed run records beside the first recording instead of overwriting it.
     recording = f"recording-resumed-{time.strftime('%Y%m%d-%H%M%S')}.rrd" if args.resume else "recording.rrd"
-    recorder = make_recorder(mode, url, run_dir / recording, cfg.recording.image_every)
-    progress = ProgressSink(console, cfg.lcas.max_epochs)
+    recorder = make_recorder(mode, url, run_dir / recording, cfg.recording.image_every, bind)
+    if getattr(recorder, "mode", None) == "serve":
+        console.print(f"rerun: serving the recording live at {recorder.url} (connect a viewer: rerun {recorder.url})")
+    progress = ProgressSink(console, cfg)
     sink = TeeSink([s for s in (progress, recorder) if s is not None])
     try:
         with robot:
-            if robot.urdf is not None:
-                sink.log_robot_model(robot.urdf)
+            sink.describe_robot(robot)
             curriculum = Curriculum(robot, cfg, spec, run_dir, sink, fingerprint)
             try:
-                report = curriculum.run(resume=args.resume is not None)
+                report = curriculum.run(resume=args.resume is not None, on_evaluation=progress.evaluation)
             except CheckpointError as e:
                 raise UsageError(str(e)) from None
     finally:
         sink.close()
-    print_summary(report, run_dir)
+    print_summary(report, run_dir, run_dir / recording if recorder is not None else None)
     return 0
 
 
-def print_summary(report: dict, run_dir: Path) -> None:
+def print_summary(report: dict, run_dir: Path, recording: Path | None = None) -> None:
     console = Console()
     table = Table(title=f"devlearn run: {report['profile']} profile, seed {report['seed']}, "
                         f"{report['wall_s']:.1f} s wall")
@@ -154,3 +173,6 @@ def print_summary(report: dict, run_dir: Path) -> None:
     for name, ev in report["evaluation"].items():
         console.print(f"evaluation {name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.0%}")
     console.print(f"run folder: {run_dir}")
+    if recording is not None and recording.is_file():
+        console.print(f"recording: {recording} ({recording.stat().st_size / 1e6:.1f} MB); "
+                      f"open it with: devlearn view {run_dir}")
