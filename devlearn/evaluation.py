@@ -14,6 +14,7 @@ from .skills import park_arm, play_round, release
 def _trial(learner: Learner, game: str) -> dict:
     pg = learner.robot.playground
     pg.reset()
+    learner.sink.log_chassis_reset()
     learner.robot.go_home()
     park_arm(learner)
     pg.scatter(1, pg.regions["reach" if game == "simple" else "beyond_reach"])

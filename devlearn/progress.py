@@ -43,10 +43,11 @@ class ProgressSink(Sink):
             self.progress.start()
 
     # -- phases ----------------------------------------------------------------------------------
-    def _enter(self, phase: str, total: int | None) -> None:
+    def _enter(self, phase: str, total: int | None, stage: str | None = None) -> None:
         if phase == self._phase:
             return
         self._finish()
+        self.stage = stage or self.stage
         self._phase, self._started = phase, time.monotonic()
         if self.live:
             self._task = self.progress.add_task("", total=total, stage=self.stage)
@@ -66,7 +67,7 @@ class ProgressSink(Sink):
                 self.progress.update(self._task, total=task.completed or 1, completed=task.completed or 1)
         else:
             self.console.print(f"{self.stage or 'run'}: {self._line} ({time.monotonic() - self._started:.1f} s)",
-                               highlight=False)
+                               highlight=False, soft_wrap=True)
         self._phase, self._task = None, None
 
     # -- records ---------------------------------------------------------------------------------
@@ -86,17 +87,16 @@ class ProgressSink(Sink):
 
     def evaluation(self, game: str, k: int, n: int, held: int) -> None:
         """The evaluation's progress callback: trial ``k`` of ``n`` of ``game`` done, ``held`` held so far."""
-        self.stage = "evaluation"
-        self._enter(f"evaluation {game}", n)
+        self._enter(f"evaluation {game}", n, stage="evaluation")
         self._update(f"{game.replace('_', '-')} trials {k}/{n}, {held} held", completed=k)
 
     def log_event(self, text: str, level: Level = "INFO") -> None:
+        self._finish()  # an event closes the phase it reports on (or that it interrupts)
         if text.startswith("constraint "):
-            self._finish()
             self.stage = text.split()[1]
             self._epochs = 0
         style = {"WARN": "yellow", "ERROR": "red"}.get(level, "cyan")
-        self.console.print(f"[{style}]{text}[/]", highlight=False)
+        self.console.print(f"[{style}]{text}[/]", highlight=False, soft_wrap=True)
 
     def close(self) -> None:
         self._finish()

@@ -42,6 +42,7 @@ MODES = ("save", "spawn", "connect", "serve")
 DEFAULT_PORT = 9876
 DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
 DEFAULT_JPEG_QUALITY = 80
+BATCH_SECONDS = 2.0  # how long records wait to be batched into a chunk (a live viewer's latency)
 # Paths whose records are learning curves: one point per epoch, on the epoch timeline.
 CURVE_PREFIXES = ("lcas/", "networks/")
 # The camera optical frame (x right, y down, z forward) in the tilt link (x forward, y left, z up),
@@ -66,7 +67,9 @@ def default_blueprint() -> rrb.Blueprint:
         origin="/", name="world",
         contents=["world/**", "robot/**", "- robot/**/collision_geometries/**", "camera/**", "estimate/**",
                   "sim/truth/**"],
-        overrides={"sim/truth": rrb.EntityBehavior(visible=False)})
+        overrides={"sim/truth": rrb.EntityBehavior(visible=False)},
+        # From behind the robot's left shoulder, the start pose and the reach region in view.
+        eye_controls=rrb.EyeControls3D(position=[-0.7, 0.8, 0.9], look_target=[0.35, 0.0, 0.05], eye_up=[0, 0, 1]))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -175,7 +178,10 @@ class RerunSink(Sink):
         self._odometry: dict[str, float] | None = None
         self._pose = np.zeros(3)  # x, y, yaw from dead reckoning
         bp = blueprint if blueprint is not None else default_blueprint()
-        self.rec = rr.RecordingStream(app_id)
+        # Chunks of a few seconds: each chunk carries its own schema, so the batcher's default of
+        # milliseconds made a recording mostly overhead (9 MB instead of 1.3 MB for the tiny run).
+        self.rec = rr.RecordingStream(app_id, batcher_config=rr.ChunkBatcherConfig(
+            flush_tick=BATCH_SECONDS, flush_num_bytes=4 << 20, flush_num_rows=100_000))
         sinks: list[Any] = []
         if self.path is not None:
             try:
@@ -254,7 +260,7 @@ class RerunSink(Sink):
             self._wheel = (float(desc.wheel_radius), float(desc.track))
         self._camera = robot.head.camera_model
         self._oracle = robot.oracle
-        self.rec.log("world/floor", rr.Boxes3D(half_sizes=[[2.0, 2.0, 0.002]], centers=[[0, 0, -0.002]],
+        self.rec.log("world/floor", rr.Boxes3D(half_sizes=[[1.0, 1.0, 0.002]], centers=[[0.5, 0, -0.002]],
                                                colors=[[200, 196, 184]], fill_mode="solid"), static=True)
         # The URDF root sits on the floor at the dead-reckoned pose (the start pose until it drives).
         self._log_chassis()
@@ -270,6 +276,10 @@ class RerunSink(Sink):
         self.rec.log("world/chassis", rr.Transform3D(
             translation=[x, y, self._wheel[0]], rotation=rr.RotationAxisAngle(axis=[0, 0, 1], radians=yaw),
             parent_frame="tf#/world", child_frame="base_link"))
+
+    def log_chassis_reset(self) -> None:
+        self._pose = np.zeros(3)
+        self._log_chassis()
 
     def log_odometry(self, positions: Mapping[str, float]) -> None:
         """Wheel angles (rad, HAL names): the wheels turn in 3-D and the chassis moves by dead reckoning."""
@@ -424,6 +434,21 @@ class RerunSink(Sink):
             self.rec.disconnect()
         except Exception as exc:
             self.warn(f"rerun: disconnect failed ({_one_line(exc)})")
+        if self.path is not None and self.path.is_file():
+            self._compact()
+
+    def _compact(self) -> None:
+        """Merge the file's many small chunks (a few seconds each) into few: 3-4x smaller, and a
+        viewer loads it faster. Kept as written if Rerun's optimizer fails or takes too long."""
+        tmp = self.path.with_name(self.path.name + ".compact")
+        try:
+            subprocess.run([sys.executable, "-m", "rerun", "rrd", "optimize", str(self.path), "-o", str(tmp)],
+                           stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                           check=True, timeout=max(60.0, self.flush_timeout))
+            os.replace(tmp, self.path)
+        except (OSError, subprocess.SubprocessError) as exc:
+            tmp.unlink(missing_ok=True)
+            self.warn(f"rerun: could not compact {self.path} ({_one_line(exc)}); it is kept as written")
 
 
 def _joint_pose(joint: Any, value: float) -> np.ndarray:

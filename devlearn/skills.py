@@ -52,6 +52,7 @@ def random_walk_sample(learner: Learner):
     lost the toy or ran out of steps (the toy is then placed anew)."""
     cfg = learner.cfg.mobile
     learner.robot.playground.reset()
+    learner.sink.log_chassis_reset()
     learner.robot.go_home()
     park_arm(learner)
     learner.robot.playground.scatter(1, learner.robot.playground.regions["beyond_reach"])

@@ -45,6 +45,10 @@ class Sink:
     def log_odometry(self, positions: dict[str, float]) -> None:
         """Accumulated wheel angles (rad) by wheel name."""
 
+    def log_chassis_reset(self) -> None:
+        """The caretaker put the robot back at its start pose (``playground.reset()``), which wheel
+        odometry cannot see: dead reckoning starts again from there."""
+
     def log_stereo(self, frame: StereoFrame, detections: Sequence[Any] = ()) -> None:
         pass
 
@@ -124,6 +128,9 @@ class MemorySink(Sink):
     def log_odometry(self, positions: dict[str, float]) -> None:
         self._add("odometry", dict(positions))
 
+    def log_chassis_reset(self) -> None:
+        self._add("chassis_reset")
+
     def log_stereo(self, frame: StereoFrame, detections: Sequence[Any] = ()) -> None:
         self._add("stereo", frame, tuple(detections))
 
@@ -186,6 +193,9 @@ class TeeSink(Sink):
 
     def log_odometry(self, positions: dict[str, float]) -> None:
         self._each("log_odometry", positions)
+
+    def log_chassis_reset(self) -> None:
+        self._each("log_chassis_reset")
 
     def log_stereo(self, frame: StereoFrame, detections: Sequence[Any] = ()) -> None:
         self._each("log_stereo", frame, detections)

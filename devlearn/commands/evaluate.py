@@ -14,7 +14,8 @@ from ..checkpoint import CheckpointError, write_json_atomic
 from ..curriculum import Curriculum, RunSpec
 from ..errors import UsageError
 from ..evaluation import evaluate
-from ..telemetry import NullSink
+from ..progress import ProgressSink
+from ..telemetry import NullSink, counts_in_words
 from .common import robot_options
 from .run import read_run_config
 
@@ -48,10 +49,16 @@ def run(args: argparse.Namespace) -> int:
         curriculum.learner.rng = np.random.default_rng(seed)
         near = args.trials or cfg.evaluation.near_body_trials
         mobile = args.trials or cfg.evaluation.mobile_trials
-        result = evaluate(curriculum.learner, near, mobile,
-                          lambda name, k, n, ok: console.print(f"{name}: {k}/{n}, {ok} held", end="\r"))
+        # A bar per game on a terminal; piped, only the one line per game below.
+        progress = ProgressSink(console, cfg) if console.is_terminal else None
+        try:
+            result = evaluate(curriculum.learner, near, mobile, progress and progress.evaluation)
+        finally:
+            if progress is not None:
+                progress.close()
     out = {"seed": seed, "evaluation": result}
     write_json_atomic(args.run / f"evaluation-s{seed}.json", out)
     for name, ev in result.items():
-        print(f"{name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.1%}  failures: {ev['failures']}")
+        print(f"{name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.1%}, "
+              f"misses: {counts_in_words(ev['failures'])}")
     return 0

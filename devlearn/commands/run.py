@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
                                                   "fingerprint": fingerprint})
     console = Console(stderr=True)
     console.print(f"devlearn: backend {spec.backend}, profile {cfg.profile}, {spec.curriculum} curriculum, "
-                  f"seed {spec.seed}, run folder {run_dir}")
+                  f"seed {spec.seed}, run folder {run_dir}", soft_wrap=True)
     robot = create_robot(spec.backend, robot_path, seed=spec.seed, **robot_options(args))
     # A resumed run records beside the first recording instead of overwriting it.
     recording = f"recording-resumed-{time.strftime('%Y%m%d-%H%M%S')}.rrd" if args.resume else "recording.rrd"
@@ -175,4 +175,4 @@ def print_summary(report: dict, run_dir: Path, recording: Path | None = None) ->
     console.print(f"run folder: {run_dir}")
     if recording is not None and recording.is_file():
         console.print(f"recording: {recording} ({recording.stat().st_size / 1e6:.1f} MB); "
-                      f"open it with: devlearn view {run_dir}")
+                      f"open it with: devlearn view {run_dir}", soft_wrap=True)
