@@ -29,13 +29,17 @@ from typing import Any, Literal
 from urllib.parse import urlparse
 
 import numpy as np
-import rerun as rr
-import rerun.blueprint as rrb
-from rerun.urdf import UrdfTree
 
-from robot_hal import StereoFrame
+# The SDK's native core logs its own errors to stderr (several lines per failed gRPC write); the
+# sink reports each failure in one line instead. RUST_LOG set by the user still wins.
+os.environ.setdefault("RUST_LOG", "off")
+import rerun as rr  # noqa: E402 - after the log filter, which the native core reads when loaded
+import rerun.blueprint as rrb  # noqa: E402
+from rerun.urdf import UrdfTree  # noqa: E402
 
-from .telemetry import Level, Sink
+from robot_hal import StereoFrame  # noqa: E402
+
+from .telemetry import Level, Sink  # noqa: E402
 
 Mode = Literal["save", "spawn", "connect", "serve"]
 MODES = ("save", "spawn", "connect", "serve")
@@ -61,15 +65,17 @@ class RerunSinkError(RuntimeError):
     """The Rerun sink could not be opened (no display for the viewer, a bad path, ...)."""
 
 
-def default_blueprint() -> rrb.Blueprint:
-    """Cameras on the left; the 3-D world, learning curves and logs on the right; opens on ``epoch``."""
+def default_blueprint(show_truth: bool = False) -> rrb.Blueprint:
+    """Cameras on the left; the 3-D world, learning curves and logs on the right; opens on ``epoch``.
+    The simulator's truth is hidden unless ``show_truth`` (one click shows it in the viewer)."""
     world = rrb.Spatial3DView(
         origin="/", name="world",
         contents=["world/**", "robot/**", "- robot/**/collision_geometries/**", "camera/**", "estimate/**",
                   "sim/truth/**"],
-        overrides={"sim/truth": rrb.EntityBehavior(visible=False)},
+        overrides={"sim/truth": rrb.EntityBehavior(visible=show_truth)},
         # From behind the robot's left shoulder, the start pose and the reach region in view.
-        eye_controls=rrb.EyeControls3D(position=[-0.7, 0.8, 0.9], look_target=[0.35, 0.0, 0.05], eye_up=[0, 0, 1]))
+        eye_controls=rrb.EyeControls3D(position=[-0.45, 0.55, 0.55], look_target=[0.25, 0.0, 0.1],
+                                       eye_up=[0, 0, 1]))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -313,8 +319,10 @@ class RerunSink(Sink):
                          image if self.jpeg_quality is None else image.compress(self.jpeg_quality))
             items = dets if isinstance(dets, (list, tuple)) else [dets]
             balls = [d for d in items if d is not None and not hasattr(d, "status")]
-            self.rec.log(f"camera/{eye}/ball", rr.Points2D(
-                [[d.u, d.v] for d in balls], radii=[float(d.radius) for d in balls], colors=[255, 40, 40]))
+            # An outline, so the toy stays visible under the detection drawn on it.
+            self.rec.log(f"camera/{eye}/ball", rr.Boxes2D(
+                centers=[[d.u, d.v] for d in balls], half_sizes=[[d.radius, d.radius] for d in balls],
+                colors=[255, 230, 0], radii=0.6, draw_order=20.0))
             states = [d for d in items if d is not None and hasattr(d, "status")]
             if states:  # only a tracking caller has them: the others would log an empty entity every frame
                 tracks = [t for t in states if t.valid]
@@ -372,7 +380,7 @@ class RerunSink(Sink):
         joints = attempt.get("joints")
         point = self.grasp_point(joints) if joints else None
         if point is not None:  # the learner's estimate of the toy: where R1's arm pose puts the hand
-            self.rec.log("estimate/toy", rr.Points3D([point], radii=0.025, colors=[255, 160, 0]),
+            self.rec.log("estimate/toy", rr.Points3D([point], radii=0.025, colors=[255, 160, 0], labels=["estimate"]),
                          rr.CoordinateFrame("base_link"))
         self._log_truth()
 
@@ -428,8 +436,8 @@ class RerunSink(Sink):
         try:
             self.rec.flush(timeout_sec=self.flush_timeout)
         except Exception as exc:
-            self.warn(f"rerun: flush did not finish within {self.flush_timeout:g} s ({_one_line(exc)}); "
-                      "the viewer may miss the last records")
+            self.warn(f"rerun: the live stream failed at the final flush (limit {self.flush_timeout:g} s): "
+                      f"{_one_line(exc)}; the file is complete, the viewer may miss the last records")
         try:
             self.rec.disconnect()
         except Exception as exc:

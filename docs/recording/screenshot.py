@@ -61,8 +61,12 @@ def main() -> int:
     from playwright.sync_api import sync_playwright
 
     web, grpc = free_port(), free_port()
+    # The default blueprint with the simulator's truth shown, so the picture has the real toys too.
+    blueprint = Path(tempfile.mkdtemp()) / "truth.rbl"
+    subprocess.run([args.rerun_python, "-c", "import sys; from devlearn.rerun_sink import default_blueprint; "
+                    "default_blueprint(show_truth=True).save('devlearn', sys.argv[1])", str(blueprint)], check=True)
     viewer = subprocess.Popen([args.rerun_python, "-m", "rerun", "--serve-web", "--bind", "127.0.0.1",
-                               "--web-viewer-port", str(web), "--port", str(grpc), str(rrd)],
+                               "--web-viewer-port", str(web), "--port", str(grpc), str(rrd), str(blueprint)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     width, height = (int(v) for v in args.size.split("x"))
     try:

@@ -1,4 +1,7 @@
 import math
+import socket
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -50,7 +53,7 @@ def test_recording_round_trip(tmp_path):
     sink.log_event("constraint wheel lifted", level="WARN")
     sink.close()
     sink.close()  # idempotent
-    assert sink.unknown_joints == {"gripper"}
+    assert sink.unknown_joints == {"gripper", "tilt"}  # tilt is logged with each frame; the URDF lacks it
 
     reader = rrc.RrdReader(rrd)
     assert len(reader.store()) > 0  # store() reads the footer's manifest, which close() must have written
@@ -61,20 +64,18 @@ def test_recording_round_trip(tmp_path):
             "/joints/head/pan", "/grasp/log", "/grasp/success", "/visual/P",
             "/robot/joint_transforms/head_pan"} <= entities
     assert any(e.startswith("/robot/tiny") for e in entities)  # the URDF geometry
-    assert len(_column(chunks, "/camera/left/image", "Image:buffer")) == 3
+    assert len(_column(chunks, "/camera/left/image", "EncodedImage:blob")) == 3  # JPEG by default
     mae = [v[0] for v in _column(chunks, "/train/R1/mae", "Scalars:scalars")]
     assert mae == pytest.approx([0.5, 0.25, 0.5 / 3])
     texts = [v[0] for v in _column(chunks, "/events", "TextLog:text")]
     assert texts[:3] == [f"stage shoulder_elbow epoch {k}" for k in range(3)]
     assert [v[0] for v in _column(chunks, "/events", "TextLog:level")][-1] == "WARN"
-    assert _column(chunks, "/camera/left/ball", "Points2D:positions")[0] == [pytest.approx([3.0, 4.0])]
+    assert _column(chunks, "/camera/left/ball", "Boxes2D:centers")[0] == [pytest.approx([3.0, 4.0])]
     assert [v[0] for v in _column(chunks, "/grasp/success", "Scalars:scalars")] == [0.0, 0.0, 1.0]
     quats = _column(chunks, "/robot/joint_transforms/head_pan", "Transform3D:quaternion")
     # Rotation about z by 0.2 rad at the last step: quaternion (x, y, z, w) = (0, 0, sin 0.1, cos 0.1).
     assert quats[-1][0] == pytest.approx([0, 0, math.sin(0.1), math.cos(0.1)], abs=1e-6)
-    steps = sorted({s for c in chunks if c.entity_path == "/train/R1/mae"
-                    for s in c.to_record_batch().column("step").to_pylist()})
-    assert steps == [0, 1, 2]
+    assert all("step" not in c.timeline_names for c in chunks), "no step timeline: it restarted every stage"
 
 
 def test_image_thinning_and_jpeg(tmp_path):
@@ -89,7 +90,7 @@ def test_image_thinning_and_jpeg(tmp_path):
     sink.close()
     chunks = rrc.RrdReader(rrd).stream().to_chunks()
     assert len(_column(chunks, "/camera/left/image", "EncodedImage:blob")) == 3  # frames 0, 2, 4
-    assert len(_column(chunks, "/camera/left/ball", "Points2D:positions")) == 5
+    assert len(_column(chunks, "/camera/left/ball", "Boxes2D:centers")) == 3  # with their images only
     with pytest.raises(ValueError, match="image_every"):
         RerunSink("save", path=tmp_path / "y.rrd", image_every=0)
 
@@ -107,9 +108,125 @@ def test_spawn_without_display_says_use_save(monkeypatch):
 def test_bad_arguments(tmp_path):
     with pytest.raises(ValueError, match="needs a path"):
         RerunSink("save")
-    with pytest.raises(ValueError, match="save, spawn or connect"):
+    with pytest.raises(ValueError, match="save, spawn, connect or serve"):
         RerunSink("stream")
     sink = RerunSink("save", path=tmp_path / "x.rrd")
     with pytest.raises(FileNotFoundError, match="nope.urdf"):
         sink.log_robot_model(tmp_path / "nope.urdf")
     sink.close()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_curves_get_one_point_per_epoch_and_nothing_else(tmp_path):
+    rrd = tmp_path / "c.rrd"
+    sink = RerunSink("save", path=rrd)
+    for epoch in (1, 2, 3):
+        sink.set_epoch(epoch)
+        sink.set_time(5.0, 0)  # training does not move the robot clock
+        sink.log_scalar("lcas/shoulder_elbow/G", 1.0 / epoch)
+    sink.begin_try()
+    sink.log_scalar("samples/hand_eye", 1)
+    sink.close()
+    chunks = rrc.RrdReader(rrd).stream().to_chunks()
+    curve = [c for c in chunks if c.entity_path == "/lcas/shoulder_elbow/G"]
+    assert {n for c in curve for n in c.timeline_names} == {"epoch", "sim_time"}
+    assert sorted(e for c in curve for e in c.to_record_batch().column("epoch").to_pylist()) == [1, 2, 3]
+    samples = [c for c in chunks if c.entity_path == "/samples/hand_eye"]
+    assert "try" in samples[0].timeline_names
+
+
+def test_an_unreachable_viewer_is_one_warning_and_the_file_is_still_written(tmp_path):
+    warnings = []
+    rrd = tmp_path / "r.rrd"
+    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"  # nothing listens there
+    sink = RerunSink("connect", path=rrd, url=url, warn=warnings.append, connect_timeout=0.5)
+    sink.log_event("still recording")
+    t0 = time.monotonic()
+    sink.close()
+    assert time.monotonic() - t0 < 15
+    assert len(warnings) == 1 and "unreachable" in warnings[0] and "\n" not in warnings[0]
+    assert "/events" in {c.entity_path for c in rrc.RrdReader(rrd).stream().to_chunks()}
+
+
+def _listening_addresses(port: int) -> set[str]:
+    """Local addresses listening on ``port`` (Linux /proc/net/tcp, IPv4)."""
+    found = set()
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+        local, state = line.split()[1], line.split()[3]
+        address, hexport = local.split(":")
+        if int(hexport, 16) == port and state == "0A":
+            found.add(".".join(str(int(address[i:i + 2], 16)) for i in (6, 4, 2, 0)))
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="reads Linux's socket table")
+def test_serve_listens_on_loopback_only_by_default_and_writes_the_file(tmp_path, monkeypatch):
+    port = _free_port()
+    monkeypatch.setattr("devlearn.rerun_sink.DEFAULT_PORT", port)
+    sink = RerunSink("serve", path=tmp_path / "s.rrd")
+    try:
+        assert sink.url == f"rerun+http://127.0.0.1:{port}/proxy"
+        deadline = time.monotonic() + 5
+        while not _listening_addresses(port) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert _listening_addresses(port) == {"127.0.0.1"}
+        with pytest.raises(RerunSinkError, match="already in use"):
+            RerunSink("serve", path=tmp_path / "t.rrd", bind=("127.0.0.1", port))
+        sink.log_event("served")
+    finally:
+        sink.close()
+    assert (tmp_path / "s.rrd").stat().st_size > 0
+
+
+def test_grasp_records_are_rounded():
+    from devlearn.rerun_sink import _fmt
+
+    assert _fmt([0.48069133533800046, 0.1]) == "[0.481, 0.100]"
+    assert _fmt({"shoulder": 0.123456}) == "{shoulder: 0.123}"
+
+
+def _saving_viewer(port: int, out: Path):
+    """A headless Rerun viewer on loopback that saves what it receives (a stand-in for the operator's)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "rerun", "--bind", "127.0.0.1", "--port", str(port),
+                             "--save", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+            break
+        except OSError:
+            time.sleep(0.1)
+    return proc, lambda: (os.killpg(proc.pid, signal.SIGKILL), proc.wait())
+
+
+def test_a_viewer_that_dies_mid_run_costs_one_warning_and_no_hang(tmp_path):
+    port = _free_port()
+    viewer, kill = _saving_viewer(port, tmp_path / "viewer.rrd")
+    warnings = []
+    try:
+        sink = RerunSink("connect", path=tmp_path / "r.rrd", url=f"rerun+http://127.0.0.1:{port}/proxy",
+                         warn=warnings.append, flush_timeout=3)
+        sink.log_event("before")
+        time.sleep(2.5)  # one batch reaches the viewer
+    finally:
+        kill()
+    for k in range(100):
+        sink.log_scalar("after", k)
+        sink.log_points("cloud", np.random.default_rng(k).random((50, 3)))
+    t0 = time.monotonic()
+    sink.close()
+    assert time.monotonic() - t0 < 20
+    assert len(warnings) <= 1 and all("\n" not in w for w in warnings)
+    entities = {c.entity_path for c in rrc.RrdReader(tmp_path / "r.rrd").stream().to_chunks()}
+    assert {"/events", "/after", "/cloud"} <= entities, "the file keeps everything"
