@@ -3,55 +3,37 @@
 import json
 import subprocess
 import sys
-from collections import defaultdict
-from pathlib import Path
 
-import pyarrow as pa
 import pytest
 
-MICRO = str(Path(__file__).with_name("micro.toml"))
-
-
-def cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "devlearn.cli", *args]
-
-
-class Recording:
-    """A recording read with Rerun's own reader: rows per entity, each a dict of column -> value."""
-
-    def __init__(self, path: Path):
-        from rerun.chunk import RrdReader
-
-        reader = RrdReader(str(path))
-        self.blueprints = len(reader.blueprints())
-        self.rows: dict[str, list[dict]] = defaultdict(list)
-        self.static: set[str] = set()
-        for chunk in reader.stream():
-            batch = chunk.to_record_batch()
-            # Time columns as plain integers (ns for sim_time): datetimes would lose the nanoseconds.
-            table = pa.table({name: col.cast(pa.int64()) if pa.types.is_temporal(col.type) else col
-                              for name, col in zip(batch.schema.names, batch.columns, strict=True)}).to_pylist()
-            if chunk.is_static:
-                self.static.add(chunk.entity_path)
-            self.rows[chunk.entity_path] += table
-
-    def column(self, entity: str, name: str) -> list:
-        return [r[name] for r in self.rows[entity] if r.get(name) is not None]
-
-    def timed(self, entity: str, timeline: str, name: str) -> list[tuple]:
-        """(time, value) rows of ``entity`` that carry ``timeline``, sorted by time."""
-        return sorted((r[timeline], r[name]) for r in self.rows[entity]
-                      if r.get(timeline) is not None and r.get(name) is not None)
+from .helpers import MICRO, Recording, cli, free_port, wait_listening
 
 
 @pytest.fixture(scope="session")
 def micro_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("micro") / "run"
-    done = subprocess.run(cli("--backend", "sim", "--profile", MICRO, "--out", str(out)), capture_output=True,
-                          text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
-    return {"dir": out, "report": json.loads((out / "report.json").read_text()), "stderr": done.stderr,
-            "stdout": done.stdout}
+    """The micro run, served live on a loopback port while it writes its file, with a viewer-side
+    client (Rerun's own CLI, saving what it receives) connected during the run."""
+    root = tmp_path_factory.mktemp("micro")
+    out, received = root / "run", root / "client.rrd"
+    port = free_port()
+    run = subprocess.Popen(cli("--backend", "sim", "--profile", MICRO, "--out", str(out), "--rerun", "serve",
+                               "--rerun-bind", f"127.0.0.1:{port}"),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    client = None
+    try:
+        wait_listening(port, run, 120)
+        client = subprocess.Popen([sys.executable, "-m", "rerun", "--bind", "127.0.0.1", "--port", str(free_port()),
+                                   f"rerun+http://127.0.0.1:{port}/proxy", "--save", str(received)],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        stdout, stderr = run.communicate(timeout=600)
+        client.wait(60)  # it stops when the server goes away with the run
+    finally:
+        for proc in (run, client):
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+    assert run.returncode == 0, stderr[-3000:]
+    return {"dir": out, "report": json.loads((out / "report.json").read_text()), "stderr": stderr,
+            "stdout": stdout, "received": received, "port": port}
 
 
 @pytest.fixture(scope="session")
