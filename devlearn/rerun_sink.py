@@ -54,6 +54,7 @@ CURVE_PREFIXES = ("lcas/", "networks/")
 OPTICAL_IN_LINK = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 LENS_FORWARD = 0.02
 CAMERA_LINK = "tilt_link"
+FOOTPRINT = "base_footprint"  # the chassis pose on the floor (the oracle's base frame)
 # Between the finger pads, in the hand link (the child of the wrist joint).
 GRASP_POINT = (0.17, 0.0, 0.0)
 HAND_JOINT = "wrist"
@@ -268,7 +269,9 @@ class RerunSink(Sink):
         self._oracle = robot.oracle
         self.rec.log("world/floor", rr.Boxes3D(half_sizes=[[1.0, 1.0, 0.002]], centers=[[0.5, 0, -0.002]],
                                                colors=[[200, 196, 184]], fill_mode="solid"), static=True)
-        # The URDF root sits on the floor at the dead-reckoned pose (the start pose until it drives).
+        # The URDF root is the wheel axle, a wheel radius above the robot's footprint on the floor.
+        self.rec.log("world/chassis/axle", rr.Transform3D(translation=[0, 0, self._wheel[0]],
+                                                          parent_frame=FOOTPRINT, child_frame="base_link"), static=True)
         self._log_chassis()
         half = self._camera.baseline / 2
         for eye, side in (("left", 1.0), ("right", -1.0)):
@@ -280,8 +283,8 @@ class RerunSink(Sink):
     def _log_chassis(self) -> None:
         x, y, yaw = self._pose
         self.rec.log("world/chassis", rr.Transform3D(
-            translation=[x, y, self._wheel[0]], rotation=rr.RotationAxisAngle(axis=[0, 0, 1], radians=yaw),
-            parent_frame="tf#/world", child_frame="base_link"))
+            translation=[x, y, 0.0], rotation=rr.RotationAxisAngle(axis=[0, 0, 1], radians=yaw),
+            parent_frame="tf#/world", child_frame=FOOTPRINT))
 
     def log_chassis_reset(self) -> None:
         self._pose = np.zeros(3)
@@ -348,8 +351,8 @@ class RerunSink(Sink):
         if self._oracle is None:
             return
         toys = np.asarray(self._oracle.toy_positions(), dtype=np.float32).reshape(-1, 3)
-        self.rec.log("sim/truth/toys", rr.Points3D(toys, radii=0.02, colors=[60, 200, 60]),
-                     rr.CoordinateFrame("base_link"))
+        truth = rr.Points3D(toys, radii=0.02, colors=[60, 200, 60], labels=["truth"] * len(toys))
+        self.rec.log("sim/truth/toys", truth, rr.CoordinateFrame(FOOTPRINT))  # the oracle's base frame is on the floor
 
     def log_joints(self, group: str, positions: dict[str, float]) -> None:
         for name, value in positions.items():

@@ -22,7 +22,8 @@ def test_the_grasp_point_from_joints_is_the_simulated_hands(robot, joints, tmp_p
     sink = RerunSink("save", path=tmp_path / "s.rrd")
     try:
         sink.describe_robot(robot)
-        estimate = sink.grasp_point(robot.arm.read())
+        estimate = sink.grasp_point(robot.arm.read())  # in the URDF root, the wheel axle
     finally:
         sink.close()
-    assert np.linalg.norm(estimate - robot.oracle.gripper_position()) < 0.005
+    on_floor = estimate + [0, 0, robot.description.wheel_radius]  # the oracle's base frame is on the floor
+    assert np.linalg.norm(on_floor - robot.oracle.gripper_position()) < 0.005
