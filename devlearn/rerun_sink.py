@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, Literal
 from urllib.parse import urlparse
 
+import cv2
 import numpy as np
 
 # The SDK's native core logs its own errors to stderr (several lines per failed gRPC write); the
@@ -179,6 +180,7 @@ class RerunSink(Sink):
         self._epoch: int | None = None
         self._try = 0
         self._resolution: dict[str, tuple[int, int]] = {}
+        self._last: dict[str, np.ndarray] = {}
         self._camera = None  # StereoCameraModel, from describe_robot
         self._oracle = None
         self._wheel = (0.04, 0.2)  # radius, track (m)
@@ -281,6 +283,8 @@ class RerunSink(Sink):
                 parent_frame=CAMERA_LINK, child_frame=f"tf#/camera/{eye}"), static=True)
 
     def _log_chassis(self) -> None:
+        if not self._changed("world/chassis", self._pose):
+            return
         x, y, yaw = self._pose
         self.rec.log("world/chassis", rr.Transform3D(
             translation=[x, y, 0.0], rotation=rr.RotationAxisAngle(axis=[0, 0, 1], radians=yaw),
@@ -317,9 +321,7 @@ class RerunSink(Sink):
         pairs = list(detections) + [None] * (2 - len(detections))
         for eye, img, dets in (("left", frame.left, pairs[0]), ("right", frame.right, pairs[1])):
             self._log_pinhole(eye, img.shape[1], img.shape[0])
-            image = rr.Image(img, color_model="RGB")
-            self.rec.log(f"camera/{eye}/image",
-                         image if self.jpeg_quality is None else image.compress(self.jpeg_quality))
+            self.rec.log(f"camera/{eye}/image", self._image(img))
             items = dets if isinstance(dets, (list, tuple)) else [dets]
             balls = [d for d in items if d is not None and not hasattr(d, "status")]
             # An outline, so the toy stays visible under the detection drawn on it.
@@ -333,6 +335,26 @@ class RerunSink(Sink):
                     [[t.u, t.v] for t in tracks], radii=1.0, colors=[0, 220, 255]))
         self._log_truth()
         self.rec.set_time("sim_time", duration=self._sim_s)
+
+    def _image(self, rgb: np.ndarray) -> Any:
+        if self.jpeg_quality is None:
+            return rr.Image(rgb, color_model="RGB")
+        # Optimised Huffman tables: a quarter smaller than the SDK's own compress() at 160x120.
+        ok, jpeg = cv2.imencode(".jpg", np.ascontiguousarray(rgb[:, :, ::-1]),
+                                [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality, cv2.IMWRITE_JPEG_OPTIMIZE, 1])
+        if not ok:
+            return rr.Image(rgb, color_model="RGB")
+        return rr.EncodedImage(contents=jpeg.tobytes(), media_type="image/jpeg")
+
+    def _changed(self, key: str, value: Any, tol: float = 1e-6) -> bool:
+        """Whether ``value`` differs from the last one logged under ``key`` (and remembers it): an
+        unchanged pose or reading is not logged again, the viewer shows the latest either way."""
+        value = np.asarray(value, dtype=float)
+        last = self._last.get(key)
+        if last is not None and last.shape == value.shape and np.allclose(last, value, rtol=0, atol=tol):
+            return False
+        self._last[key] = value
+        return True
 
     def _log_pinhole(self, eye: str, width: int, height: int) -> None:
         if self._resolution.get(eye) == (width, height):
@@ -351,12 +373,15 @@ class RerunSink(Sink):
         if self._oracle is None:
             return
         toys = np.asarray(self._oracle.toy_positions(), dtype=np.float32).reshape(-1, 3)
+        if not self._changed("sim/truth/toys", toys, 1e-4):
+            return
         truth = rr.Points3D(toys, radii=0.02, colors=[60, 200, 60], labels=["truth"] * len(toys))
         self.rec.log("sim/truth/toys", truth, rr.CoordinateFrame(FOOTPRINT))  # the oracle's base frame is on the floor
 
     def log_joints(self, group: str, positions: dict[str, float]) -> None:
         for name, value in positions.items():
-            self.rec.log(f"joints/{group}/{name}", rr.Scalars(float(value)))
+            if self._changed(f"joints/{group}/{name}", value):
+                self.rec.log(f"joints/{group}/{name}", rr.Scalars(float(value)))
 
     def log_scalar(self, path: str, value: float) -> None:
         if self._epoch is not None and path.startswith(CURVE_PREFIXES):
@@ -425,7 +450,7 @@ class RerunSink(Sink):
             if joint is None:
                 self.unknown_joints.add(name)
                 continue
-            if joint.joint_type == "fixed":
+            if joint.joint_type == "fixed" or not self._changed(f"pose/{joint.name}", value):
                 continue
             tf = joint.compute_transform(float(value), clamp=False)  # the HAL already enforces limits
             self.rec.log(f"robot/joint_transforms/{joint.name}", tf)

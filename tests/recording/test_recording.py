@@ -83,15 +83,15 @@ def test_the_3d_robot_at_an_image_time_has_the_joint_readings_logged_with_the_im
     # pan turns about +z and tilt about -y in the URDF: the quaternion's axis part carries the sign.
     for joint in ("pan", "tilt"):
         poses = recording.timed(f"/robot/joint_transforms/{joint}", "sim_time", "Transform3D:quaternion")
-        readings = dict(recording.timed(f"/joints/head/{joint}", "sim_time", "Scalars:scalars"))
+        readings = recording.timed(f"/joints/head/{joint}", "sim_time", "Scalars:scalars")
         times = [t for t, _ in recording.timed("/camera/left/image", "sim_time", "EncodedImage:blob")]
         assert len(times) > 20
         for t in times[:: max(1, len(times) // 40)]:
-            latest = [q for tq, q in poses if tq <= t][-1][0]
-            x, y, z, w = latest
+            # Unchanged values are not logged again: both are read latest-at t, as the viewer does.
+            x, y, z, w = [q for tq, q in poses if tq <= t][-1][0]
+            reading = [v for tr, v in readings if tr <= t][-1][0]
             along = z if joint == "pan" else -y
-            angle = 2 * math.atan2(along, w)
-            assert angle == pytest.approx(readings[t][0], abs=1e-5), (joint, t)
+            assert 2 * math.atan2(along, w) == pytest.approx(reading, abs=1e-5), (joint, t)
 
 
 def test_the_world_has_a_floor_a_moving_chassis_and_the_sim_truth(recording):
