@@ -220,7 +220,8 @@ class RerunSink(Sink):
                     stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                     start_new_session=True)
                 deadline = time.monotonic() + max(connect_timeout, 10.0)
-                while _reachable("127.0.0.1", port, 0.2) is not None and time.monotonic() < deadline:
+                while (_reachable("127.0.0.1", port, 0.2) is not None and time.monotonic() < deadline
+                       and self.viewer.poll() is None):  # a viewer that could not start does not listen
                     time.sleep(0.1)
             self._add_grpc(sinks, self.url, connect_timeout)
         elif mode == "connect":

@@ -230,3 +230,27 @@ def test_a_viewer_that_dies_mid_run_costs_one_warning_and_no_hang(tmp_path):
     assert len(warnings) <= 1 and all("\n" not in w for w in warnings)
     entities = {c.entity_path for c in rrc.RrdReader(tmp_path / "r.rrd").stream().to_chunks()}
     assert {"/events", "/after", "/cloud"} <= entities, "the file keeps everything"
+
+
+def test_spawn_starts_the_viewer_on_loopback(tmp_path, monkeypatch):
+    started = []
+
+    class FakeViewer:  # records the command instead of opening a window
+        def __init__(self, cmd, **kwargs):
+            started.append(cmd)
+
+        def poll(self):
+            return 1  # exited at once, as a viewer without a display does
+
+    port = _free_port()
+    monkeypatch.setattr("devlearn.rerun_sink._has_display", lambda: True)
+    monkeypatch.setattr("devlearn.rerun_sink.subprocess.Popen", FakeViewer)
+    monkeypatch.setattr("devlearn.rerun_sink.DEFAULT_PORT", port)
+    warnings = []
+    sink = RerunSink("spawn", path=tmp_path / "v.rrd", warn=warnings.append, connect_timeout=0.2)
+    monkeypatch.undo()  # close() runs Rerun's compactor as a real process
+    sink.close()
+    assert started and started[0][started[0].index("--bind") + 1] == "127.0.0.1"
+    assert started[0][started[0].index("--port") + 1] == str(port)
+    assert len(warnings) == 1 and "unreachable" in warnings[0]  # the fake never listens: file only
+    assert (tmp_path / "v.rrd").stat().st_size > 0
