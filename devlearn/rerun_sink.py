@@ -46,7 +46,9 @@ Mode = Literal["save", "spawn", "connect", "serve"]
 MODES = ("save", "spawn", "connect", "serve")
 DEFAULT_PORT = 9876
 DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
-DEFAULT_JPEG_QUALITY = 80
+# JPEG quality of the stored images. Standard (not optimised) Huffman tables on purpose: they are the
+# same in every image, so the file's own compression removes them; optimised ones made it 15 % bigger.
+DEFAULT_JPEG_QUALITY = 60
 BATCH_SECONDS = 2.0  # how long records wait to be batched into a chunk (a live viewer's latency)
 # Paths whose records are learning curves: one point per epoch, on the epoch timeline.
 CURVE_PREFIXES = ("lcas/", "networks/")
@@ -181,6 +183,7 @@ class RerunSink(Sink):
         self._try = 0
         self._resolution: dict[str, tuple[int, int]] = {}
         self._last: dict[str, np.ndarray] = {}
+        self._framed: set[str] = set()  # joints whose frames and fixed offset are logged
         self._camera = None  # StereoCameraModel, from describe_robot
         self._oracle = None
         self._wheel = (0.04, 0.2)  # radius, track (m)
@@ -191,6 +194,7 @@ class RerunSink(Sink):
         # milliseconds made a recording mostly overhead (9 MB instead of 1.3 MB for the tiny run).
         self.rec = rr.RecordingStream(app_id, batcher_config=rr.ChunkBatcherConfig(
             flush_tick=BATCH_SECONDS, flush_num_bytes=4 << 20, flush_num_rows=100_000))
+        self.rec.set_log_time_enabled(False)  # the wall clock of each record: sim_time says more, for less
         sinks: list[Any] = []
         if self.path is not None:
             try:
@@ -340,9 +344,8 @@ class RerunSink(Sink):
     def _image(self, rgb: np.ndarray) -> Any:
         if self.jpeg_quality is None:
             return rr.Image(rgb, color_model="RGB")
-        # Optimised Huffman tables: a quarter smaller than the SDK's own compress() at 160x120.
-        ok, jpeg = cv2.imencode(".jpg", np.ascontiguousarray(rgb[:, :, ::-1]),
-                                [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality, cv2.IMWRITE_JPEG_OPTIMIZE, 1])
+        bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+        ok, jpeg = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
         if not ok:
             return rr.Image(rgb, color_model="RGB")
         return rr.EncodedImage(contents=jpeg.tobytes(), media_type="image/jpeg")
@@ -454,7 +457,14 @@ class RerunSink(Sink):
             if joint.joint_type == "fixed" or not self._changed(f"pose/{joint.name}", value):
                 continue
             tf = joint.compute_transform(float(value), clamp=False)  # the HAL already enforces limits
-            self.rec.log(f"robot/joint_transforms/{joint.name}", tf)
+            path = f"robot/joint_transforms/{joint.name}"
+            moves = "translation" if joint.joint_type == "prismatic" else "quaternion"
+            if joint.name not in self._framed:  # what never changes is logged once, statically
+                self._framed.add(joint.name)
+                fixed = {"translation": _first(tf.translation)} if moves == "quaternion" else {}
+                self.rec.log(path, rr.Transform3D.from_fields(parent_frame=_first(tf.parent_frame),
+                                                              child_frame=_first(tf.child_frame), **fixed), static=True)
+            self.rec.log(path, rr.Transform3D.from_fields(**{moves: _first(getattr(tf, moves))}))
 
     def close(self) -> None:
         """Flush (bounded by ``flush_timeout``) and disconnect, which writes the .rrd footer. Idempotent,
@@ -510,6 +520,11 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 def _rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return (_axis_angle(np.array([0.0, 0, 1]), yaw) @ _axis_angle(np.array([0.0, 1, 0]), pitch)
             @ _axis_angle(np.array([1.0, 0, 0]), roll))
+
+
+def _first(batch: Any) -> Any:
+    """The single value of a one-row component batch."""
+    return batch.as_arrow_array().to_pylist()[0]
 
 
 def _one_line(exc: BaseException) -> str:

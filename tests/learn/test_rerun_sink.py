@@ -26,8 +26,9 @@ URDF = """<?xml version="1.0"?>
 def _column(chunks, entity, component):
     values = []
     for c in chunks:
-        if c.entity_path == entity:
-            values += c.to_record_batch().column(component).to_pylist()
+        batch = c.to_record_batch()
+        if c.entity_path == entity and component in batch.schema.names:
+            values += batch.column(component).to_pylist()
     return values
 
 
