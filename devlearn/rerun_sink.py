@@ -183,7 +183,6 @@ class RerunSink(Sink):
         self._try = 0
         self._resolution: dict[str, tuple[int, int]] = {}
         self._last: dict[str, np.ndarray] = {}
-        self._framed: set[str] = set()  # joints whose frames and fixed offset are logged
         self._camera = None  # StereoCameraModel, from describe_robot
         self._oracle = None
         self._wheel = (0.04, 0.2)  # radius, track (m)
@@ -457,14 +456,8 @@ class RerunSink(Sink):
             if joint.joint_type == "fixed" or not self._changed(f"pose/{joint.name}", value):
                 continue
             tf = joint.compute_transform(float(value), clamp=False)  # the HAL already enforces limits
-            path = f"robot/joint_transforms/{joint.name}"
-            moves = "translation" if joint.joint_type == "prismatic" else "quaternion"
-            if joint.name not in self._framed:  # what never changes is logged once, statically
-                self._framed.add(joint.name)
-                fixed = {"translation": _first(tf.translation)} if moves == "quaternion" else {}
-                self.rec.log(path, rr.Transform3D.from_fields(parent_frame=_first(tf.parent_frame),
-                                                              child_frame=_first(tf.child_frame), **fixed), static=True)
-            self.rec.log(path, rr.Transform3D.from_fields(**{moves: _first(getattr(tf, moves))}))
+            # Whole (frames included): the URDF's static transforms already claim each joint's child frame.
+            self.rec.log(f"robot/joint_transforms/{joint.name}", tf)
 
     def close(self) -> None:
         """Flush (bounded by ``flush_timeout``) and disconnect, which writes the .rrd footer. Idempotent,
@@ -520,11 +513,6 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 def _rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return (_axis_angle(np.array([0.0, 0, 1]), yaw) @ _axis_angle(np.array([0.0, 1, 0]), pitch)
             @ _axis_angle(np.array([1.0, 0, 0]), roll))
-
-
-def _first(batch: Any) -> Any:
-    """The single value of a one-row component batch."""
-    return batch.as_arrow_array().to_pylist()[0]
 
 
 def _one_line(exc: BaseException) -> str:

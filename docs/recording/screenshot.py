@@ -54,6 +54,9 @@ def main() -> int:
     parser.add_argument("--chromium", default="/usr/bin/chromium")
     parser.add_argument("--wait", type=float, default=40.0, help="seconds to let the viewer load and draw")
     parser.add_argument("--size", default="1800x1100", help="viewport WxH")
+    parser.add_argument("--file-blueprint", action="store_true",
+                        help="use the recording's own blueprint (default: devlearn's, with the sim truth shown)")
+    parser.add_argument("--click", default=None, metavar="X,Y", help="click there before the screenshot")
     args = parser.parse_args()
     rrd = args.run if args.run.suffix == ".rrd" else args.run / "recording.rrd"
     if not rrd.is_file():
@@ -63,10 +66,12 @@ def main() -> int:
     web, grpc = free_port(), free_port()
     # The default blueprint with the simulator's truth shown, so the picture has the real toys too.
     blueprint = Path(tempfile.mkdtemp()) / "truth.rbl"
-    subprocess.run([args.rerun_python, "-c", "import sys; from devlearn.rerun_sink import default_blueprint; "
-                    "default_blueprint(show_truth=True).save('devlearn', sys.argv[1])", str(blueprint)], check=True)
+    if not args.file_blueprint:
+        subprocess.run([args.rerun_python, "-c", "import sys; from devlearn.rerun_sink import default_blueprint; "
+                        "default_blueprint(show_truth=True).save('devlearn', sys.argv[1])", str(blueprint)], check=True)
     viewer = subprocess.Popen([args.rerun_python, "-m", "rerun", "--serve-web", "--bind", "127.0.0.1",
-                               "--web-viewer-port", str(web), "--port", str(grpc), str(rrd), str(blueprint)],
+                               "--web-viewer-port", str(web), "--port", str(grpc), str(rrd),
+                               *([] if args.file_blueprint else [str(blueprint)])],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     width, height = (int(v) for v in args.size.split("x"))
     try:
@@ -81,6 +86,10 @@ def main() -> int:
             page = browser.new_page()
             page.goto(url)
             time.sleep(args.wait)
+            if args.click:
+                x, y = (float(v) for v in args.click.split(","))
+                page.mouse.click(x, y)
+                time.sleep(3)
             args.out.parent.mkdir(parents=True, exist_ok=True)
             # Through CDP: Playwright's own screenshot waits for a quiet frame, and the viewer never rests.
             shot = page.context.new_cdp_session(page).send("Page.captureScreenshot", {"format": "png"})
