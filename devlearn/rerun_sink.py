@@ -236,6 +236,9 @@ class RerunSink(Sink):
             self.rec.set_sinks(*sinks, default_blueprint=bp)
         except Exception as exc:  # the SDK raises plain RuntimeErrors from its native core
             raise RerunSinkError(f"rerun {mode} failed: {exc}; try --rerun save") from exc
+        for eye in ("left", "right"):  # how detections look, once: an outline, so the toy stays visible
+            self.rec.log(f"camera/{eye}/ball", rr.Boxes2D.from_fields(colors=[255, 230, 0], radii=0.6, draw_order=20.0),
+                         static=True)
 
     def _add_grpc(self, sinks: list, url: str, timeout: float) -> None:
         parsed = urlparse(url)
@@ -273,6 +276,9 @@ class RerunSink(Sink):
             self._wheel = (float(desc.wheel_radius), float(desc.track))
         self._camera = robot.head.camera_model
         self._oracle = robot.oracle
+        if self._oracle is not None:  # the oracle's base frame is on the floor
+            self.rec.log("sim/truth/toys", rr.Points3D.from_fields(radii=0.02, colors=[60, 200, 60]),
+                         rr.CoordinateFrame(FOOTPRINT), static=True)
         self.rec.log("world/floor", rr.Boxes3D(half_sizes=[[1.0, 1.0, 0.002]], centers=[[0.5, 0, -0.002]],
                                                colors=[[200, 196, 184]], fill_mode="solid"), static=True)
         # The URDF root is the wheel axle, a wheel radius above the robot's footprint on the floor.
@@ -328,10 +334,8 @@ class RerunSink(Sink):
             self.rec.log(f"camera/{eye}/image", self._image(img))
             items = dets if isinstance(dets, (list, tuple)) else [dets]
             balls = [d for d in items if d is not None and not hasattr(d, "status")]
-            # An outline, so the toy stays visible under the detection drawn on it.
-            self.rec.log(f"camera/{eye}/ball", rr.Boxes2D(
-                centers=[[d.u, d.v] for d in balls], half_sizes=[[d.radius, d.radius] for d in balls],
-                colors=[255, 230, 0], radii=0.6, draw_order=20.0))
+            self.rec.log(f"camera/{eye}/ball", rr.Boxes2D.from_fields(
+                centers=[[d.u, d.v] for d in balls], half_sizes=[[d.radius, d.radius] for d in balls]))
             states = [d for d in items if d is not None and hasattr(d, "status")]
             if states:  # only a tracking caller has them: the others would log an empty entity every frame
                 tracks = [t for t in states if t.valid]
@@ -378,8 +382,7 @@ class RerunSink(Sink):
         toys = np.asarray(self._oracle.toy_positions(), dtype=np.float32).reshape(-1, 3)
         if not self._changed("sim/truth/toys", toys, 1e-4):
             return
-        truth = rr.Points3D(toys, radii=0.02, colors=[60, 200, 60], labels=["truth"] * len(toys))
-        self.rec.log("sim/truth/toys", truth, rr.CoordinateFrame(FOOTPRINT))  # the oracle's base frame is on the floor
+        self.rec.log("sim/truth/toys", rr.Points3D.from_fields(positions=toys, labels=["truth"] * len(toys)))
 
     def log_joints(self, group: str, positions: dict[str, float]) -> None:
         for name, value in positions.items():
