@@ -356,7 +356,7 @@ class RerunSink(Sink):
     def _changed(self, key: str, value: Any, tol: float = 1e-6) -> bool:
         """Whether ``value`` differs from the last one logged under ``key`` (and remembers it): an
         unchanged pose or reading is not logged again, the viewer shows the latest either way."""
-        value = np.asarray(value, dtype=float)
+        value = np.array(value, dtype=float)  # a copy: the caller may update its array in place
         last = self._last.get(key)
         if last is not None and last.shape == value.shape and np.allclose(last, value, rtol=0, atol=tol):
             return False
