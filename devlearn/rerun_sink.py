@@ -48,7 +48,7 @@ DEFAULT_PORT = 9876
 DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
 # JPEG quality of the stored images. Standard (not optimised) Huffman tables on purpose: they are the
 # same in every image, so the file's own compression removes them; optimised ones made it 15 % bigger.
-DEFAULT_JPEG_QUALITY = 60
+DEFAULT_JPEG_QUALITY = 55
 BATCH_SECONDS = 2.0  # how long records wait to be batched into a chunk (a live viewer's latency)
 # Paths whose records are learning curves: one point per epoch, on the epoch timeline.
 CURVE_PREFIXES = ("lcas/", "networks/")
