@@ -35,6 +35,7 @@ class ProgressSink(Sink):
         self._phase: str | None = None
         self._line = ""  # the phase's last state, printed when it ends (piped output)
         self._started = 0.0
+        self._mark = time.monotonic()  # when the last phase ended or the last event came
         self._task: TaskID | None = None
         self.progress = Progress(TextColumn("[bold]{task.fields[stage]:<18}"), TextColumn("{task.description}"),
                                  BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=self.console,
@@ -48,7 +49,8 @@ class ProgressSink(Sink):
             return
         self._finish()
         self.stage = stage or self.stage
-        self._phase, self._started = phase, time.monotonic()
+        # A phase is first heard of when its first item is done: it began when the last one ended.
+        self._phase, self._started = phase, self._mark
         if self.live:
             self._task = self.progress.add_task("", total=total, stage=self.stage)
 
@@ -69,6 +71,7 @@ class ProgressSink(Sink):
             self.console.print(f"{self.stage or 'run'}: {self._line} ({time.monotonic() - self._started:.1f} s)",
                                highlight=False, soft_wrap=True)
         self._phase, self._task = None, None
+        self._mark = time.monotonic()
 
     # -- records ---------------------------------------------------------------------------------
     def log_scalar(self, path: str, value: float) -> None:
@@ -95,6 +98,7 @@ class ProgressSink(Sink):
         if text.startswith("constraint "):
             self.stage = text.split()[1]
             self._epochs = 0
+        self._mark = time.monotonic()
         style = {"WARN": "yellow", "ERROR": "red"}.get(level, "cyan")
         self.console.print(f"[{style}]{text}[/]", highlight=False, soft_wrap=True)
 
