@@ -14,6 +14,7 @@ from .skills import park_arm, play_round, release
 def _trial(learner: Learner, game: str) -> dict:
     pg = learner.body.playground
     pg.reset()
+    learner.sink.log_chassis_reset()
     learner.body.go_home()
     park_arm(learner)
     pg.scatter(1, pg.regions["reach" if game == "simple" else "beyond_reach"])
@@ -34,6 +35,7 @@ def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progre
     for name, game, n in (("near_body", "simple", near_body_trials), ("mobile", "complex", mobile_trials)):
         attempts = []
         for k in range(n):
+            learner.sink.begin_try()
             attempts.append(_trial(learner, game))
             if progress is not None:
                 progress(name, k + 1, n, sum(a["success"] for a in attempts))
