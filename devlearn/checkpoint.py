@@ -12,8 +12,10 @@ import hashlib
 import io
 import json
 import os
+import re
 import tempfile
 import uuid
+import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,12 +45,20 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
+def _file_mode() -> int:
+    """What ``open()`` would give a new file: 0666 less the umask (mkstemp alone gives 0600)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` so that readers see either the old file or the whole new one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, _file_mode())
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -162,13 +172,19 @@ class CheckpointStore:
             raise self._error(f"no {MANIFEST} (nothing to resume)")
         try:
             manifest = json.loads(self.manifest_path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise self._error(f"{MANIFEST} is unreadable ({exc})") from exc
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
+            raise self._error(f"{MANIFEST} is unreadable ({str(exc)[:80]})") from None
         if not isinstance(manifest, dict) or manifest.get("format") != FORMAT_VERSION:
             raise self._error(f"{MANIFEST} is not a devlearn checkpoint of format {FORMAT_VERSION}")
-        for key in ("fingerprint", "stage", "results", "files"):
-            if key not in manifest:
-                raise self._error(f"{MANIFEST} lacks the key {key!r}")
+        for key, kind in (("fingerprint", str), ("stage", int), ("results", list), ("files", dict)):
+            if not isinstance(manifest.get(key), kind) or isinstance(manifest.get(key), bool):
+                raise self._error(f"{MANIFEST}: {key} missing or not a {kind.__name__}")
+        if manifest["stage"] < 0:
+            raise self._error(f"{MANIFEST}: stage {manifest['stage']} is negative")
+        if not all(isinstance(r, dict) for r in manifest["results"]):
+            raise self._error(f"{MANIFEST}: results must be objects")
+        if not isinstance(manifest.get("extra", {}), dict):
+            raise self._error(f"{MANIFEST}: extra must be an object")
         if fingerprint is not None and manifest["fingerprint"] != fingerprint:
             raise self._error(
                 f"config fingerprint {manifest['fingerprint'][:12]} does not match this run's "
@@ -176,18 +192,22 @@ class CheckpointStore:
             )
         arrays: dict[str, dict[str, np.ndarray]] = {}
         for name, entry in manifest["files"].items():
-            path = self.run_dir / entry["path"]
+            rel = entry.get("path") if isinstance(entry, dict) else None
+            if not (isinstance(rel, str) and isinstance(entry.get("sha256"), str)
+                    and re.fullmatch(r"ckpt/[A-Za-z0-9_.-]+\.npz", rel) and ".." not in rel):
+                raise self._error(f"{MANIFEST}: files.{name}: expected a ckpt/*.npz path and its sha256")
+            path = self.run_dir / rel
             if not path.is_file():
-                raise self._error(f"file {entry['path']} referenced by {MANIFEST} is missing")
+                raise self._error(f"file {rel} referenced by {MANIFEST} is missing")
             if _sha256(path) != entry["sha256"]:
-                raise self._error(f"file {entry['path']} does not match its checksum (half written?)")
+                raise self._error(f"file {rel} does not match its checksum (half written?)")
             try:
                 with np.load(path, allow_pickle=False) as z:
                     arrays[name] = {k: z[k] for k in z.files}
-            except (OSError, ValueError) as exc:
-                raise self._error(f"file {entry['path']} is unreadable ({exc})") from exc
+            except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+                raise self._error(f"file {rel} is unreadable ({exc})") from None
         return Checkpoint(
-            stage=int(manifest["stage"]),
+            stage=manifest["stage"],
             fingerprint=manifest["fingerprint"],
             results=list(manifest["results"]),
             arrays=arrays,

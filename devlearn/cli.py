@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import math
 import signal
 import sys
 
@@ -40,6 +41,15 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def _get_value(self, action, arg_string):
+        # Every number option of every command: finite, and a seed is one numpy accepts.
+        value = super()._get_value(action, arg_string)
+        if action.type is float and not math.isfinite(value):
+            raise argparse.ArgumentError(action, f"expected a finite number, got {arg_string!r}")
+        if action.type is int and action.dest == "seed" and not 0 <= value < 2 ** 32:
+            raise argparse.ArgumentError(action, f"expected a seed in 0..{2 ** 32 - 1}, got {arg_string}")
+        return value
+
 
 def build_parser(command: str) -> argparse.ArgumentParser:
     module_name, help_text = COMMANDS[command]
@@ -62,6 +72,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except (ConfigError, UsageError) as e:
         print(f"devlearn: error: {e}", file=sys.stderr)
+        return 2
+    except UnicodeDecodeError as e:  # a reader that is not configfile's met a non-UTF-8 file
+        print(f"devlearn: error: a file is not UTF-8 text ({e.reason} at byte {e.start})", file=sys.stderr)
+        return 2
+    except RecursionError:
+        print("devlearn: error: an input file nests too deeply to read", file=sys.stderr)
         return 2
     except LearningError as e:
         print(f"devlearn: learning stopped: {e}", file=sys.stderr)

@@ -7,6 +7,7 @@ of them (``extends = "default"``). ``--profile`` takes one of those names or a p
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,10 +15,13 @@ from typing import Literal
 
 from devlearn_config import shipped
 
-from robot_hal import ConfigError, configfile
+from robot_hal import ConfigError, JointSpec, configfile
 from robot_hal.configfile import bounds
 
 PROFILES_DIR = shipped("profiles")
+HSV_MAX = (179, 255, 255)  # OpenCV's 8-bit HSV
+# A profile's name becomes part of a run folder's name: a plain name, no path.
+PROFILE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,17 @@ class VisionConfig:
     tilt_range: tuple[float, float] = (-1.1, -0.1)
     disparity_range: tuple[float, float] = (0.03, 0.15)
 
+    def __post_init__(self) -> None:
+        for name, top in (("hsv_low", HSV_MAX), ("hsv_high", HSV_MAX)):
+            if not all(0 <= v <= m for v, m in zip(getattr(self, name), top, strict=True)):
+                raise ValueError(f"{name}: {getattr(self, name)} outside 0..{top}")
+        if not all(lo <= hi for lo, hi in zip(self.hsv_low, self.hsv_high, strict=True)):
+            raise ValueError(f"hsv_low {self.hsv_low} must not exceed hsv_high {self.hsv_high}")
+        for name in ("pan_range", "tilt_range", "disparity_range"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise ValueError(f"{name}: low {lo} must be below high {hi}")
+
 
 @dataclass(frozen=True)
 class FixationConfig:
@@ -50,6 +65,14 @@ class FixationConfig:
     # looks' worth of weight that expectation has against the jitter actually measured.
     prior_jitter: float = field(default=0.1, metadata=bounds(gt=0))
     prior_looks: float = field(default=5.0, metadata=bounds(gt=0))
+
+    def __post_init__(self) -> None:
+        for (w0, h0), (w1, h1) in zip(self.levels, self.levels[1:], strict=False):
+            if not (w0 < w1 and h0 < h1):
+                raise ValueError(f"levels: {w0}x{h0} then {w1}x{h1}: sizes must increase")
+        for w, h in self.levels:
+            if w < 1 or h < 1:
+                raise ValueError(f"levels: {w}x{h}: sizes must be positive")
 
 
 @dataclass(frozen=True)
@@ -169,6 +192,8 @@ class LearnerConfig:
     wrist_fixed: float = 0.3
 
     def __post_init__(self) -> None:
+        if not PROFILE_NAME.fullmatch(self.profile):
+            raise ValueError(f"profile: {self.profile!r} is not a plain name (letters, digits, _ . -)")
         if not self.fixation.levels:
             raise ValueError("fixation.levels: need at least one resolution")
         if not math.isfinite(self.wrist_fixed):
@@ -209,3 +234,25 @@ def load_profile(profile: str, overrides: Mapping | None = None) -> LearnerConfi
     if overrides:
         data = configfile.merge(data, overrides)
     return configfile.build(LearnerConfig, data, source=str(path))
+
+
+def check_fits_robot(cfg: LearnerConfig, arm: Mapping[str, JointSpec], native: tuple[int, int]) -> None:
+    """The rules between a profile and the robot it will run on, checked before the robot moves:
+    the resolution levels rise to the camera's native size (the last level is native), babbling
+    ranges name arm joints and lie within their limits, the fixed wrist angle is reachable. Raises
+    ValueError naming the key."""
+    *_, last = cfg.fixation.levels
+    if tuple(last) != tuple(native):
+        raise ValueError(f"fixation.levels: the last level {last[0]}x{last[1]} must be the camera's native "
+                         f"{native[0]}x{native[1]}")
+    for section in ("hand_eye", "near_body"):
+        for joint, (lo, hi) in getattr(cfg, section).ranges.items():
+            spec = arm.get(joint)
+            if spec is None:
+                raise ValueError(f"{section}.ranges.{joint}: not an arm joint (arm joints: {', '.join(arm)})")
+            if lo < spec.lower or hi > spec.upper:
+                raise ValueError(f"{section}.ranges.{joint}: [{lo}, {hi}] outside the joint's limits "
+                                 f"[{spec.lower}, {spec.upper}]")
+    wrist = arm.get("wrist")
+    if wrist is not None and not wrist.lower <= cfg.wrist_fixed <= wrist.upper:
+        raise ValueError(f"wrist_fixed: {cfg.wrist_fixed} outside the wrist's limits [{wrist.lower}, {wrist.upper}]")

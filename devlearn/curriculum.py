@@ -11,7 +11,7 @@ import numpy as np
 
 from robot_hal import Robot
 
-from .checkpoint import CheckpointStore, save_npz_atomic, write_json_atomic
+from .checkpoint import CheckpointError, CheckpointStore, save_npz_atomic, write_json_atomic
 from .config import LearnerConfig
 from .evaluation import evaluate
 from .figures import write_figures
@@ -46,6 +46,14 @@ class RunSpec:
                    saved.get("curriculum", "developmental"))
 
 
+def add_counts(a: dict, b: dict) -> dict:
+    """Counters summed key by key (nested tables too), e.g. the safety counters of two processes."""
+    out = dict(a)
+    for k, v in b.items():
+        out[k] = add_counts(out.get(k, {}), v) if isinstance(v, dict) else out.get(k, 0) + v
+    return out
+
+
 class Curriculum:
     def __init__(self, robot: Robot, cfg: LearnerConfig, spec: RunSpec, run_dir: Path, sink: Sink, fingerprint: str):
         self.robot = robot
@@ -58,6 +66,8 @@ class Curriculum:
         self.stages = build_stages(self.learner, spec.curriculum)
         self.store = CheckpointStore(run_dir)
         self.results: list[dict] = []
+        # Safety counters of the earlier processes of a resumed run (this process counts its own).
+        self.earlier_counters: dict = {}
 
     # -- checkpoints --------------------------------------------------------------------------------
     def _arrays(self) -> dict[str, dict[str, np.ndarray]]:
@@ -73,21 +83,43 @@ class Curriculum:
         result["samples"] = stage.samples
         result.update({key: getattr(stage, key) for key in TRY_KEYS if hasattr(stage, key)})
         self.results.append(result)
-        self.store.save(k, self.fingerprint, self.results, self._arrays(), self.learner.state_dict())
+        # The next stage starts from a restarted world in this process and in one that resumes here.
+        world = self.robot.world_state()
+        extra = {**self.learner.state_dict(), "world": world, "counters": self.counters()}
+        self.store.save(k, self.fingerprint, self.results, self._arrays(), extra)
         self.sink.log_event(f"checkpoint written after stage {k + 1} ({hist.name})")
+        self.robot.restart_world(world)
+
+    def counters(self) -> dict:
+        """The robot's safety counters over every process of this run."""
+        return add_counts(self.earlier_counters, self.robot.counters.as_dict())
 
     def restore(self) -> int:
         """Load the checkpoint; returns the index of the first stage still to run."""
         ckpt = self.store.load(self.fingerprint)
+        if ckpt.stage >= len(self.stages) or len(ckpt.results) != ckpt.stage + 1:
+            raise CheckpointError(f"checkpoint in {self.run_dir}: stage {ckpt.stage} with {len(ckpt.results)} "
+                                  f"results does not fit a curriculum of {len(self.stages)} stages")
         learner = self.learner
-        learner.load_state_dict(ckpt.extra)
-        for name, group in ckpt.arrays.items():
-            if name.startswith("pool_"):
-                learner.pools[name[5:]] = SamplePool.from_state_dict(group)
-            elif name == "R1":
-                learner.r1 = RBFNetwork.from_state_dict(group)
-            elif name == "R2":
-                learner.r2 = RBFNetwork.from_state_dict(group)
+        try:
+            learner.load_state_dict(ckpt.extra)
+            for name, group in ckpt.arrays.items():
+                if name.startswith("pool_") and name[5:] in learner.pools:
+                    learner.pools[name[5:]] = SamplePool.from_state_dict(group)
+                elif name == "R1":
+                    learner.r1 = RBFNetwork.from_state_dict(group)
+                elif name == "R2":
+                    learner.r2 = RBFNetwork.from_state_dict(group)
+                else:
+                    raise ValueError(f"unknown array group {name!r}")
+            for r in ckpt.results:
+                StageHistory.from_dict(r)
+            self.earlier_counters = dict(ckpt.extra.get("counters", {}))
+            if "world" in ckpt.extra:
+                self.robot.restart_world(ckpt.extra["world"])
+        except (KeyError, ValueError, TypeError, IndexError, AttributeError) as e:
+            raise CheckpointError(f"checkpoint in {self.run_dir}: not of the shape this version writes "
+                                  f"({type(e).__name__}: {str(e)[:80]})") from None
         self.stages = build_stages(learner, self.spec.curriculum)
         self.results = list(ckpt.results)
         return ckpt.stage + 1
@@ -144,7 +176,7 @@ class Curriculum:
         return {"backend": self.spec.backend, "profile": self.cfg.profile, "curriculum": self.spec.curriculum,
                 "seed": self.spec.seed, "wall_s": wall_s, "resumed_at_stage": resumed_at, "stages": stages,
                 "networks": nets, "comparison": comparison, "evaluation": evaluation,
-                "safety": self.robot.counters.as_dict(),
+                "safety": self.counters(),
                 # A backend may say more about its devices (the serial robot: bus retries, emulator, twin).
                 **({"devices": self.robot.diagnostics()} if hasattr(self.robot, "diagnostics") else {})}
 

@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
+from .errors import LearningError
 from .telemetry import NullSink, Sink
 
 
@@ -190,6 +191,9 @@ class LCASScheduler:
         t0 = self.wall_clock()
         for i in range(1, limit + 1):
             g = float(stage.run_epoch(i))
+            if not math.isfinite(g):
+                raise LearningError(f"{c.name}: G is {g} at epoch {i}: the stage's network diverged "
+                                    "(lower its learning_rate, or extend a shipped profile)")
             hist.G.append(g)
             hist.epochs = i
             self.sink.log_scalar(f"lcas/{c.name}/G", g)

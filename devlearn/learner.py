@@ -121,7 +121,7 @@ class Learner:
         """JSON-able learner state (networks and pools are saved as arrays beside it)."""
         return {"lifted": list(self.body.lifted), "saccade": self.saccade_model.state_dict(),
                 "reach_goal": None if self.reach_goal is None else self.reach_goal.tolist(),
-                "grasps": self.grasps}
+                "grasps": self.grasps, "rng": self.rng.bit_generator.state}
 
     def load_state_dict(self, state: dict) -> None:
         for name in state["lifted"]:
@@ -129,3 +129,5 @@ class Learner:
         self.saccade_model.load_state_dict(state["saccade"])
         self.reach_goal = None if state["reach_goal"] is None else np.asarray(state["reach_goal"])
         self.grasps = list(state["grasps"])
+        if "rng" in state:  # checkpoints of older versions lack it (a resume then draws anew)
+            self.rng.bit_generator.state = state["rng"]

@@ -4,11 +4,16 @@ Field types understood: bool, int, float, str, Path, Literal[...], X | None, tup
 dict[str, X] and nested dataclasses. Ranges come from ``field(metadata=bounds(ge=..., ...))``; a
 dataclass's own ``__post_init__`` may raise ValueError for cross-field rules. In ``dict[str, D]`` a
 missing ``name`` field of ``D`` is filled from the table key.
+
+Every number must also lie within +-``MAX_MAGNITUDE`` (fields add tighter bounds): no quantity of
+a robot config or profile comes near it, and a typo such as ``1e300`` must not reach a register.
+Files are UTF-8; a file that is not, or that nests too deeply to parse, is a ConfigError.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import tomllib
 import types
@@ -21,6 +26,9 @@ from .errors import ConfigError
 
 T = TypeVar("T")
 
+# The largest magnitude a number without an explicit upper bound may have.
+MAX_MAGNITUDE = 1e9
+
 
 def bounds(ge: float | None = None, gt: float | None = None, le: float | None = None,
            lt: float | None = None) -> dict:
@@ -28,18 +36,44 @@ def bounds(ge: float | None = None, gt: float | None = None, le: float | None = 
     return {"bounds": (ge, gt, le, lt)}
 
 
-def read_toml(path: Path | str) -> dict:
-    """Parse a TOML file; an unreadable or malformed file raises ConfigError naming it."""
+def read_text(path: Path | str) -> str:
+    """A UTF-8 text file; a missing, unreadable or non-UTF-8 file raises ConfigError naming it."""
     path = Path(path)
     try:
-        with path.open("rb") as f:
-            return tomllib.load(f)
+        data = path.read_bytes()
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a folder, not a file") from None
     except OSError as e:
         raise ConfigError(f"{path}: cannot read ({e.strerror})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start})") from None
+
+
+def read_toml(path: Path | str) -> dict:
+    """Parse a TOML file; an unreadable or malformed file raises ConfigError naming it."""
+    text = read_text(path)
+    try:
+        return tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, ValueError) as e:  # ValueError: an integer of > 4300 digits
+        raise ConfigError(f"{path}: not valid TOML ({str(e)[:80]})") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: not valid TOML (nested too deeply)") from None
+
+
+def read_json(path: Path | str) -> Any:
+    """Parse a JSON file (one we wrote: config.json, a checkpoint manifest, a calibration); an
+    unreadable or malformed file raises ConfigError naming it. The caller checks the shape."""
+    text = read_text(path)
+    try:
+        return json.loads(text)
+    except ValueError as e:  # JSONDecodeError, or an integer of > 4300 digits
+        raise ConfigError(f"{path}: not valid JSON ({str(e)[:80]})") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: not valid JSON (nested too deeply)") from None
 
 
 def load(cls: type[T], path: Path | str, section: str | None = None) -> T:
@@ -143,12 +177,14 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise _fail(source, key, f"expected an integer, got {_describe(value)}")
+        if abs(value) > MAX_MAGNITUDE:
+            raise _fail(source, key, f"expected an integer within +-{MAX_MAGNITUDE:g}, got {_describe(value)}")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise _fail(source, key, f"expected a number, got {_describe(value)}")
-        if not math.isfinite(value):
-            raise _fail(source, key, f"expected a finite number, got {value}")
+        if abs(value) > MAX_MAGNITUDE or not math.isfinite(value):  # also ints too big for a float
+            raise _fail(source, key, f"expected a finite number within +-{MAX_MAGNITUDE:g}, got {_describe(value)}")
         return float(value)
     if tp is str:
         if not isinstance(value, str):

@@ -124,6 +124,18 @@ class Robot(ABC):
         arm = self.arm.move({n: s.home for n, s in self.arm.specs.items()}, timeout=timeout)
         return head.reached and arm.reached
 
+    # -- the world between runs of one process ---------------------------------------------------
+    def world_state(self) -> dict:
+        """JSON-able state of what the backend itself decides (a simulated caretaker's RNG, simulated
+        time), saved in a run's checkpoint. A physical world has none: the default is empty."""
+        return {}
+
+    def restart_world(self, state: dict) -> None:
+        """Put the world into the canonical state ``state`` names (a stage boundary of a run, or a
+        resumed run continuing from one), so a resumed run and an uninterrupted one go on alike.
+        The default does nothing: a physical world cannot be restarted."""
+        return
+
     def __enter__(self) -> Robot:
         try:
             self.connect()

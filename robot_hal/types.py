@@ -8,6 +8,13 @@ from typing import Literal
 
 import numpy as np
 
+from .configfile import bounds
+
+# Loose physical ceilings for any joint, so a typo cannot reach a device register: no joint of this
+# robot turns more than a few turns per limit, per step, or faster than ~15 turns a second.
+JOINT_RANGE = 100.0  # rad (arm, head) or rad/s (wheels)
+JOINT_SPEED = 100.0  # rad/s
+
 HEAD_JOINTS = ("pan", "tilt")  # the paper's j5, j6
 ARM_JOINTS = ("shoulder", "elbow", "wrist", "gripper")  # the paper's j1..j4
 WHEELS = ("m1", "m2")  # the two driven front wheels, left and right
@@ -23,12 +30,12 @@ class JointSpec:
     """
 
     name: str
-    lower: float
-    upper: float
+    lower: float = field(metadata=bounds(ge=-JOINT_RANGE, le=JOINT_RANGE))
+    upper: float = field(metadata=bounds(ge=-JOINT_RANGE, le=JOINT_RANGE))
     # Largest change one command may ask for, so a bad target cannot swing a joint across its range.
-    max_step: float
+    max_step: float = field(metadata=bounds(gt=0, le=JOINT_RANGE))
     # Servo speed limit (rad/s) the backend applies while moving toward a goal.
-    max_velocity: float
+    max_velocity: float = field(metadata=bounds(gt=0, le=JOINT_SPEED))
     # Pose taken at enable() and reset().
     home: float = 0.0
 

@@ -76,6 +76,30 @@ class SimRobot(Robot):
     def _close(self) -> None:
         self.world.close()
 
+    # -- the world state a checkpoint keeps ---------------------------------------------------------
+    def world_state(self) -> dict:
+        """The caretaker's RNG, simulated time and the wheel angles (odometry) at this moment."""
+        wheels = self.world.joint_states(tuple(WHEEL_JOINTS.values())) if self.world.connected else []
+        return {"rng": self.world.rng.bit_generator.state, "steps": self.world.steps,
+                "clock_debt": self.clock._debt, "wheels": [angle for angle, _ in wheels]}
+
+    def restart_world(self, state: dict) -> None:
+        """A fresh scene (toys gone, chassis on its mark, joints at home, full torque) with the RNG,
+        time and wheel angles of ``state``: the same physics whether this process ran the stages
+        before or a new one resumes after them."""
+        self.world.rng.bit_generator.state = state["rng"]
+        self.world.steps = int(state["steps"])
+        self.clock._debt = float(state["clock_debt"])
+        if not self.world.connected:
+            return
+        self.world._build()
+        for urdf_name, angle in zip(WHEEL_JOINTS.values(), state["wheels"], strict=True):
+            self.world.reset_joint(urdf_name, float(angle))
+        for group in (self.head, self.arm):
+            group._effort.clear()
+            group._goals.clear()
+        self.reset_joints()
+
     # -- helpers for the playground ---------------------------------------------------------------
     def reset_joints(self) -> None:
         """Teleport every joint to home at rest; servo there if enabled, else limp."""

@@ -16,7 +16,9 @@ from ..errors import UsageError
 from ..evaluation import evaluate
 from ..telemetry import NullSink
 from .common import robot_options
-from .run import read_run_config
+from .run import read_run_config, saved_robot_path
+
+MAX_TRIALS = 100_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,12 +32,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     saved, cfg = read_run_config(args.run, "--run")
-    seed = saved["seed"] + 1000 if args.seed is None else args.seed
-    if args.trials is not None and args.trials < 1:
-        raise UsageError(f"--trials {args.trials}: need at least 1")
-    robot_path = saved.get("robot_config")
-    robot = create_robot(saved["backend"], Path(robot_path) if robot_path else None, seed=seed,
-                         **robot_options(args))
+    seed = (saved["seed"] + 1000) % 2 ** 32 if args.seed is None else args.seed
+    if args.trials is not None and not 1 <= args.trials <= MAX_TRIALS:
+        raise UsageError(f"--trials {args.trials}: expected 1..{MAX_TRIALS}")
+    out_path = args.run / f"evaluation-s{seed}.json"
+    if out_path.exists():  # an evaluation is never overwritten: another seed plays other games
+        raise UsageError(f"--run {args.run}: {out_path.name} exists already (choose another --seed)")
+    robot_path = saved_robot_path(saved, args.run, "--run")
+    robot = create_robot(saved["backend"], robot_path, seed=seed, **robot_options(args))
     spec = RunSpec.from_saved(saved)
     console = Console(stderr=True)
     with robot:
@@ -51,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         result = evaluate(curriculum.learner, near, mobile,
                           lambda name, k, n, ok: console.print(f"{name}: {k}/{n}, {ok} held", end="\r"))
     out = {"seed": seed, "evaluation": result}
-    write_json_atomic(args.run / f"evaluation-s{seed}.json", out)
+    write_json_atomic(out_path, out)
     for name, ev in result.items():
         print(f"{name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.1%}  failures: {ev['failures']}")
     return 0

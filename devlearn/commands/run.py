@@ -3,17 +3,18 @@
 from __future__ import annotations
 
 import argparse
-import json
+import os
+import re
 import time
 from pathlib import Path
 
 from rich.console import Console
 from rich.table import Table
 
-from robot_hal import configfile, create_robot, robot_class
+from robot_hal import ConfigError, configfile, create_robot, robot_class
 
-from ..checkpoint import CheckpointError, config_fingerprint, write_json_atomic
-from ..config import LearnerConfig, load_profile
+from ..checkpoint import CheckpointError, CheckpointStore, config_fingerprint, write_json_atomic
+from ..config import LearnerConfig, check_fits_robot, load_profile
 from ..curriculum import Curriculum, RunSpec
 from ..errors import UsageError
 from ..progress import ProgressSink
@@ -62,17 +63,91 @@ def make_recorder(mode: str, url: str | None, path: Path, image_every: int) -> S
         raise UsageError(str(e)) from None
 
 
+# What config.json holds, and the type of each entry (the reader checks the shape of what it reads).
+CONFIG_SHAPE = {"backend": str, "seed": int, "learner": dict, "robot": dict, "fingerprint": str}
+REPORT_FILE = "report.json"
+
+
 def read_run_config(run_dir: Path, option: str) -> tuple[dict, LearnerConfig]:
     """The ``config.json`` a run wrote and its learner profile; a UsageError naming ``option`` when
-    it is not there."""
+    it is not there or not of the shape devlearn writes."""
     path = run_dir / CONFIG_FILE
     if not path.is_file():
         raise UsageError(f"{option} {run_dir}: not a devlearn run folder (no {CONFIG_FILE})")
-    try:
-        saved = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise UsageError(f"{option} {run_dir}: {CONFIG_FILE} is unreadable ({e})") from None
+    saved = configfile.read_json(path)
+    if not isinstance(saved, dict):
+        raise UsageError(f"{option} {run_dir}: {CONFIG_FILE} is not a devlearn run config (not an object)")
+    for key, kind in CONFIG_SHAPE.items():
+        if not isinstance(saved.get(key), kind) or isinstance(saved.get(key), bool):
+            raise UsageError(f"{option} {run_dir}: {CONFIG_FILE}: {key}: expected a {kind.__name__}")
+    if not isinstance(saved.get("robot_config"), str | None):
+        raise UsageError(f"{option} {run_dir}: {CONFIG_FILE}: robot_config: expected a path or null")
+    if saved.get("curriculum", "developmental") not in CURRICULA:
+        raise UsageError(f"{option} {run_dir}: {CONFIG_FILE}: curriculum: expected one of {', '.join(CURRICULA)}")
+    check_seed(saved["seed"], f"{path}: seed")
+    if config_fingerprint(RunSpec.from_saved(saved).as_dict()) != saved["fingerprint"]:
+        raise UsageError(f"{option} {run_dir}: {CONFIG_FILE} does not match its fingerprint (edited by hand?)")
     return saved, configfile.build(LearnerConfig, saved["learner"], source=str(path), key="learner")
+
+
+def check_seed(seed: int, what: str = "--seed") -> None:
+    if not 0 <= seed < 2 ** 32:
+        raise UsageError(f"{what} {seed}: expected an integer in 0..{2 ** 32 - 1}")
+
+
+def safe_name(text: str) -> str:
+    """A piece of a folder name: nothing in it can climb out of ``runs/``."""
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", text).lstrip(".") or "_"
+
+
+def check_fits(cfg: LearnerConfig, robot, profile: str) -> None:
+    """The profile against the robot built from the config (not connected yet)."""
+    native = robot.head.camera_model.left
+    try:
+        check_fits_robot(cfg, robot.arm.specs, (native.width, native.height))
+    except ValueError as e:
+        raise ConfigError(f"profile {profile}: {e}") from None
+
+
+def check_new_run_folder(run_dir: Path) -> None:
+    """A new run goes into a folder that does not exist yet or is empty; never into one holding
+    anything else (a run, or files that are not ours)."""
+    if run_dir.is_symlink() or (run_dir.exists() and not run_dir.is_dir()):
+        raise UsageError(f"--out {run_dir}: exists and is not a folder")
+    if not run_dir.exists():
+        return
+    if (run_dir / CONFIG_FILE).exists():
+        raise UsageError(f"--out {run_dir}: already holds a run (use --resume {run_dir} or another --out)")
+    try:
+        entries = sorted(p.name for p in run_dir.iterdir())
+    except OSError as e:
+        raise UsageError(f"--out {run_dir}: cannot list the folder ({e.strerror})") from None
+    if entries:
+        raise UsageError(f"--out {run_dir}: holds files that are not a devlearn run ({entries[0]}, ...); "
+                         "choose an empty or new folder")
+
+
+def make_run_folder(run_dir: Path) -> None:
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"--out {run_dir}: cannot create the folder ({e.strerror})") from None
+    if not os.access(run_dir, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {run_dir}: the folder is not writable")
+
+
+def robot_file_data(robot_path: Path | None) -> dict:
+    return configfile.read_toml(robot_path) if robot_path else {}
+
+
+def saved_robot_path(saved: dict, run_dir: Path, option: str) -> Path | None:
+    """The robot TOML a run was started with, provided it still holds what the run used (the
+    fingerprint covers the file's content, not its path)."""
+    robot_path = Path(saved["robot_config"]) if saved.get("robot_config") else None
+    if robot_file_data(robot_path) != saved["robot"]:
+        raise UsageError(f"{option} {run_dir}: the robot config {robot_path} changed since the run started "
+                         "(restore it, or start a new run)")
+    return robot_path
 
 
 def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Path | None]:
@@ -82,12 +157,20 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
         args.backend = args.backend or "sim"
         cfg = load_profile(args.profile or "default")
         robot_path = args.config or robot_class(args.backend).default_config
-        robot_data = configfile.read_toml(robot_path) if robot_path else {}
+        robot_path = robot_path.resolve() if robot_path else None  # --resume works from any folder
+        robot_data = robot_file_data(robot_path)
         seed = 0 if args.seed is None else args.seed
+        check_seed(seed)
         stamp = time.strftime("%Y%m%d-%H%M%S")
-        run_dir = args.out or Path("runs") / f"{stamp}-{args.backend}-{cfg.profile}-s{seed}"
+        name = safe_name(f"{stamp}-{args.backend}-{cfg.profile}-s{seed}")
+        run_dir = args.out or Path("runs") / name
+        check_new_run_folder(run_dir)
         spec = RunSpec(args.backend, seed, configfile.to_plain(cfg), robot_data, args.curriculum or "developmental")
         return spec, run_dir, cfg, robot_path
+    for option, value in (("--config", args.config), ("--out", args.out)):
+        if value is not None:
+            raise UsageError(f"--resume {args.resume}: {option} cannot change a run (it uses its own config "
+                             "and folder); leave it out")
     saved, cfg = read_run_config(args.resume, "--resume")
     given = {"--backend": (args.backend, saved["backend"]), "--seed": (args.seed, saved["seed"]),
              "--curriculum": (args.curriculum, saved.get("curriculum", "developmental")),
@@ -95,26 +178,31 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
     for option, (value, used) in given.items():
         if value is not None and value != used:
             raise UsageError(f"--resume {args.resume}: the run used {option} {used}, not {value}")
-    robot_path = Path(saved["robot_config"]) if saved.get("robot_config") else None
+    robot_path = saved_robot_path(saved, args.resume, "--resume")
+    if (args.resume / REPORT_FILE).exists():
+        raise UsageError(f"--resume {args.resume}: the run is finished ({REPORT_FILE} written); play new games with "
+                         f"devlearn evaluate --run {args.resume}")
     spec = RunSpec.from_saved(saved)
     return spec, args.resume, cfg, robot_path
 
 
 def run(args: argparse.Namespace) -> int:
-    mode, url = rerun_mode(args.rerun)  # a bad --rerun fails here, before a run folder is made
+    # The validation pass: options, profile, robot config and run folder, before anything is made.
+    mode, url = rerun_mode(args.rerun)
     spec, run_dir, cfg, robot_path = _resolve(args)
     fingerprint = config_fingerprint(spec.as_dict())
+    robot = create_robot(spec.backend, robot_path, seed=spec.seed, **robot_options(args))
+    check_fits(cfg, robot, cfg.profile)
+    # A folder with config.json and no checkpoint yet (a start that failed) resumes from stage 1.
+    resume = args.resume is not None and CheckpointStore(run_dir).exists()
     if args.resume is None:
-        if (run_dir / CONFIG_FILE).exists():
-            raise UsageError(f"--out {run_dir}: already holds a run (use --resume {run_dir} or another --out)")
-        run_dir.mkdir(parents=True, exist_ok=True)
+        make_run_folder(run_dir)
         write_json_atomic(run_dir / CONFIG_FILE, {**spec.as_dict(),
                                                   "robot_config": str(robot_path) if robot_path else None,
                                                   "fingerprint": fingerprint})
     console = Console(stderr=True)
     console.print(f"devlearn: backend {spec.backend}, profile {cfg.profile}, {spec.curriculum} curriculum, "
                   f"seed {spec.seed}, run folder {run_dir}")
-    robot = create_robot(spec.backend, robot_path, seed=spec.seed, **robot_options(args))
     # A resumed run records beside the first recording instead of overwriting it.
     recording = f"recording-resumed-{time.strftime('%Y%m%d-%H%M%S')}.rrd" if args.resume else "recording.rrd"
     recorder = make_recorder(mode, url, run_dir / recording, cfg.recording.image_every)
@@ -126,7 +214,7 @@ def run(args: argparse.Namespace) -> int:
                 sink.log_robot_model(robot.urdf)
             curriculum = Curriculum(robot, cfg, spec, run_dir, sink, fingerprint)
             try:
-                report = curriculum.run(resume=args.resume is not None)
+                report = curriculum.run(resume=resume)
             except CheckpointError as e:
                 raise UsageError(str(e)) from None
     finally:
