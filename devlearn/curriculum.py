@@ -68,6 +68,9 @@ class Curriculum:
         self.results: list[dict] = []
         # Safety counters of the earlier processes of a resumed run (this process counts its own).
         self.earlier_counters: dict = {}
+        # Set by restore(): the first stage still to run, and the world state to restart from.
+        self.resume_at: int | None = None
+        self._world: dict | None = None
 
     # -- checkpoints --------------------------------------------------------------------------------
     def _arrays(self) -> dict[str, dict[str, np.ndarray]]:
@@ -95,7 +98,8 @@ class Curriculum:
         return add_counts(self.earlier_counters, self.robot.counters.as_dict())
 
     def restore(self) -> int:
-        """Load the checkpoint; returns the index of the first stage still to run."""
+        """Load the checkpoint; returns the index of the first stage still to run. Works before the
+        robot is connected (then the world restarts when ``run`` starts)."""
         ckpt = self.store.load(self.fingerprint)
         if ckpt.stage >= len(self.stages) or len(ckpt.results) != ckpt.stage + 1:
             raise CheckpointError(f"checkpoint in {self.run_dir}: stage {ckpt.stage} with {len(ckpt.results)} "
@@ -116,18 +120,28 @@ class Curriculum:
                 StageHistory.from_dict(r)
             self.earlier_counters = dict(ckpt.extra.get("counters", {}))
             if "world" in ckpt.extra:
+                # Checked (and applied) now; a robot not yet connected rebuilds its scene in run().
                 self.robot.restart_world(ckpt.extra["world"])
+                self._world = None if self.robot.state == "enabled" else ckpt.extra["world"]
         except (KeyError, ValueError, TypeError, IndexError, AttributeError) as e:
             raise CheckpointError(f"checkpoint in {self.run_dir}: not of the shape this version writes "
                                   f"({type(e).__name__}: {str(e)[:80]})") from None
         self.stages = build_stages(learner, self.spec.curriculum)
         self.results = list(ckpt.results)
-        return ckpt.stage + 1
+        self.resume_at = ckpt.stage + 1
+        return self.resume_at
+
+    def _restart_world(self) -> None:
+        if self._world is not None:
+            self.robot.restart_world(self._world)
+            self._world = None
 
     # -- the run --------------------------------------------------------------------------------------
     def run(self, resume: bool = False, on_evaluation=None) -> dict:
         t0 = time.monotonic()
-        start = self.restore() if resume else 0
+        # restore() may have run before the robot was connected (to check the checkpoint first).
+        start = (self.restore() if self.resume_at is None else self.resume_at) if resume else 0
+        self._restart_world()
         lc = self.cfg.lcas
         scheduler = LCASScheduler(self.stages, lambda s: Saturation(lc.psi, lc.eps, lc.phi), lc.max_epochs,
                                   self.sink, on_stage_done=self._save)

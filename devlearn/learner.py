@@ -44,7 +44,11 @@ class SamplePool:
 
     @classmethod
     def from_state_dict(cls, state: dict[str, np.ndarray]) -> SamplePool:
-        return cls(list(state["inputs"]), list(state["outputs"]))
+        X, Y = np.asarray(state["inputs"], dtype=float), np.asarray(state["outputs"], dtype=float)
+        if X.ndim != 2 or Y.ndim != 2 or len(X) != len(Y):
+            raise ValueError(f"a sample pool needs inputs and outputs of one row per sample, got {X.shape} "
+                             f"and {Y.shape}")
+        return cls(list(X), list(Y))
 
 
 class JointSpace:

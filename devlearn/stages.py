@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from robot_hal import ARM_JOINTS
+
 from .errors import LearningError
 from .lcas import STAGES, Constraint, Saturation
 from .learner import Learner, SamplePool
@@ -190,8 +192,11 @@ class _ReachStage:
         self.learner.robot.playground.place_in_gripper()
 
     def babble(self) -> dict[str, float]:
-        """A random pose of the free joints, within the arm movement range of this stage."""
-        return {j: self.learner.rng.uniform(*r) for j, r in self.cfg.ranges.items()}
+        """A random pose of the free joints, within the arm movement range of this stage. Drawn in
+        the arm's joint order, not the table's: a resumed run reads its profile back from
+        config.json, whose keys are sorted, and must draw the same poses."""
+        ranges = self.cfg.ranges
+        return {j: self.learner.rng.uniform(*ranges[j]) for j in ARM_JOINTS if j in ranges}
 
     def sample(self) -> tuple[np.ndarray, dict[str, float]] | str:
         """One (raw visual position, joints) sample, or why there is none this time."""

@@ -86,7 +86,9 @@ class SimRobot(Robot):
     def restart_world(self, state: dict) -> None:
         """A fresh scene (toys gone, chassis on its mark, joints at home, full torque) with the RNG,
         time and wheel angles of ``state``: the same physics whether this process ran the stages
-        before or a new one resumes after them."""
+        before or a new one resumes after them. Before connect only the numbers are taken."""
+        if len(state["wheels"]) != len(WHEEL_JOINTS):
+            raise ValueError(f"world state: {len(state['wheels'])} wheel angles, expected {len(WHEEL_JOINTS)}")
         self.world.rng.bit_generator.state = state["rng"]
         self.world.steps = int(state["steps"])
         self.clock._debt = float(state["clock_debt"])

@@ -201,22 +201,26 @@ def run(args: argparse.Namespace) -> int:
                                                   "robot_config": str(robot_path) if robot_path else None,
                                                   "fingerprint": fingerprint})
     console = Console(stderr=True)
+    progress = ProgressSink(console, cfg.lcas.max_epochs)
+    sink = TeeSink([progress])
+    curriculum = Curriculum(robot, cfg, spec, run_dir, sink, fingerprint)
+    if resume:  # the checkpoint is checked whole before anything moves
+        try:
+            curriculum.restore()
+        except CheckpointError as e:
+            raise UsageError(str(e)) from None
     console.print(f"devlearn: backend {spec.backend}, profile {cfg.profile}, {spec.curriculum} curriculum, "
                   f"seed {spec.seed}, run folder {run_dir}")
     # A resumed run records beside the first recording instead of overwriting it.
     recording = f"recording-resumed-{time.strftime('%Y%m%d-%H%M%S')}.rrd" if args.resume else "recording.rrd"
     recorder = make_recorder(mode, url, run_dir / recording, cfg.recording.image_every)
-    progress = ProgressSink(console, cfg.lcas.max_epochs)
-    sink = TeeSink([s for s in (progress, recorder) if s is not None])
+    if recorder is not None:
+        sink.sinks.append(recorder)
     try:
         with robot:
             if robot.urdf is not None:
                 sink.log_robot_model(robot.urdf)
-            curriculum = Curriculum(robot, cfg, spec, run_dir, sink, fingerprint)
-            try:
-                report = curriculum.run(resume=resume)
-            except CheckpointError as e:
-                raise UsageError(str(e)) from None
+            report = curriculum.run(resume=resume)
     finally:
         sink.close()
     print_summary(report, run_dir)

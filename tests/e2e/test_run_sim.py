@@ -146,3 +146,68 @@ def test_resume_refuses_another_curriculum(direct_run):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert "the run used --curriculum direct, not developmental" in proc.stderr.strip().splitlines()[-1]
+
+
+def learning_figures(report: dict) -> dict:
+    """What a run learned, without wall times and the process's own counters."""
+    return {"stages": [{k: v for k, v in s.items() if k != "wall_s"} for s in report["stages"]],
+            "networks": report["networks"], "comparison": report["comparison"], "evaluation": report["evaluation"]}
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The killed run's twin, uninterrupted (in-process), with a copy of its folder after every
+    checkpoint: each copy is what a kill during the next stage leaves behind."""
+    import shutil
+
+    import devlearn.checkpoint as ck
+    from devlearn.cli import main
+
+    base = tmp_path_factory.mktemp("uninterrupted")
+    real = ck.CheckpointStore.save
+
+    def save_and_copy(self, stage, *args, **kwargs):
+        path = real(self, stage, *args, **kwargs)
+        shutil.copytree(self.run_dir, base / f"after-stage-{stage + 1}")
+        return path
+
+    ck.CheckpointStore.save = save_and_copy
+    try:
+        assert main(["--profile", TINY, "--out", str(base / "full"), "--seed", "4", "--rerun", "off"]) == 0
+    finally:
+        ck.CheckpointStore.save = real
+    return base
+
+
+def test_a_sigterm_in_stage_four_and_a_resume_give_the_uninterrupted_figures(run_dir, uninterrupted):
+    full = json.loads((uninterrupted / "full" / "report.json").read_text())
+    resumed = json.loads((run_dir / "report.json").read_text())
+    assert learning_figures(resumed) == learning_figures(full)
+
+
+@pytest.mark.parametrize("stage", [1, 2, 4, 5])
+def test_a_kill_after_any_stage_and_a_resume_give_the_uninterrupted_figures(uninterrupted, stage):
+    from devlearn.cli import main
+
+    folder = uninterrupted / f"after-stage-{stage}"
+    assert main(["--resume", str(folder), "--rerun", "off"]) == 0
+    full = json.loads((uninterrupted / "full" / "report.json").read_text())
+    resumed = json.loads((folder / "report.json").read_text())
+    assert resumed["resumed_at_stage"] == stage
+    assert learning_figures(resumed) == learning_figures(full)
+    # Counters accumulate over both processes: the resumed report counts the earlier one's too.
+    earlier = json.loads((folder / "checkpoint.json").read_text())["extra"]["counters"]
+    assert resumed["safety"]["clamps"] == {j: n for j, n in full["safety"]["clamps"].items()} or \
+        all(resumed["safety"]["clamps"].get(j, 0) >= n for j, n in earlier.get("clamps", {}).items())
+
+
+def test_a_finished_run_is_not_resumed_and_its_report_is_kept(run_dir):
+    report = (run_dir / "report.json").read_bytes()
+    proc = subprocess.run(cli("--resume", str(run_dir)), capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "the run is finished" in proc.stderr.strip().splitlines()[-1]
+    assert (run_dir / "report.json").read_bytes() == report
+
+
+def test_run_files_are_0644_under_the_usual_umask(run_dir):
+    for rel in ("report.json", "config.json", "checkpoint.json", "networks/R1.npz", "pools/near_body.npz"):
+        assert (run_dir / rel).stat().st_mode & 0o777 == 0o644, rel

@@ -1,0 +1,433 @@
+"""The bad-input corpus, generated: mutations x entry points. Each case is (id, setup) where
+``setup(tmp)`` writes whatever files the case needs under ``tmp`` and returns the argv for
+``devlearn.cli.main``. Every case must end with a non-zero exit, one line on stderr, no traceback,
+and no file under ``tmp`` changed, added or removed by the command."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+SIM_TOML = ROOT / "config" / "sim.toml"
+TINY = ROOT / "tests" / "e2e" / "tiny.toml"
+Setup = Callable[[Path], list[str]]
+
+
+# -- a minimal TOML writer (enough for our configs) -------------------------------------------------
+def _value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if v == math.inf else "-inf" if v == -math.inf else repr(v))
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(v)
+
+
+def dump_toml(data: dict, prefix: str = "") -> str:
+    scalars = [f"{k} = {_value(v)}" for k, v in data.items() if not isinstance(v, dict) or not v]
+    out = ([f"[{prefix}]"] if prefix and scalars else []) + scalars
+    for k, v in data.items():
+        if isinstance(v, dict) and v:
+            out.append(dump_toml(v, f"{prefix}.{k}" if prefix else k))
+    return "\n".join(out) + "\n"
+
+
+def set_path(data: dict, dotted: str, value) -> dict:
+    """A deep copy of ``data`` with ``dotted`` set to ``value`` (tables made on the way)."""
+    data = json.loads(json.dumps(data))
+    *parents, last = dotted.split(".")
+    node = data
+    for key in parents:
+        node = node.setdefault(key, {})
+    node[last] = value
+    return data
+
+
+# Values no number field accepts.
+BAD_NUMBERS = {"1e300": 1e300, "-1e300": -1e300, "nan": math.nan, "inf": math.inf, "10**30": 10 ** 30,
+               "text": "seven", "bool": True, "array": [1], "table": {"a": 1}}
+HUGE_INT_TEXT = "1" * 5000  # more digits than Python converts
+
+
+# -- profiles ----------------------------------------------------------------------------------------
+PROFILE_NUMBERS = ["lcas.psi", "lcas.eps", "lcas.phi", "lcas.max_epochs", "fixation.prior_jitter",
+                   "saccade.trials_per_epoch", "saccade.babble_std", "saccade.tolerance_px", "r1.centres",
+                   "r1.width", "r1.learning_rate", "r2.momentum", "hand_eye.train_samples", "mobile.max_steps",
+                   "mobile.reach_radius", "grasp.floor_effort", "evaluation.mobile_trials", "wrist_fixed"]
+PROFILE_RULES = {
+    "hsv_low_above_high": ("vision.hsv_low", [40, 100, 100]),
+    "hsv_out_of_range": ("vision.hsv_high", [200, 255, 255]),
+    "empty_pan_range": ("vision.pan_range", [0.5, 0.5]),
+    "reversed_tilt_range": ("vision.tilt_range", [-0.1, -1.1]),
+    "zero_level": ("fixation.levels", [[0, 0], [160, 120]]),
+    "decreasing_levels": ("fixation.levels", [[80, 60], [40, 30], [160, 120]]),
+    "levels_short_of_native": ("fixation.levels", [[40, 30]]),
+    "levels_beyond_native": ("fixation.levels", [[40, 30], [320, 240]]),
+    "no_levels": ("fixation.levels", []),
+    "unknown_joint_range": ("hand_eye.ranges", {"shoulder": [-0.5, 0.5], "knee": [0.0, 1.0]}),
+    "range_beyond_limits": ("hand_eye.ranges", {"shoulder": [-5.0, 5.0]}),
+    "reversed_range": ("near_body.ranges", {"wrist": [1.0, 0.5]}),
+    "wrist_fixed_beyond_limit": ("wrist_fixed", 3.0),
+    "profile_name_climbs": ("profile", "../../escape"),
+    "profile_name_slash": ("profile", "a/b"),
+    "unknown_key": ("lcas.speed", 3),
+    "unknown_table": ("colour", {"a": 1}),
+    "bad_optimizer": ("r1.optimizer", "sgd"),
+    "cg_with_batches": ("r1", {"optimizer": "cg", "batch_size": 8}),
+    "more_centres_than_samples": ("r1.centres", 500),
+    "momentum_one": ("r1.momentum", 1.0),
+    "extends_unknown": ("extends", "nosuch"),
+    "extends_itself": ("extends", "SELF"),
+}
+
+
+def _profile_case(dotted: str, value) -> Setup:
+    def setup(tmp: Path) -> list[str]:
+        path = tmp / "bad-profile.toml"
+        data = set_path({"extends": str(TINY)}, dotted, value)
+        if data.get("extends") == "SELF":
+            data["extends"] = str(path)
+        path.write_text(dump_toml(data))
+        return ["--profile", str(path), "--out", str(tmp / "out"), "--rerun", "off"]
+    return setup
+
+
+def _raw_profile(text: bytes) -> Setup:
+    def setup(tmp: Path) -> list[str]:
+        path = tmp / "raw.toml"
+        path.write_bytes(text)
+        return ["--profile", str(path), "--out", str(tmp / "out"), "--rerun", "off"]
+    return setup
+
+
+RAW_FILES = {
+    "latin1": b'extends = "quick"\n# caf\xe9\n',
+    "binary": bytes(range(256)),
+    "utf16": '# x\nextends = "quick"\n'.encode("utf-16"),
+    "nested_arrays": b"a = " + b"[" * 3000 + b"]" * 3000 + b"\n",
+    "nested_tables": b"a = " + b"{b = " * 3000 + b"1" + b"}" * 3000 + b"\n",
+    "huge_integer": b"[lcas]\npsi = " + HUGE_INT_TEXT.encode() + b"\n",
+    "not_toml": b"extends = \n",
+    "empty_key": b"= 3\n",
+}
+
+
+def profile_cases() -> dict[str, Setup]:
+    cases = {f"profile-{key}={name}": _profile_case(key, v) for key in PROFILE_NUMBERS for name, v in
+             BAD_NUMBERS.items() if not (key == "wrist_fixed" and name in ())}
+    cases.update({f"profile-rule-{name}": _profile_case(*rule) for name, rule in PROFILE_RULES.items()})
+    cases.update({f"profile-file-{name}": _raw_profile(text) for name, text in RAW_FILES.items()})
+    return cases
+
+
+# -- robot TOML ---------------------------------------------------------------------------------------
+ROBOT_NUMBERS = {"1e300": 1e300, "nan": math.nan, "10**30": 10 ** 30, "text": "x", "-inf": -math.inf}
+JOINTS = {"head": ("pan", "tilt"), "arm": ("shoulder", "elbow", "wrist", "gripper"), "wheels": ("m1", "m2")}
+ROBOT_RULES = {
+    "max_velocity_1e12": ("robot.arm.shoulder.max_velocity", 1e12),
+    "max_step_zero": ("robot.arm.elbow.max_step", 0.0),
+    "lower_above_upper": ("robot.head.pan.lower", 2.0),
+    "home_outside": ("robot.arm.elbow.home", 1.5),
+    "camera_width_zero": ("robot.camera.width", 0),
+    "camera_fov_180": ("robot.camera.fov_deg", 180.0),
+    "deadman_huge": ("robot.deadman_s", 100.0),
+    "no_reach_region": ("robot.regions", {"beyond_reach": {"r_min": 0.5, "r_max": 1.0, "bearing_min": -0.3,
+                                                           "bearing_max": 0.3}}),
+    "unknown_robot_key": ("robot.colour", "red"),
+    "unknown_sim_key": ("sim.gravity_x", 1.0),
+    "extra_joint": ("robot.arm.thumb", {"lower": 0.0, "upper": 1.0, "max_step": 1.0, "max_velocity": 1.0}),
+    "sim_timestep_text": ("sim.timestep", "fast"),
+}
+
+
+def _robot_case(dotted: str, value, entry: str) -> Setup:
+    def setup(tmp: Path) -> list[str]:
+        path = tmp / "bad-robot.toml"
+        data = set_path(tomllib.loads(SIM_TOML.read_text()), dotted, value)
+        path.write_text(dump_toml(data))
+        if entry == "check":
+            return ["check", "--config", str(path)]
+        return ["--config", str(path), "--profile", str(TINY), "--out", str(tmp / "out"), "--rerun", "off"]
+    return setup
+
+
+def robot_cases() -> dict[str, Setup]:
+    cases: dict[str, Setup] = {}
+    for group, joints in JOINTS.items():
+        for joint in joints:
+            for fld in ("lower", "upper", "max_step", "max_velocity"):
+                for name, v in ROBOT_NUMBERS.items():
+                    # Spread entry points over the table: every third case goes through `check`.
+                    entry = "check" if len(cases) % 3 == 0 else "run"
+                    cases[f"robot-{entry}-{group}.{joint}.{fld}={name}"] = _robot_case(
+                        f"robot.{group}.{joint}.{fld}", v, entry)
+    for name, (dotted, v) in ROBOT_RULES.items():
+        for entry in ("run", "check"):
+            cases[f"robot-{entry}-rule-{name}"] = _robot_case(dotted, v, entry)
+    for name, text in RAW_FILES.items():
+        def setup(tmp: Path, text=text) -> list[str]:
+            (tmp / "raw.toml").write_bytes(text)
+            return ["check", "--config", str(tmp / "raw.toml")]
+        cases[f"robot-check-file-{name}"] = setup
+    return cases
+
+
+# -- options ------------------------------------------------------------------------------------------
+def _argv(*argv: str) -> Setup:
+    def setup(tmp: Path) -> list[str]:
+        return [a.replace("{tmp}", str(tmp)) for a in argv]
+    return setup
+
+
+def _with_files(files: dict[str, bytes], *argv: str) -> Setup:
+    def setup(tmp: Path) -> list[str]:
+        for rel, data in files.items():
+            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+            (tmp / rel).write_bytes(data)
+        return [a.replace("{tmp}", str(tmp)) for a in argv]
+    return setup
+
+
+RUN = ["--profile", str(TINY), "--rerun", "off"]
+
+
+def option_cases() -> dict[str, Setup]:
+    cases: dict[str, Setup] = {}
+    for v in ("-1", "4294967296", "x", "1.5", "", "nan"):
+        cases[f"run-seed={v}"] = _argv(*RUN, "--seed", v, "--out", "{tmp}/out")
+        cases[f"evaluate-seed={v}"] = _argv("evaluate", "--run", "{tmp}/nothing", "--seed", v)
+        cases[f"check-seed={v}"] = _argv("check", "--seed", v)
+    for v in ("0", "-3", "x", "1000000000"):
+        cases[f"evaluate-trials={v}"] = _argv("evaluate", "--run", "{tmp}/run", "--trials", v)
+    for v in ("nosuch", "../nosuch", "{tmp}/missing.toml", "{tmp}"):
+        cases[f"run-profile={v}"] = _argv("--profile", v, "--out", "{tmp}/out", "--rerun", "off")
+    for v in ("moon", "", "SIM"):
+        cases[f"run-backend={v}"] = _argv(*RUN, "--backend", v, "--out", "{tmp}/out")
+        cases[f"check-backend={v}"] = _argv("check", "--backend", v)
+    for v in (["sideways"], ["connect"], ["save", "x"], ["connect", "a", "b"], ["off", "off"]):
+        cases[f"run-rerun={'_'.join(v)}"] = _argv(*RUN[:2], "--out", "{tmp}/out", "--rerun", *v)
+    cases["run-curriculum=sideways"] = _argv(*RUN, "--curriculum", "sideways", "--out", "{tmp}/out")
+    cases["run-unknown-option"] = _argv(*RUN, "--speed", "3")
+    cases["run-config-missing"] = _argv(*RUN, "--config", "{tmp}/missing.toml", "--out", "{tmp}/out")
+    cases["run-config-folder"] = _argv(*RUN, "--config", "{tmp}", "--out", "{tmp}/out")
+    cases["check-config-missing"] = _argv("check", "--config", "{tmp}/missing.toml")
+    # --out: a file, a path under a file, a folder of someone else's files, a folder holding a run.
+    cases["out-is-a-file"] = _with_files({"afile": b"mine"}, *RUN, "--out", "{tmp}/afile")
+    cases["out-under-a-file"] = _with_files({"afile": b"mine"}, *RUN, "--out", "{tmp}/afile/run")
+    for name in ("R1.npz", "report.json", "notes.txt", ".hidden"):
+        cases[f"out-foreign-{name}"] = _with_files({f"theirs/{name}": b"keep me"}, *RUN, "--out", "{tmp}/theirs")
+    cases["out-holds-a-run"] = _with_files({"old/config.json": b"{}"}, *RUN, "--out", "{tmp}/old")
+    # --resume with options that cannot change a run.
+    cases["resume-with-config"] = _argv("--resume", "{tmp}/run", "--config", str(SIM_TOML))
+    cases["resume-with-out"] = _argv("--resume", "{tmp}/run", "--out", "{tmp}/elsewhere")
+    for v in ("{tmp}/missing", "{tmp}"):
+        cases[f"resume-not-a-run={v}"] = _argv("--resume", v)
+        cases[f"evaluate-not-a-run={v}"] = _argv("evaluate", "--run", v)
+    # calibrate: number options of every kind of value argparse lets through.
+    for v in ("nan", "inf", "-inf"):
+        cases[f"calibrate-synthetic-fx={v}"] = _argv("calibrate", "synthetic", "--out", "{tmp}/c", "--fx", v)
+        cases[f"calibrate-synthetic-k1={v}"] = _argv("calibrate", "synthetic", "--out", "{tmp}/c", "--k1", v)
+        cases[f"calibrate-synthetic-baseline={v}"] = _argv("calibrate", "synthetic", "--out", "{tmp}/c",
+                                                            "--baseline", v)
+        cases[f"calibrate-stereo-timeout={v}"] = _argv("calibrate", "stereo", "--capture", "--out", "{tmp}/c",
+                                                        "--timeout", v)
+        cases[f"calibrate-stereo-alpha={v}"] = _argv("calibrate", "stereo", "--out", "{tmp}/c", "--alpha", v)
+        cases[f"calibrate-stereo-square={v}"] = _argv("calibrate", "stereo", "--out", "{tmp}/c", "--square", v)
+    cases["calibrate-unknown"] = _argv("calibrate", "teeth")
+    cases["calibrate-synthetic-seed=-1"] = _argv("calibrate", "synthetic", "--out", "{tmp}/c", "--seed", "-1")
+    return cases
+
+
+# -- run folders -------------------------------------------------------------------------------------
+def make_run_folder(run: Path, finished: bool = False) -> None:
+    """A run folder as devlearn leaves it after stage 1 (or finished), made by the real code paths
+    without playing a stage: config.json, and a checkpoint of the learner's state."""
+    from backends.sim.robot import WHEEL_JOINTS
+    from devlearn.checkpoint import config_fingerprint, write_json_atomic
+    from devlearn.config import load_profile
+    from devlearn.curriculum import Curriculum, RunSpec
+    from devlearn.telemetry import NullSink
+    from robot_hal import configfile, create_robot
+
+    cfg = load_profile(str(TINY))
+    spec = RunSpec("sim", 4, configfile.to_plain(cfg), configfile.read_toml(SIM_TOML))
+    fp = config_fingerprint(spec.as_dict())
+    run.mkdir(parents=True)
+    write_json_atomic(run / "config.json", {**spec.as_dict(), "robot_config": str(SIM_TOML), "fingerprint": fp})
+    robot = create_robot("sim", SIM_TOML, seed=4)
+    cur = Curriculum(robot, cfg, spec, run, NullSink(), fp)
+    results = [{"name": "visual_resolution", "ability": "fixation", "G": [0.1, 0.05], "epochs": 2,
+                "saturated": True, "wall_s": 0.5, "samples": 2, "final_G": 0.05}]
+    world = {**robot.world_state(), "wheels": [0.0] * len(WHEEL_JOINTS)}
+    extra = {**cur.learner.state_dict(), "world": world, "counters": robot.counters.as_dict()}
+    arrays = {"pool_hand_eye": {"inputs": np.zeros((4, 3)), "outputs": np.zeros((4, 4))}}
+    cur.store.save(0, fp, results, arrays, extra)
+    if finished:
+        write_json_atomic(run / "report.json", {"finished": True})
+
+
+def _edit_json(rel: str, edit: Callable[[dict], object], refingerprint: bool = False) -> Callable[[Path], None]:
+    def apply(run: Path) -> None:
+        data = json.loads((run / rel).read_text())
+        new = edit(data)
+        data = data if new is None else new
+        if refingerprint and isinstance(data, dict):
+            from devlearn.checkpoint import config_fingerprint
+            from devlearn.curriculum import RunSpec
+            data["fingerprint"] = config_fingerprint(RunSpec.from_saved(data).as_dict())
+        (run / rel).write_text(json.dumps(data))
+    return apply
+
+
+def _write(rel: str, data: bytes) -> Callable[[Path], None]:
+    return lambda run: (run / rel).write_bytes(data)
+
+
+def _npz(edit: Callable[[Path], None]) -> Callable[[Path], None]:
+    """Replace the checkpoint's array file, then fix its checksum (a consistent tampering)."""
+    def apply(run: Path) -> None:
+        from devlearn.checkpoint import _sha256
+        manifest = json.loads((run / "checkpoint.json").read_text())
+        entry = manifest["files"]["pool_hand_eye"]
+        edit(run / entry["path"])
+        entry["sha256"] = _sha256(run / entry["path"])
+        (run / "checkpoint.json").write_text(json.dumps(manifest))
+    return apply
+
+
+def _set(key, value):
+    def edit(d):
+        d[key] = value
+    return edit
+
+
+def _del(key):
+    def edit(d):
+        del d[key]
+    return edit
+
+
+def _extra(key, value):
+    def edit(d):
+        d["extra"][key] = value
+    return edit
+
+
+def _save_npz(**arrays):
+    def write(path: Path) -> None:
+        with path.open("wb") as f:
+            np.savez(f, **arrays)
+    return write
+
+
+NESTED_JSON = b"[" * 100000 + b"]" * 100000
+FOLDER_MUTATIONS: dict[str, Callable[[Path], None]] = {
+    "config-not-json": _write("config.json", b"{oops"),
+    "config-latin1": _write("config.json", b'{"backend": "caf\xe9"}'),
+    "config-nested": _write("config.json", NESTED_JSON),
+    "config-huge-int": _write("config.json", b'{"seed": ' + HUGE_INT_TEXT.encode() + b"}"),
+    "config-a-list": _write("config.json", b"[1, 2]"),
+    "config-no-backend": _edit_json("config.json", _del("backend")),
+    "config-backend-number": _edit_json("config.json", _set("backend", 5)),
+    "config-seed-text": _edit_json("config.json", _set("seed", "four")),
+    "config-seed-negative": _edit_json("config.json", _set("seed", -4), refingerprint=True),
+    "config-learner-list": _edit_json("config.json", _set("learner", [1])),
+    "config-robot-config-number": _edit_json("config.json", _set("robot_config", 5)),
+    "config-curriculum-unknown": _edit_json("config.json", _set("curriculum", "sideways"), refingerprint=True),
+    "config-edited-no-fingerprint": _edit_json("config.json", lambda d: d["learner"]["lcas"].update(psi=3)),
+    "config-bad-learner-refingerprinted": _edit_json(
+        "config.json", lambda d: d["learner"]["lcas"].update(psi=-3), refingerprint=True),
+    "config-robot-file-elsewhere": _edit_json("config.json", _set("robot_config", "/nonexistent/robot.toml")),
+    "checkpoint-not-json": _write("checkpoint.json", b"{oops"),
+    "checkpoint-latin1": _write("checkpoint.json", b'{"x": "caf\xe9"}'),
+    "checkpoint-nested": _write("checkpoint.json", NESTED_JSON),
+    "checkpoint-other-format": _edit_json("checkpoint.json", _set("format", 99)),
+    "checkpoint-stage-text": _edit_json("checkpoint.json", _set("stage", "one")),
+    "checkpoint-stage-negative": _edit_json("checkpoint.json", _set("stage", -1)),
+    "checkpoint-stage-beyond": _edit_json("checkpoint.json", _set("stage", 7)),
+    "checkpoint-stage-without-results": _edit_json("checkpoint.json", _set("stage", 2)),
+    "checkpoint-results-dict": _edit_json("checkpoint.json", _set("results", {"a": 1})),
+    "checkpoint-results-numbers": _edit_json("checkpoint.json", _set("results", [1])),
+    "checkpoint-result-missing-G": _edit_json("checkpoint.json", lambda d: d["results"][0].pop("G")),
+    "checkpoint-files-list": _edit_json("checkpoint.json", _set("files", [1])),
+    "checkpoint-file-climbs": _edit_json(
+        "checkpoint.json", lambda d: d["files"]["pool_hand_eye"].update(path="../../etc/passwd")),
+    "checkpoint-file-missing": _edit_json(
+        "checkpoint.json", lambda d: d["files"]["pool_hand_eye"].update(path="ckpt/gone.npz")),
+    "checkpoint-checksum": _edit_json(
+        "checkpoint.json", lambda d: d["files"]["pool_hand_eye"].update(sha256="0" * 64)),
+    "checkpoint-unknown-group": _edit_json(
+        "checkpoint.json", lambda d: d["files"].update(weird=d["files"]["pool_hand_eye"])),
+    "checkpoint-fingerprint-other": _edit_json("checkpoint.json", _set("fingerprint", "0" * 64)),
+    "checkpoint-extra-list": _edit_json("checkpoint.json", _set("extra", [1])),
+    "checkpoint-lifted-number": _edit_json("checkpoint.json", _extra("lifted", 5)),
+    "checkpoint-lifted-unknown": _edit_json("checkpoint.json", _extra("lifted", ["nose"])),
+    "checkpoint-saccade-none": _edit_json("checkpoint.json", _extra("saccade", None)),
+    "checkpoint-rng-text": _edit_json("checkpoint.json", _extra("rng", "lucky")),
+    "checkpoint-grasps-number": _edit_json("checkpoint.json", _extra("grasps", 3)),
+    "checkpoint-world-rng-text": _edit_json("checkpoint.json", lambda d: d["extra"]["world"].update(rng="x")),
+    "checkpoint-world-wheels": _edit_json("checkpoint.json", lambda d: d["extra"]["world"].update(wheels=[1.0])),
+    "checkpoint-world-steps-text": _edit_json("checkpoint.json",
+                                              lambda d: d["extra"]["world"].update(steps="many")),
+    "npz-not-a-zip": _npz(lambda p: p.write_bytes(b"PK\x03\x04 not really a zip")),
+    "npz-empty": _npz(lambda p: p.write_bytes(b"")),
+    "npz-wrong-keys": _npz(_save_npz(x=np.zeros(3))),
+    "npz-object-array": _npz(lambda p: p.write_bytes(b"\x93NUMPY\x01\x00v\x00{'descr': '|O', 'fortran_order': "
+                                                     b"False, 'shape': (1,), }" + b" " * 60 + b"\n")),
+    "npz-ragged-pool": _npz(_save_npz(inputs=np.zeros((4, 3)), outputs=np.zeros((2, 4)))),
+}
+
+
+def _folder_case(mutation: Callable[[Path], None], entry: str, finished: bool) -> Setup:
+    def setup(tmp: Path) -> list[str]:
+        run = tmp / "run"
+        make_run_folder(run, finished=finished)
+        mutation(run)
+        if entry == "resume":
+            return ["--resume", str(run), "--rerun", "off"]
+        return ["evaluate", "--run", str(run), *(["--seed", "7"] if entry == "evaluate-s7" else [])]
+    return setup
+
+
+def folder_cases() -> dict[str, Setup]:
+    cases = {}
+    for name, mutation in FOLDER_MUTATIONS.items():
+        cases[f"folder-resume-{name}"] = _folder_case(mutation, "resume", False)
+        if name.startswith("config"):
+            cases[f"folder-evaluate-{name}"] = _folder_case(mutation, "evaluate", False)
+    # Untampered folders that still must be refused.
+    cases["folder-resume-finished"] = _folder_case(lambda run: None, "resume", True)
+    cases["folder-evaluate-unfinished"] = _folder_case(lambda run: None, "evaluate", False)
+    cases["folder-evaluate-existing-evaluation"] = _folder_case(
+        _write("evaluation-s7.json", b"{}"), "evaluate-s7", True)
+    cases["folder-resume-robot-file-changed"] = _robot_file_changed
+    return cases
+
+
+def _robot_file_changed(tmp: Path) -> list[str]:
+    run = tmp / "run"
+    make_run_folder(run)
+    robot = tmp / "robot.toml"
+    robot.write_text(SIM_TOML.read_text())
+    data = json.loads((run / "config.json").read_text())
+    data["robot_config"] = str(robot)
+    (run / "config.json").write_text(json.dumps(data))
+    robot.write_text(SIM_TOML.read_text().replace("max_step = 0.6", "max_step = 0.5"))
+    return ["--resume", str(run), "--rerun", "off"]
+
+
+def all_cases() -> dict[str, Setup]:
+    return {**profile_cases(), **robot_cases(), **option_cases(), **folder_cases()}
