@@ -195,10 +195,8 @@ def test_a_kill_after_any_stage_and_a_resume_give_the_uninterrupted_figures(unin
     resumed = json.loads((folder / "report.json").read_text())
     assert resumed["resumed_at_stage"] == stage
     assert learning_figures(resumed) == learning_figures(full)
-    # Counters accumulate over both processes: the resumed report counts the earlier one's too.
-    earlier = json.loads((folder / "checkpoint.json").read_text())["extra"]["counters"]
-    assert resumed["safety"]["clamps"] == {j: n for j, n in full["safety"]["clamps"].items()} or \
-        all(resumed["safety"]["clamps"].get(j, 0) >= n for j, n in earlier.get("clamps", {}).items())
+    # Counters accumulate over both processes: the same commands clamped as in the uninterrupted run.
+    assert resumed["safety"] == full["safety"]
 
 
 def test_a_finished_run_is_not_resumed_and_its_report_is_kept(run_dir):

@@ -81,3 +81,50 @@ def test_loaded_config_is_frozen():
 def test_to_plain_round_trips():
     desc = configfile.load(RobotDescription, SIM, "robot")
     assert configfile.build(RobotDescription, configfile.to_plain(desc)) == desc
+
+
+@pytest.mark.parametrize("content, expected", [
+    (b'name = "caf\xe9"\n', "not UTF-8 text (byte 0xe9 at offset 11)"),
+    (b"name = " + b"[" * 3000 + b"]" * 3000 + b"\n", "nested too deeply"),
+    (b"count = " + b"9" * 5000 + b"\n", "not valid TOML"),
+])
+def test_files_that_are_not_utf8_nest_too_deep_or_hold_giant_integers_are_one_line(tmp_path, content, expected):
+    path = tmp_path / "c.toml"
+    path.write_bytes(content)
+    with pytest.raises(ConfigError) as err:
+        configfile.load(Outer, path)
+    assert str(err.value).startswith(str(path)) and expected in str(err.value) and "\n" not in str(err.value)
+
+
+def test_read_json_checks_encoding_and_nesting(tmp_path):
+    path = tmp_path / "x.json"
+    path.write_bytes(b"[" * 100000 + b"]" * 100000)
+    with pytest.raises(ConfigError, match="nested too deeply"):
+        configfile.read_json(path)
+    path.write_bytes(b'{"a": "\xff"}')
+    with pytest.raises(ConfigError, match="not UTF-8"):
+        configfile.read_json(path)
+    with pytest.raises(ConfigError, match="is a folder"):
+        configfile.read_json(tmp_path)
+
+
+@pytest.mark.parametrize("text", ["count = 10000000000\n", "[inner]\nrate = 1e300\n",
+                                  f"[inner]\nrate = {10 ** 400}\n", "[inner]\nrate = nan\n"])
+def test_every_number_has_an_upper_bound(tmp_path, text):
+    with pytest.raises(ConfigError, match=r"within \+-1e\+09"):
+        configfile.load(Outer, write(tmp_path, 'name = "x"\n' + text))
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("max_step", "1e300", "within +-1e+09"),
+    ("max_velocity", "1e12", "within +-1e+09"),
+    ("max_velocity", "500.0", "<= 100.0"),
+    ("max_step", "0.0", "> 0"),
+    ("lower", "-1000.0", ">= -100.0"),
+])
+def test_joint_limits_have_physical_ceilings(tmp_path, key, value, expected):
+    text = re.sub(rf"(\[robot\.arm\.elbow\][^\[]*?\n{key} = )[-0-9.e]+", rf"\g<1>{value}", SIM.read_text())
+    assert text != SIM.read_text()
+    with pytest.raises(ConfigError) as err:
+        configfile.load(RobotDescription, write(tmp_path, text), "robot")
+    assert f"robot.arm.elbow.{key}" in str(err.value) and expected in str(err.value)

@@ -131,3 +131,46 @@ def test_missing_corrupt_and_foreign_checkpoints_rejected(tmp_path):
     store.manifest_path.write_text('{"some": "other tool"}')
     with pytest.raises(CheckpointError, match="not a devlearn checkpoint"):
         store.load()
+
+
+def test_atomic_files_respect_the_umask(tmp_path):
+    import os
+
+    old = os.umask(0o022)
+    try:
+        write_json_atomic(tmp_path / "a.json", {})
+        os.umask(0o077)
+        write_json_atomic(tmp_path / "b.json", {})
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / "b.json").stat().st_mode & 0o777 == 0o600
+
+
+@pytest.mark.parametrize("edit, expected", [
+    (lambda m: m.update(stage="one"), "stage missing or not a int"),
+    (lambda m: m.update(stage=-2), "negative"),
+    (lambda m: m.update(results={}), "results missing or not a list"),
+    (lambda m: m["files"]["R1"].update(path="../../elsewhere.npz"), "expected a ckpt/"),
+    (lambda m: m.update(extra=[]), "extra must be an object"),
+])
+def test_manifest_of_the_wrong_shape_is_refused(tmp_path, edit, expected):
+    store = CheckpointStore(tmp_path)
+    store.save(0, "fp", [{}], {"R1": {"w": np.zeros(3)}})
+    manifest = json.loads(store.manifest_path.read_text())
+    edit(manifest)
+    store.manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(CheckpointError, match=expected):
+        store.load("fp")
+
+
+def test_an_array_file_that_is_not_a_zip_is_refused_even_with_a_matching_checksum(tmp_path):
+    store = CheckpointStore(tmp_path)
+    store.save(0, "fp", [{}], {"R1": {"w": np.zeros(3)}})
+    manifest = json.loads(store.manifest_path.read_text())
+    npz = tmp_path / manifest["files"]["R1"]["path"]
+    npz.write_bytes(b"PK\x03\x04 broken")
+    manifest["files"]["R1"]["sha256"] = ck._sha256(npz)
+    store.manifest_path.write_text(json.dumps(manifest))
+    with pytest.raises(CheckpointError, match="unreadable"):
+        store.load("fp")
