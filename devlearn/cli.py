@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     except RecursionError:
         print("devlearn: error: an input file nests too deeply to read", file=sys.stderr)
         return 2
-    except LearningError as e:
+    except (LearningError, FloatingPointError) as e:  # FloatingPointError: an RBF network diverged
         print(f"devlearn: learning stopped: {e}", file=sys.stderr)
         return 1
     except HalError as e:

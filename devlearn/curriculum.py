@@ -97,9 +97,10 @@ class Curriculum:
         """The robot's safety counters over every process of this run."""
         return add_counts(self.earlier_counters, self.robot.counters.as_dict())
 
-    def restore(self) -> int:
+    def restore(self, world: bool = True) -> int:
         """Load the checkpoint; returns the index of the first stage still to run. Works before the
-        robot is connected (then the world restarts when ``run`` starts)."""
+        robot is connected (then the world restarts when ``run`` starts). ``world=False`` keeps the
+        world as the robot's own seed made it (new games for ``evaluate``)."""
         ckpt = self.store.load(self.fingerprint)
         if ckpt.stage >= len(self.stages) or len(ckpt.results) != ckpt.stage + 1:
             raise CheckpointError(f"checkpoint in {self.run_dir}: stage {ckpt.stage} with {len(ckpt.results)} "
@@ -119,7 +120,7 @@ class Curriculum:
             for r in ckpt.results:
                 StageHistory.from_dict(r)
             self.earlier_counters = dict(ckpt.extra.get("counters", {}))
-            if "world" in ckpt.extra:
+            if world and "world" in ckpt.extra:
                 # Checked (and applied) now; a robot not yet connected rebuilds its scene in run().
                 self.robot.restart_world(ckpt.extra["world"])
                 self._world = None if self.robot.state == "enabled" else ckpt.extra["world"]

@@ -42,13 +42,13 @@ def run(args: argparse.Namespace) -> int:
     robot = create_robot(saved["backend"], robot_path, seed=seed, **robot_options(args))
     spec = RunSpec.from_saved(saved)
     console = Console(stderr=True)
+    curriculum = Curriculum(robot, cfg, spec, args.run, NullSink(), saved["fingerprint"])
+    try:  # the checkpoint is checked whole before the robot connects
+        if curriculum.restore(world=False) < len(curriculum.stages):
+            raise UsageError(f"--run {args.run}: the curriculum has not finished (resume it first)")
+    except CheckpointError as e:
+        raise UsageError(str(e)) from None
     with robot:
-        curriculum = Curriculum(robot, cfg, spec, args.run, NullSink(), saved["fingerprint"])
-        try:
-            if curriculum.restore() < len(curriculum.stages):
-                raise UsageError(f"--run {args.run}: the curriculum has not finished (resume it first)")
-        except CheckpointError as e:
-            raise UsageError(str(e)) from None
         curriculum.learner.rng = np.random.default_rng(seed)
         near = args.trials or cfg.evaluation.near_body_trials
         mobile = args.trials or cfg.evaluation.mobile_trials
