@@ -39,14 +39,14 @@ for run in $(seq 1 "$runs"); do
     done
     start=$(date +%s.%N)
     log=$(mktemp)
-    if .venv/bin/ruff check . >"$log" 2>&1 && .venv/bin/pytest -q -p no:cacheprovider "${pytest_args[@]}" >>"$log" 2>&1; then
+    if .venv/bin/ruff check . >"$log" 2>&1 && .venv/bin/pytest -p no:cacheprovider "${pytest_args[@]}" >>"$log" 2>&1; then
         result=pass; passed=$((passed + 1))
     else
         result=FAIL
     fi
     wall=$(python3 -c "import sys; print(f'{float(sys.argv[2]) - float(sys.argv[1]):.0f}')" "$start" "$(date +%s.%N)")
     load=$(cut -d' ' -f1 /proc/loadavg)
-    summary=$(grep -E '^(FAILED|ERROR)|[0-9]+ (passed|failed)' "$log" | tail -6 | tr '\n' ';' | sed 's/|/\\|/g')
+    summary=$(grep -E '^(FAILED|ERROR)|[0-9]+ (passed|failed)' "$log" | tail -6 | tr '\n' ';' | sed -e 's/;$//' -e 's/|/\\|/g')
     stop_burners
     rm -f "$log"
     rows+=("| $run | $result | $wall | $load | ${summary:-see the run} |")
