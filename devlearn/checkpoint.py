@@ -176,9 +176,10 @@ class CheckpointStore:
             raise self._error(f"{MANIFEST} is unreadable ({str(exc)[:80]})") from None
         if not isinstance(manifest, dict) or manifest.get("format") != FORMAT_VERSION:
             raise self._error(f"{MANIFEST} is not a devlearn checkpoint of format {FORMAT_VERSION}")
-        for key, kind in (("fingerprint", str), ("stage", int), ("results", list), ("files", dict)):
+        for key, kind, name in (("fingerprint", str, "a string"), ("stage", int, "an integer"),
+                                ("results", list, "a list"), ("files", dict, "an object")):
             if not isinstance(manifest.get(key), kind) or isinstance(manifest.get(key), bool):
-                raise self._error(f"{MANIFEST}: {key} missing or not a {kind.__name__}")
+                raise self._error(f"{MANIFEST}: {key} missing or not {name}")
         if manifest["stage"] < 0:
             raise self._error(f"{MANIFEST}: stage {manifest['stage']} is negative")
         if not all(isinstance(r, dict) for r in manifest["results"]):

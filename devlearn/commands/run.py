@@ -65,6 +65,7 @@ def make_recorder(mode: str, url: str | None, path: Path, image_every: int) -> S
 
 # What config.json holds, and the type of each entry (the reader checks the shape of what it reads).
 CONFIG_SHAPE = {"backend": str, "seed": int, "learner": dict, "robot": dict, "fingerprint": str}
+KIND_NAMES = {str: "a string", int: "an integer", dict: "an object", list: "a list"}
 REPORT_FILE = "report.json"
 
 
@@ -79,7 +80,7 @@ def read_run_config(run_dir: Path, option: str) -> tuple[dict, LearnerConfig]:
         raise UsageError(f"{option} {run_dir}: {CONFIG_FILE} is not a devlearn run config (not an object)")
     for key, kind in CONFIG_SHAPE.items():
         if not isinstance(saved.get(key), kind) or isinstance(saved.get(key), bool):
-            raise UsageError(f"{option} {run_dir}: {CONFIG_FILE}: {key}: expected a {kind.__name__}")
+            raise UsageError(f"{option} {run_dir}: {CONFIG_FILE}: {key}: expected {KIND_NAMES[kind]}")
     if not isinstance(saved.get("robot_config"), str | None):
         raise UsageError(f"{option} {run_dir}: {CONFIG_FILE}: robot_config: expected a path or null")
     if saved.get("curriculum", "developmental") not in CURRICULA:
@@ -144,7 +145,11 @@ def saved_robot_path(saved: dict, run_dir: Path, option: str) -> Path | None:
     """The robot TOML a run was started with, provided it still holds what the run used (the
     fingerprint covers the file's content, not its path)."""
     robot_path = Path(saved["robot_config"]) if saved.get("robot_config") else None
-    if robot_file_data(robot_path) != saved["robot"]:
+    try:
+        data = robot_file_data(robot_path)
+    except ConfigError as e:
+        raise UsageError(f"{option} {run_dir}: the run's robot config: {e}") from None
+    if data != saved["robot"]:
         raise UsageError(f"{option} {run_dir}: the robot config {robot_path} changed since the run started "
                          "(restore it, or start a new run)")
     return robot_path

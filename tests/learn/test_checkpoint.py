@@ -148,7 +148,7 @@ def test_atomic_files_respect_the_umask(tmp_path):
 
 
 @pytest.mark.parametrize("edit, expected", [
-    (lambda m: m.update(stage="one"), "stage missing or not a int"),
+    (lambda m: m.update(stage="one"), "stage missing or not an integer"),
     (lambda m: m.update(stage=-2), "negative"),
     (lambda m: m.update(results={}), "results missing or not a list"),
     (lambda m: m["files"]["R1"].update(path="../../elsewhere.npz"), "expected a ckpt/"),

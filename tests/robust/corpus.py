@@ -238,14 +238,14 @@ def option_cases() -> dict[str, Setup]:
         cases[f"evaluate-not-a-run={v}"] = _argv("evaluate", "--run", v)
     # calibrate: number options of every kind of value argparse lets through.
     for v in ("nan", "inf", "-inf"):
-        cases[f"calibrate-synthetic-fx={v}"] = _argv("calibrate", "synthetic", "--out", "{tmp}/c", "--fx", v)
-        cases[f"calibrate-synthetic-k1={v}"] = _argv("calibrate", "synthetic", "--out", "{tmp}/c", "--k1", v)
+        cases[f"calibrate-synthetic-fx={v}"] = _argv("calibrate", "synthetic", "--out", "{tmp}/c", f"--fx={v}")
+        cases[f"calibrate-synthetic-k1={v}"] = _argv("calibrate", "synthetic", "--out", "{tmp}/c", f"--k1={v}")
         cases[f"calibrate-synthetic-baseline={v}"] = _argv("calibrate", "synthetic", "--out", "{tmp}/c",
-                                                            "--baseline", v)
+                                                            f"--baseline={v}")
         cases[f"calibrate-stereo-timeout={v}"] = _argv("calibrate", "stereo", "--capture", "--out", "{tmp}/c",
-                                                        "--timeout", v)
-        cases[f"calibrate-stereo-alpha={v}"] = _argv("calibrate", "stereo", "--out", "{tmp}/c", "--alpha", v)
-        cases[f"calibrate-stereo-square={v}"] = _argv("calibrate", "stereo", "--out", "{tmp}/c", "--square", v)
+                                                        f"--timeout={v}")
+        cases[f"calibrate-stereo-alpha={v}"] = _argv("calibrate", "stereo", "--out", "{tmp}/c", f"--alpha={v}")
+        cases[f"calibrate-stereo-square={v}"] = _argv("calibrate", "stereo", "--out", "{tmp}/c", f"--square={v}")
     cases["calibrate-unknown"] = _argv("calibrate", "teeth")
     cases["calibrate-synthetic-seed=-1"] = _argv("calibrate", "synthetic", "--out", "{tmp}/c", "--seed", "-1")
     return cases
@@ -282,8 +282,7 @@ def make_run_folder(run: Path, finished: bool = False) -> None:
 def _edit_json(rel: str, edit: Callable[[dict], object], refingerprint: bool = False) -> Callable[[Path], None]:
     def apply(run: Path) -> None:
         data = json.loads((run / rel).read_text())
-        new = edit(data)
-        data = data if new is None else new
+        edit(data)  # in place
         if refingerprint and isinstance(data, dict):
             from devlearn.checkpoint import config_fingerprint
             from devlearn.curriculum import RunSpec
