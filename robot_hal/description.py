@@ -7,6 +7,7 @@ tables (``[sim]``, ``[serial]``, ...) are read by the backend itself.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -46,6 +47,9 @@ class RobotDescription:
     track: float = field(default=0.2, metadata=bounds(gt=0.0))
 
     def __post_init__(self) -> None:
+        # The name becomes part of file names (e.g. <name>-servos.json beside the config): no paths.
+        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}", self.name):
+            raise ValueError(f"name: {self.name!r} is not a plain name (letters, digits, _ . -)")
         for group, expected in (("head", HEAD_JOINTS), ("arm", ARM_JOINTS), ("wheels", WHEELS)):
             got = tuple(getattr(self, group))
             if got != expected:

@@ -150,6 +150,8 @@ ROBOT_RULES = {
     "unknown_sim_key": ("sim.gravity_x", 1.0),
     "extra_joint": ("robot.arm.thumb", {"lower": 0.0, "upper": 1.0, "max_step": 1.0, "max_velocity": 1.0}),
     "sim_timestep_text": ("sim.timestep", "fast"),
+    "name_climbs": ("robot.name", "../../escape"),
+    "name_absolute": ("robot.name", "/tmp/x"),
 }
 
 
