@@ -17,7 +17,9 @@ from ..evaluation import evaluate
 from ..progress import ProgressSink
 from ..telemetry import NullSink, counts_in_words
 from .common import robot_options
-from .run import read_run_config
+from .run import read_run_config, saved_robot_path
+
+MAX_TRIALS = 100_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,21 +33,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     saved, cfg = read_run_config(args.run, "--run")
-    seed = saved["seed"] + 1000 if args.seed is None else args.seed
-    if args.trials is not None and args.trials < 1:
-        raise UsageError(f"--trials {args.trials}: need at least 1")
-    robot_path = saved.get("robot_config")
-    robot = create_robot(saved["backend"], Path(robot_path) if robot_path else None, seed=seed,
-                         **robot_options(args))
+    seed = (saved["seed"] + 1000) % 2 ** 32 if args.seed is None else args.seed
+    if args.trials is not None and not 1 <= args.trials <= MAX_TRIALS:
+        raise UsageError(f"--trials {args.trials}: expected 1..{MAX_TRIALS}")
+    out_path = args.run / f"evaluation-s{seed}.json"
+    if out_path.exists():  # an evaluation is never overwritten: another seed plays other games
+        raise UsageError(f"--run {args.run}: {out_path.name} exists already (choose another --seed)")
+    robot_path = saved_robot_path(saved, args.run, "--run")
+    robot = create_robot(saved["backend"], robot_path, seed=seed, **robot_options(args))
     spec = RunSpec.from_saved(saved)
     console = Console(stderr=True)
+    curriculum = Curriculum(robot, cfg, spec, args.run, NullSink(), saved["fingerprint"])
+    try:  # the checkpoint is checked whole before the robot connects
+        if curriculum.restore(world=False) < len(curriculum.stages):
+            raise UsageError(f"--run {args.run}: the curriculum has not finished (resume it first)")
+    except CheckpointError as e:
+        raise UsageError(str(e)) from None
     with robot:
-        curriculum = Curriculum(robot, cfg, spec, args.run, NullSink(), saved["fingerprint"])
-        try:
-            if curriculum.restore() < len(curriculum.stages):
-                raise UsageError(f"--run {args.run}: the curriculum has not finished (resume it first)")
-        except CheckpointError as e:
-            raise UsageError(str(e)) from None
         curriculum.learner.rng = np.random.default_rng(seed)
         near = args.trials or cfg.evaluation.near_body_trials
         mobile = args.trials or cfg.evaluation.mobile_trials
@@ -57,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
             if progress is not None:
                 progress.close()
     out = {"seed": seed, "evaluation": result}
-    write_json_atomic(args.run / f"evaluation-s{seed}.json", out)
+    write_json_atomic(out_path, out)
     for name, ev in result.items():
         print(f"{name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.1%}, "
               f"misses: {counts_in_words(ev['failures'])}")
