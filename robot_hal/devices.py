@@ -225,6 +225,23 @@ class Arm(JointGroup):
         self.lifecycle.require_connected("arm.tactile")
         return self._tactile()
 
+    def grasp_reflex(self, timeout: float = 2.0, settle: float = 0.0, period: float = 0.02) -> TactileReading:
+        """TEMPORARY (the hal branch owns the real one): close the gripper toward its lower limit
+        through command(), one step per period, until touch or ``timeout``; wait ``settle``; return
+        the last tactile reading."""
+        self.lifecycle.require_enabled("arm.grasp_reflex")
+        lower = self.specs["gripper"].lower
+        deadline = self.clock.now() + timeout
+        reading = self.tactile()
+        while not reading.contact and self.clock.now() < deadline:
+            self.command({"gripper": lower})
+            self.clock.sleep(period)
+            reading = self.tactile()
+        if settle > 0:
+            self.clock.sleep(settle)
+            reading = self.tactile()
+        return reading
+
 
 class WheelBase(_Device, ABC):
     """Two driven wheels ``m1`` (left), ``m2`` (right), velocity-controlled.
