@@ -27,7 +27,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from backends.dxl_emulator import protocol as p  # noqa: E402
-from backends.serial import DEFAULT_CONFIG, SerialRobot, load_config  # noqa: E402
+from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config  # noqa: E402
+from backends.serial import SerialRobot  # noqa: E402
 
 SERVOS = 6
 
@@ -48,14 +49,11 @@ def protocol_minimum(data_bytes: int, goal_bytes: int = 4, servos: int = SERVOS)
 def run(seconds: float, sleep: bool = True) -> dict:
     """One measurement; ``sleep=False`` keeps the wire-time bookkeeping but not the waiting, which
     leaves the CPU cost of driver and emulator alone."""
-    description, config, _ = load_config(DEFAULT_CONFIG)
-    config = dataclasses.replace(
-        config,
-        # Real time (no speed-up) and no rendering: the bus alone, as on the physical robot.
-        emulator=dataclasses.replace(config.emulator, wire_time=True, sleep=sleep, time_scale=1.0),
-        cameras=dataclasses.replace(config.cameras, kind="static-test-double"),
-    )
-    robot = SerialRobot(description, config)
+    description, config, emulator, _ = load_config(DEFAULT_CONFIG)
+    # Real time (no speed-up) and no rendering: the bus alone, as on the physical robot.
+    emulator = dataclasses.replace(emulator, wire_time=True, sleep=sleep, time_scale=1.0, world="none")
+    config = dataclasses.replace(config, cameras=dataclasses.replace(config.cameras, kind="static-test-double"))
+    robot = EmulatedRobot(description, config, emulator)
     with robot:
         stats = robot.emulator.stats
         baud = robot.config.baud_rate
@@ -101,8 +99,11 @@ def cycles(robot: SerialRobot, seconds: float) -> tuple[int, float]:
 def run_out_of_process(seconds: float) -> float:
     """Cycles/s with the emulator in its own process: the driver no longer shares the GIL with it,
     as with a real bus (where the servos are not Python at all)."""
+    import tempfile
+
     root = Path(__file__).resolve().parents[1]
     env = {**os.environ, "PYTHONPATH": str(root)}
+
     proc = subprocess.Popen(
         [sys.executable, "-m", "backends.dxl_emulator"],
         cwd=root,
@@ -113,10 +114,14 @@ def run_out_of_process(seconds: float) -> float:
     )
     try:
         port = proc.stdout.readline().split()[1]
-        with SerialRobot.from_config(DEFAULT_CONFIG, port=port) as robot:
-            cycles(robot, 0.2)  # warm up
-            count, elapsed = cycles(robot, seconds)
-            return count / elapsed
+        # The real robot's factory on the emulator's servos: config/emulated.toml read as a robot.toml.
+        with tempfile.TemporaryDirectory(prefix="bench-serial-") as tmp:
+            real = Path(tmp) / "robot.toml"
+            real.write_text(DEFAULT_CONFIG.read_text().replace('backend = "emulated"', 'backend = "serial"'))
+            with SerialRobot.from_config(real, port=port) as robot:
+                cycles(robot, 0.2)  # warm up
+                count, elapsed = cycles(robot, seconds)
+                return count / elapsed
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=5)

@@ -6,11 +6,11 @@
 - ``report``: left.yaml, right.yaml and a one-page PNG report
 - ``synthetic``: chessboard pairs rendered with a known rig, to check the pipeline end to end
 - ``capture``, ``stereo_capture``, ``sim_presenter``: pairs shot with the robot's own head (``--capture``)
-- ``servos``, ``servo_cli``: each servo's zero, direction and range, recorded with torque off
+- ``servo_cli``: each servo's zero, direction and range, recorded with torque off (the ticks: the backend's)
 - ``cli``: ``devlearn calibrate stereo | synthetic | servos | export-sim``
 
-The stereo pipeline uses robot_hal and OpenCV only. What needs a robot imports its backend lazily, when
-the command runs: robots through ``robot_hal.create_robot`` or the backend's loader, the sim's
-chessboard hook (``backends.sim.calibration_board``), the serial bus and its calibration file format
-(``backends.serial``). Importing the package pulls in no backend and not the learner.
+The package imports robot_hal, OpenCV and PyYAML, never a backend: robots come from
+``robot_hal.create_robot``, and what else a backend offers (the sim's chessboard, the serial
+backend's servo ticks and calibration file) from ``robot_hal.backend_tool``. Importing the package
+pulls in no backend and not the learner.
 """

@@ -5,23 +5,21 @@ A file holds one camera: ``image_width``, ``image_height``, ``camera_name``, ``c
 and ``projection_matrix`` (P, 3x4). K and D describe the raw image; R and P the rectified one. The
 right camera of a rectified pair carries the baseline in ``P[0,3] = -fx' * baseline``.
 
-PyYAML is not a dependency: files are written here by hand and read with ``simple_yaml``.
+Read with PyYAML's ``safe_load``, written with ``safe_dump`` (matrix data as flow lists, as ROS writes them).
 """
 
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from robot_hal import CameraModel, ConfigError, StereoCameraModel
-
-from .simple_yaml import parse_yaml
 
 _IDENTITY3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
@@ -135,38 +133,21 @@ def rectification_maps(info: CameraInfo) -> tuple[np.ndarray, np.ndarray]:
 
 # ---- writing ----
 
-def _num(x: float) -> str:
-    """Shortest text that reads back to the same float, and that YAML 1.1 also reads as a float."""
-    x = float(x)
-    if math.isnan(x):
-        return ".nan"
-    if math.isinf(x):
-        return ".inf" if x > 0 else "-.inf"
-    text = repr(x)
-    if "e" in text and "." not in text.split("e")[0]:
-        mantissa, exponent = text.split("e")
-        text = f"{mantissa}.0e{exponent if exponent[0] in '+-' else '+' + exponent}"
-    return text
-
-
-def _string(s: str) -> str:
-    reserved = {"null", "true", "false", "yes", "no", "on", "off"}
-    if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_./-]*", s) and s.lower() not in reserved:
-        return s
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
 def format_camera_info(info: CameraInfo) -> str:
-    def matrix(key: str, rows: int, cols: int, values: Sequence[float]) -> str:
-        data = ", ".join(_num(v) for v in values)
-        return f"{key}:\n  rows: {rows}\n  cols: {cols}\n  data: [{data}]\n"
+    def matrix(rows: int, cols: int, values: Sequence[float]) -> dict:
+        return {"rows": rows, "cols": cols, "data": [float(v) for v in values]}
 
-    return (f"image_width: {info.width}\nimage_height: {info.height}\ncamera_name: {_string(info.name)}\n"
-            + matrix("camera_matrix", 3, 3, info.K)
-            + f"distortion_model: {_string(info.distortion_model)}\n"
-            + matrix("distortion_coefficients", 1, len(info.D), info.D)
-            + matrix("rectification_matrix", 3, 3, info.R)
-            + matrix("projection_matrix", 3, 4, info.P))
+    doc = {
+        "image_width": info.width,
+        "image_height": info.height,
+        "camera_name": info.name,
+        "camera_matrix": matrix(3, 3, info.K),
+        "distortion_model": info.distortion_model,
+        "distortion_coefficients": matrix(1, len(info.D), info.D),
+        "rectification_matrix": matrix(3, 3, info.R),
+        "projection_matrix": matrix(3, 4, info.P),
+    }
+    return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
 
 
 def write_camera_info(path: Path | str, info: CameraInfo) -> Path:
@@ -194,9 +175,12 @@ def read_camera_info(path: Path | str) -> CameraInfo:
 
 def parse_camera_info(text: str, source: str = "<camera_info>") -> CameraInfo:
     try:
-        doc = parse_yaml(text)
-    except ValueError as e:
-        raise ConfigError(f"{source}: not a readable camera_info YAML ({e})") from None
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        reason = " ".join(str(e).split())
+        raise ConfigError(f"{source}: not a readable camera_info YAML ({reason})") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: not a readable camera_info YAML (nested too deeply)") from None
     if not isinstance(doc, dict):
         raise ConfigError(f"{source}: expected a mapping of camera_info keys at the top level")
 

@@ -3,7 +3,7 @@
 A pair is kept when the board is found in both images and the view differs from the pairs kept so
 far; the loop stops at the target count, or raises ConfigError at the deadline saying how many it
 found. Between shots a ``BoardPresenter`` changes the view: in simulation it moves a chessboard in
-front of the head (``backends.sim.calibration_board``); on the real robot the operator moves the
+front of the head (the sim backend's ``calibration_board`` tool); on the real robot the operator moves the
 board and the presenter only waits a moment. Only the presenter knows which backend it runs on.
 """
 

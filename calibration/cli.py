@@ -65,15 +65,16 @@ def _add_stereo(targets) -> None:
     capture = p.add_argument_group("capture with the robot's own head")
     capture.add_argument("--capture", action="store_true",
                          help="take the pairs with the robot's cameras first, whenever both see the board")
-    capture.add_argument("--backend", default="sim", choices=("sim", "serial"),
-                         help="robot to capture with (default: %(default)s; sim shows it a chessboard)")
+    capture.add_argument("--backend", default="sim", choices=("sim", "emulated", "serial"),
+                         help="robot to capture with (default: %(default)s; sim shows it a chessboard; serial "
+                              "is the real robot, with --config)")
     capture.add_argument("--config", type=Path, default=None, metavar="FILE",
                          help="robot TOML (default: the backend's shipped one)")
     capture.add_argument("--pairs", type=int, default=15, help="pairs to capture (default: %(default)s)")
     capture.add_argument("--timeout", type=float, default=180.0, metavar="S",
                          help="give up after this many seconds (default: %(default)s)")
     capture.add_argument("--period", type=float, default=0.5, metavar="S",
-                         help="serial: seconds between captures, to move the board (default: %(default)s)")
+                         help="serial, emulated: seconds between captures, to move the board (default: %(default)s)")
     capture.add_argument("--resolution", default=None, metavar="WxH",
                          help="sim only: render the captures at this size (default: 640x480; same field "
                               "of view, so the model scales to the native size)")

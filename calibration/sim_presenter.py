@@ -2,7 +2,7 @@
 
 Board poses are drawn as ``synthetic.random_pose`` draws them for rendered shots (tilted, near and
 far, aimed at a 3x3 grid of image spots in turn), in the left camera's frame, and handed to the sim
-backend's explicit hook ``backends.sim.calibration_board``. The poses use the head's ideal model
+backend's explicit tool ``calibration_board`` (``robot_hal.backend_tool``). The poses use the head's ideal model
 only to keep the board in view, as a person would by watching a preview: the calibration itself
 sees nothing but the captured images. The arm is swung aside first so it does not hide the board.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from robot_hal import ConfigError, Robot
+from robot_hal import ConfigError, Robot, backend_tool
 
 from .board import Chessboard
 from .capture import BoardPresenter
@@ -36,7 +36,7 @@ class SimBoardPresenter(BoardPresenter):
     def prepare(self, robot: Robot) -> None:
         if robot.backend != "sim":
             raise ConfigError(f"the simulated chessboard needs the sim backend, not {robot.backend!r}")
-        from backends.sim.calibration_board import CalibrationBoard  # the sim-only hook
+        board_tool = backend_tool("sim", "calibration_board")  # the sim-only chessboard
 
         robot.enable()
         head = {n: min(max(v, robot.head.specs[n].lower), robot.head.specs[n].upper)
@@ -48,7 +48,7 @@ class SimBoardPresenter(BoardPresenter):
         # The ideal rig: both cameras the rectified model, the right one displaced by the baseline.
         self._rig = StereoRig(model.left, model.right, model.baseline, (0.0, 0.0, 0.0))
         b = self.board
-        self._board = CalibrationBoard(robot, b.cols, b.rows, b.square)
+        self._board = board_tool.CalibrationBoard(robot, b.cols, b.rows, b.square)
 
     def next_view(self, attempt: int, kept: int) -> None:
         assert self._board is not None and self._rig is not None, "prepare() first"

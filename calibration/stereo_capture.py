@@ -10,11 +10,13 @@ capture, since calibrating rectified frames would calibrate the old calibration.
 
 from __future__ import annotations
 
-import dataclasses
 import re
+import tempfile
 from pathlib import Path
 
-from robot_hal import ConfigError, Robot, StereoCameraModel, create_robot
+import tomli_w
+
+from robot_hal import ConfigError, Robot, StereoCameraModel, configfile, create_robot, robot_class
 
 from .board import Chessboard
 from .capture import BoardPresenter, OperatorPresenter, capture_pairs, save_pairs
@@ -34,27 +36,24 @@ def parse_resolution(text: str | None) -> tuple[int, int] | None:
 
 
 def open_robot(backend: str, config: Path | None, resolution: tuple[int, int] | None, seed: int = 0) -> Robot:
-    """The robot to capture with (built, not connected)."""
+    """The robot to capture with (built through the registry, not connected)."""
     if backend == "sim":
-        from backends.sim import SimRobot
-        from backends.sim.config import load_config
-
-        description, sim, source = load_config(config)
-        width, height = resolution or SIM_CAPTURE_RESOLUTION
         # Same field of view and baseline, more pixels: the ideal model scales exactly (CameraModel.scaled).
-        camera = dataclasses.replace(description.camera, width=width, height=height)
-        return SimRobot(dataclasses.replace(description, camera=camera), sim, seed=seed, source=source)
+        path = Path(config) if config is not None else robot_class("sim").default_config
+        width, height = resolution or SIM_CAPTURE_RESOLUTION
+        data = configfile.read_toml(path)
+        camera = {**data.get("robot", {}).get("camera", {}), "width": width, "height": height}
+        data = configfile.merge(data, {"robot": {"camera": camera}})
+        with tempfile.TemporaryDirectory(prefix="devlearn-capture-") as tmp:
+            derived = Path(tmp) / path.name
+            derived.write_text(tomli_w.dumps(data))
+            return create_robot("sim", derived, seed=seed)
     if resolution is not None:
         raise ConfigError(f"--resolution: only the sim backend renders at any size; the {backend} cameras "
                           "capture at [robot.camera] width x height of the config")
-    if backend == "serial":
-        from backends.serial import SerialRobot, load_config
-
-        path = config if config is not None else SerialRobot.default_config
-        description, serial, data = load_config(Path(path))
-        raw = dataclasses.replace(serial.cameras, calibration=None)
-        return SerialRobot(description, dataclasses.replace(serial, cameras=raw), can_table=data.get("can"),
-                           seed=seed, source=str(path))
+    if backend in ("serial", "emulated"):
+        # Raw frames: calibrating rectified ones would calibrate the old calibration.
+        return create_robot(backend, config, seed=seed, raw_cameras=True)
     return create_robot(backend, config, seed=seed)
 
 

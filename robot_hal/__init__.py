@@ -13,7 +13,7 @@ from .errors import (
     HalTimeoutError,
     LifecycleError,
 )
-from .registry import BACKENDS, backend_names, create_robot, robot_class
+from .registry import BACKENDS, backend_names, backend_tool, create_robot, robot_class
 from .robot import Robot
 from .types import (
     ARM_JOINTS,
@@ -39,7 +39,7 @@ __all__ = [
     "DeviceFaultError", "HalConnectionError", "HalError", "HalTimeoutError", "JointGroup", "JointSpec",
     "Lifecycle", "LifecycleError", "ManualClock", "MoveResult", "Oracle", "Playground", "Region", "Robot",
     "SafetyCounters", "StereoCameraModel", "StereoFrame", "StereoHead", "TactileReading", "WallClock",
-    "WheelBase", "WheelOdometry", "backend_names", "check_robot", "create_robot", "robot_class",
+    "WheelBase", "WheelOdometry", "backend_names", "backend_tool", "check_robot", "create_robot", "robot_class",
 ]
 
 from .description import CameraConfig, RobotDescription  # noqa: E402

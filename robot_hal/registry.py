@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib
 from importlib.metadata import entry_points
 from pathlib import Path
+from types import ModuleType
 
 from .errors import HalError
 from .robot import Robot
@@ -17,6 +18,8 @@ BACKENDS: dict[str, tuple[str, str, str]] = {
     "memory": ("backends.memory", "MemoryRobot", "nothing more (it is part of devlearn)"),
     "sim": ("backends.sim", "SimRobot", "pybullet"),
     "serial": ("backends.serial", "SerialRobot", "dynamixel-sdk pyserial python-can"),
+    # The serial driver against its servo emulator on a pty, played in a digital twin (as python-can's "virtual").
+    "emulated": ("backends.emulated", "EmulatedRobot", "dynamixel-sdk pyserial pybullet"),
 }
 
 
@@ -46,6 +49,24 @@ def robot_class(name: str) -> type[Robot]:
     if not (isinstance(cls, type) and issubclass(cls, Robot)):
         raise HalError(f"backend {name!r}: {module_name}.{class_name} is not a robot_hal.Robot")
     return cls
+
+
+def backend_tool(name: str, tool: str) -> ModuleType:
+    """A backend's public tool module ``<backend package>.<tool>``, imported lazily: what a program
+    needs of a backend beyond its Robot (``backend_tool("serial", "servo_calibration")``,
+    ``backend_tool("sim", "calibration_board")``), without importing the backend by name."""
+    if name in BACKENDS:
+        package = BACKENDS[name][0]
+    elif name in _entry_points():
+        package = _entry_points()[name].partition(":")[0]
+    else:
+        raise HalError(f"unknown backend {name!r} (known: {', '.join(backend_names())})")
+    try:
+        return importlib.import_module(f"{package}.{tool}")
+    except ModuleNotFoundError as e:
+        if e.name == f"{package}.{tool}":
+            raise HalError(f"backend {name!r} has no {tool}") from None
+        raise HalError(f"backend {name!r}: {tool} cannot load ({e})") from e
 
 
 def create_robot(name: str, config: Path | None = None, *, seed: int = 0, **options) -> Robot:

@@ -5,16 +5,12 @@ the real driver (``dynamixel-sdk`` on pyserial) opens ``DxlBusEmulator(...).star
 """
 
 from .bus import BusStats, DxlBusEmulator, Faults
-from .control_table import MODELS, hardware_error_meaning, model_name
 from .servo import EmulatedServo, ServoSpec
 
 __all__ = [
-    "MODELS",
     "BusStats",
     "DxlBusEmulator",
     "EmulatedServo",
     "Faults",
     "ServoSpec",
-    "hardware_error_meaning",
-    "model_name",
 ]

@@ -3,7 +3,8 @@
     python -m backends.dxl_emulator [--config config/emulated.toml] [--no-sleep]
 
 prints ``port /dev/pts/N`` and serves until SIGINT or SIGTERM; then point anything at that port,
-e.g. ``devlearn doctor --port /dev/pts/N`` or ``SerialRobot.from_config(path, port=...)``. The servos
+e.g. ``devlearn doctor --backend emulated --port /dev/pts/N`` or
+``SerialRobot.from_config(path, port=...)``. The servos
 (ids, models, baud rate) are those of the robot config's ``[serial]`` table.
 """
 
@@ -29,16 +30,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-sleep", action="store_true", help="model wire time but do not wait for it")
     parser.add_argument("--seed", type=int, default=0, help="seed of the injected faults")
     args = parser.parse_args(argv)
-    # The config format is the serial backend's.
-    from backends.serial.robot import emulated_bus, load_config, servo_calibration
+    # The config format is the emulated robot's.
+    from backends.dxl_emulator.clock import ScaledClock
+    from backends.emulated import emulated_bus, load_config
+    from backends.serial import servo_calibration
 
-    description, config, _ = load_config(args.config)
+    description, config, emulator, _ = load_config(args.config)
     calibration = servo_calibration(description, config)
     # Wall time, whatever the config's time_scale: the programs that open this port (doctor, a
     # SerialRobot given port=...) run on the wall clock.
-    from backends.dxl_emulator.clock import ScaledClock
-
-    emu = emulated_bus(description, config, calibration, seed=args.seed, sleep=not args.no_sleep,
+    emu = emulated_bus(description, config, emulator, calibration, seed=args.seed, sleep=not args.no_sleep,
                        clock=ScaledClock(1.0))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -34,7 +34,8 @@ import tty
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
-from . import control_table as ct
+from backends.serial import tables as ct
+
 from . import protocol as p
 from .servo import EmulatedServo, ServoSpec
 
@@ -302,12 +303,12 @@ class DxlBusEmulator:
 
     @staticmethod
     def _status(servo: EmulatedServo, error: int, params: bytes = b"") -> bytes:
-        alert = p.ERR_ALERT if servo.hardware_error else 0
+        alert = ct.ERR_ALERT if servo.hardware_error else 0
         return p.status(servo.dxl_id, alert | error, params)
 
     def _crc_error(self, dxl_id: int, baud: int) -> list[tuple[EmulatedServo, bytes]]:
         servo = next((s for s in self._listening(baud) if s.dxl_id == dxl_id), None)
-        return [(servo, self._status(servo, p.ERR_CRC))] if servo else []
+        return [(servo, self._status(servo, ct.ERR_CRC))] if servo else []
 
     def _handle(self, packet: p.Packet, baud: int) -> list[tuple[EmulatedServo, bytes]]:
         now = self.clock()
@@ -321,9 +322,9 @@ class DxlBusEmulator:
         for s in listening:
             by_id.setdefault(s.dxl_id, []).append(s)
         inst, prm = packet.instruction, packet.params
-        broadcast = packet.dxl_id == p.BROADCAST_ID
+        broadcast = packet.dxl_id == ct.BROADCAST_ID
         targets = listening if broadcast else by_id.get(packet.dxl_id, [])
-        if inst not in (p.SYNC_READ, p.SYNC_WRITE, p.BULK_READ, p.BULK_WRITE):
+        if inst not in (ct.SYNC_READ, ct.SYNC_WRITE, ct.BULK_READ, ct.BULK_WRITE):
             for s in targets:
                 s.touch(now)
         replies: list[tuple[EmulatedServo, bytes]] = []
@@ -332,33 +333,33 @@ class DxlBusEmulator:
         answers = {id(s): s.get("status_return_level") for s in listening}
 
         def reply(servo: EmulatedServo, error: int, params: bytes = b"", level: int = 2) -> None:
-            if inst == p.PING or answers[id(servo)] >= level:
+            if inst == ct.PING or answers[id(servo)] >= level:
                 replies.append((servo, self._status(servo, error, params)))
 
-        if inst == p.PING:
+        if inst == ct.PING:
             for s in targets:
                 reply(s, 0, s.get("model_number").to_bytes(2, "little") + bytes([s.get("firmware_version")]))
-        elif inst == p.READ:
+        elif inst == ct.READ:
             if len(prm) != 4:
-                return [] if broadcast else [(s, self._status(s, p.ERR_DATA_LENGTH)) for s in targets]
+                return [] if broadcast else [(s, self._status(s, ct.ERR_DATA_LENGTH)) for s in targets]
             addr, length = int.from_bytes(prm[:2], "little"), int.from_bytes(prm[2:], "little")
             if not broadcast:
                 for s in targets:
                     error, data = s.read(addr, length)
                     reply(s, error, data, level=1)
-        elif inst in (p.WRITE, p.REG_WRITE):
+        elif inst in (ct.WRITE, ct.REG_WRITE):
             if len(prm) < 3:
-                return [] if broadcast else [(s, self._status(s, p.ERR_DATA_LENGTH)) for s in targets]
+                return [] if broadcast else [(s, self._status(s, ct.ERR_DATA_LENGTH)) for s in targets]
             addr = int.from_bytes(prm[:2], "little")
             for s in targets:
-                if inst == p.WRITE:
+                if inst == ct.WRITE:
                     error = s.write(addr, prm[2:], now)
                 else:
                     s.registered, error = (addr, prm[2:]), 0
                     s.store("registered_instruction", 1)
                 if not broadcast:
                     reply(s, error)
-        elif inst == p.ACTION:
+        elif inst == ct.ACTION:
             for s in targets:
                 if s.registered is not None:
                     s.write(*s.registered, now)
@@ -366,26 +367,26 @@ class DxlBusEmulator:
                     s.store("registered_instruction", 0)
                 if not broadcast:
                     reply(s, 0)
-        elif inst == p.REBOOT:
+        elif inst == ct.REBOOT:
             for s in targets:
                 if not broadcast:
                     reply(s, 0)
                 s.reboot(now)
-        elif inst == p.SYNC_READ and broadcast and len(prm) >= 5:
+        elif inst == ct.SYNC_READ and broadcast and len(prm) >= 5:
             addr, length = int.from_bytes(prm[:2], "little"), int.from_bytes(prm[2:4], "little")
             for dxl_id in prm[4:]:
                 for s in by_id.get(dxl_id, ()):
                     s.touch(now)
                     error, data = s.read(addr, length)
                     reply(s, error, data, level=1)
-        elif inst == p.SYNC_WRITE and broadcast and len(prm) >= 4:
+        elif inst == ct.SYNC_WRITE and broadcast and len(prm) >= 4:
             addr, length = int.from_bytes(prm[:2], "little"), int.from_bytes(prm[2:4], "little")
             body = prm[4:]
             for i in range(0, len(body) - length, length + 1):
                 for s in by_id.get(body[i], ()):
                     s.touch(now)
                     s.write(addr, body[i + 1 : i + 1 + length], now)
-        elif inst == p.BULK_READ and broadcast:
+        elif inst == ct.BULK_READ and broadcast:
             for i in range(0, len(prm) - 4, 5):
                 for s in by_id.get(prm[i], ()):
                     s.touch(now)
@@ -394,7 +395,7 @@ class DxlBusEmulator:
                         int.from_bytes(prm[i + 3 : i + 5], "little"),
                     )
                     reply(s, error, data, level=1)
-        elif inst == p.BULK_WRITE and broadcast:
+        elif inst == ct.BULK_WRITE and broadcast:
             i = 0
             while i + 5 <= len(prm):
                 length = int.from_bytes(prm[i + 3 : i + 5], "little")
@@ -404,7 +405,7 @@ class DxlBusEmulator:
                 i += 5 + length
         elif not broadcast:
             for s in targets:
-                reply(s, p.ERR_INSTRUCTION)
+                reply(s, ct.ERR_INSTRUCTION)
         return replies
 
 

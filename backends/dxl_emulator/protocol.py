@@ -10,27 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from backends.serial.tables import ERR_ALERT, STATUS  # noqa: F401 - the codes are the driver's
+
 HEADER = b"\xff\xff\xfd\x00"
-BROADCAST_ID = 0xFE
-MAX_ID = 0xFC
-
-PING, READ, WRITE, REG_WRITE, ACTION, FACTORY_RESET = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-REBOOT, CLEAR = 0x08, 0x10
-STATUS, SYNC_READ, SYNC_WRITE, BULK_READ, BULK_WRITE = 0x55, 0x82, 0x83, 0x92, 0x93
-
-# Error byte of a status packet: bit 7 flags a hardware fault, the low bits a processing error number.
-ERR_ALERT = 0x80
-ERR_RESULT_FAIL, ERR_INSTRUCTION, ERR_CRC, ERR_DATA_RANGE = 1, 2, 3, 4
-ERR_DATA_LENGTH, ERR_DATA_LIMIT, ERR_ACCESS = 5, 6, 7
-ERROR_NAMES = {
-    ERR_RESULT_FAIL: "result fail",
-    ERR_INSTRUCTION: "instruction error",
-    ERR_CRC: "CRC error",
-    ERR_DATA_RANGE: "data range error",
-    ERR_DATA_LENGTH: "data length error",
-    ERR_DATA_LIMIT: "data limit error",
-    ERR_ACCESS: "access error",
-}
 
 
 def _crc_table() -> tuple[int, ...]:

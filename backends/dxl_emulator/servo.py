@@ -15,8 +15,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from . import control_table as ct
-from .protocol import ERR_ACCESS, ERR_DATA_LENGTH, ERR_DATA_LIMIT, ERR_DATA_RANGE
+from backends.serial import tables as ct
+from backends.serial.tables import ERR_ACCESS, ERR_DATA_LENGTH, ERR_DATA_LIMIT, ERR_DATA_RANGE
+
+from .factory import defaults
 
 WATCHDOG_UNIT_S = 0.02
 WATCHDOG_TRIPPED = 0xFF  # reads as -1: goal values are refused until the host writes 0
@@ -49,7 +51,7 @@ class EmulatedServo:
         self.spec = spec
         self.model = ct.MODELS[spec.model]
         self.memory = bytearray(ct.TABLE_SIZE)
-        for name, value in ct.defaults(self.model, spec.dxl_id, spec.baud_code, spec.firmware).items():
+        for name, value in defaults(self.model, spec.dxl_id, spec.baud_code, spec.firmware).items():
             self.store(name, value)
         self.position = float(spec.position)  # ticks, continuous, before the homing offset
         self.velocity = 0.0  # ticks/s
@@ -166,7 +168,7 @@ class EmulatedServo:
     def reboot(self, now: float) -> None:
         """Power cycle: RAM back to defaults (EEPROM kept), errors cleared, torque off."""
         self.advance(now)
-        factory = ct.defaults(self.model, self.dxl_id, self.get("baud_rate"), self.spec.firmware)
+        factory = defaults(self.model, self.dxl_id, self.get("baud_rate"), self.spec.firmware)
         for f in ct.FIELDS:
             if f.address >= ct.EEPROM_END:
                 self.store(f.name, factory[f.name])

@@ -1,14 +1,14 @@
 """The physical robot's backend: Dynamixel Protocol 2.0 servos (head, arm, optionally the wheels) through
 ``dynamixel-sdk``, ODrive wheels on CAN through ``backends.can``, stereo cameras through OpenCV.
-``config/emulated.toml`` runs the same driver against the in-process servo emulator."""
+It owns its protocol (``tables``) and imports nothing of its emulator; the emulated robot is the
+backend ``emulated`` (backends/emulated), which runs this same driver against it."""
 
 from .calibration import ServoCalibration, load_calibration, save_calibration
 from .cameras import CameraSource, OpenCVStereoSource, StaticCameraSource, StereoImages
 from .config import SerialConfig, ServoConfig
-from .robot import DEFAULT_CONFIG, SerialRobot, load_config
+from .robot import SerialRobot, camera_source, load_config, servo_calibration
 
 __all__ = [
-    "DEFAULT_CONFIG",
     "CameraSource",
     "OpenCVStereoSource",
     "SerialConfig",
@@ -17,7 +17,9 @@ __all__ = [
     "ServoConfig",
     "StaticCameraSource",
     "StereoImages",
+    "camera_source",
     "load_calibration",
     "load_config",
     "save_calibration",
+    "servo_calibration",
 ]

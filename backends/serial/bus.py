@@ -10,18 +10,21 @@ from __future__ import annotations
 
 import errno
 import fcntl
+import functools
 import logging
 import time
 from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
-
-import dynamixel_sdk as sdk
-import serial
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 from robot_hal import DeviceFaultError, HalConnectionError, SafetyCounters
 
-from ..dxl_emulator.control_table import BY_NAME, hardware_error_meaning
-from ..dxl_emulator.protocol import ERR_ALERT, ERROR_NAMES
+from .tables import BY_NAME, ERR_ALERT, ERROR_NAMES, hardware_error_meaning
+
+if TYPE_CHECKING:
+    import dynamixel_sdk as sdk
+    import serial
 
 log = logging.getLogger("backends.serial")
 
@@ -31,6 +34,21 @@ DRAIN_QUIET_S = 0.002
 DRAIN_MAX_S = 0.05
 # How long one read of the port may block waiting for bytes (s); well below the SDK's packet timeout.
 READ_POLL_S = 0.0005
+
+
+@functools.cache
+def dynamixel() -> ModuleType:
+    """dynamixel-sdk, imported when the first bus is made, not with the backend: it pulls in pyserial,
+    whose POSIX half needs termios, and importing the driver (its tables, its config) needs neither."""
+    import dynamixel_sdk
+
+    return dynamixel_sdk
+
+
+def _serial_errors() -> type[Exception]:
+    import serial
+
+    return serial.SerialException
 
 
 def _signed(value: int, size: int) -> int:
@@ -52,7 +70,8 @@ class ServoBus:
         self.lost: set[int] = set()  # servos that stopped answering
         self._interrupted = False  # a transaction was cut short: late replies may still arrive
         self.port: sdk.PortHandler | None = None
-        self.packets = sdk.PacketHandler(2.0)
+        self.sdk = dynamixel()
+        self.packets = self.sdk.PacketHandler(2.0)
 
     def describe(self, dxl_id: int) -> str:
         name = self.names.get(dxl_id)
@@ -60,11 +79,11 @@ class ServoBus:
 
     # -- port ------------------------------------------------------------------------------------
     def open(self) -> None:
-        port = sdk.PortHandler(self.port_name)
+        port = self.sdk.PortHandler(self.port_name)
         port.baudrate = self.baud_rate
         try:
             opened = port.openPort()
-        except serial.SerialException as e:
+        except _serial_errors() as e:
             raise HalConnectionError(f"servo bus {self.port_name}: cannot open ({_port_problem(e)})") from e
         except OSError as e:
             raise HalConnectionError(f"servo bus {self.port_name}: cannot open ({e.strerror})") from e
@@ -126,7 +145,7 @@ class ServoBus:
                 self._drain()
             port.is_using = False
             yield port
-        except (serial.SerialException, OSError) as e:
+        except (_serial_errors(), OSError) as e:
             self._interrupted = True
             raise HalConnectionError(f"servo bus {self.port_name}: I/O failed ({e})") from e
         except BaseException:
@@ -143,7 +162,7 @@ class ServoBus:
                 self._drain()
             with self._io() as port:
                 value, result, error = call(port)
-            if result == sdk.COMM_SUCCESS:
+            if result == self.sdk.COMM_SUCCESS:
                 self.lost.discard(dxl_id)
                 return value, error
             last = result
@@ -179,7 +198,7 @@ class ServoBus:
             firmware, result, _ = self.packets.read1ByteTxRx(
                 port, dxl_id, BY_NAME["firmware_version"].address
             )
-        return model, firmware if result == sdk.COMM_SUCCESS else 0
+        return model, firmware if result == self.sdk.COMM_SUCCESS else 0
 
     def read(self, dxl_id: int, field: str, check: bool = True) -> int:
         f = BY_NAME[field]
@@ -217,7 +236,7 @@ class ServoBus:
         """One GroupSyncRead: {id: (data, error byte)}. Retried as a whole; raises naming the failed servo."""
         port = self._require_port()
         ids = list(ids)
-        group = sdk.GroupSyncRead(port, self.packets, address, length)
+        group = self.sdk.GroupSyncRead(port, self.packets, address, length)
         for i in ids:
             group.addParam(i)
         failed, last = ids[0], 0
@@ -228,11 +247,11 @@ class ServoBus:
             out: dict[int, tuple[bytes, int]] = {}
             with self._io():
                 result = group.txPacket()
-                if result == sdk.COMM_SUCCESS:
+                if result == self.sdk.COMM_SUCCESS:
                     for i in ids:
                         # The group's own rxPacket drops the error byte; read each status through the handler.
                         data, result, error = self.packets.readRx(port, i, length)
-                        if result != sdk.COMM_SUCCESS or len(data) != length:
+                        if result != self.sdk.COMM_SUCCESS or len(data) != length:
                             failed, last = i, result
                             break
                         out[i] = (bytes(data), error)
@@ -253,13 +272,13 @@ class ServoBus:
             return
         port = self._require_port()
         f = BY_NAME[field]
-        group = sdk.GroupSyncWrite(port, self.packets, f.address, f.size)
+        group = self.sdk.GroupSyncWrite(port, self.packets, f.address, f.size)
         mask = (1 << (8 * f.size)) - 1
         for dxl_id, value in values.items():
             group.addParam(dxl_id, list((int(value) & mask).to_bytes(f.size, "little")))
         with self._io():
             result = group.txPacket()
-        if result != sdk.COMM_SUCCESS:
+        if result != self.sdk.COMM_SUCCESS:
             raise HalConnectionError(
                 f"servo bus {self.port_name}: sync write {field} failed "
                 f"({self.packets.getTxRxResult(result).strip()})"

@@ -18,8 +18,7 @@ from dataclasses import dataclass
 
 from robot_hal import Clock, DeviceFaultError, HalConnectionError, JointSpec
 
-from ..dxl_emulator import control_table as ct
-from ..dxl_emulator.protocol import ERR_ALERT
+from . import tables as ct
 from .bus import ServoBus, _signed
 from .calibration import ServoCalibration
 from .config import SerialConfig
@@ -155,7 +154,7 @@ class PositionChain:
         positions, currents = {}, {}
         for name, dxl_id in self.ids.items():
             data, error = replies[dxl_id]
-            if error & ERR_ALERT:
+            if error & ct.ERR_ALERT:
                 raise self.bus.hardware_fault(dxl_id)
             currents[name] = _signed(int.from_bytes(data[0:2], "little"), 2)
             ticks = _signed(int.from_bytes(data[6:10], "little"), 4)

@@ -1,5 +1,5 @@
-"""The ``[serial]`` table of a robot TOML: the servo bus, which servo drives which joint, the cameras,
-and (``port = "emulator"``) the emulated bus started in-process. See ``config/robot.example.toml``."""
+"""The ``[serial]`` table of a robot TOML: the servo bus, which servo drives which joint, the cameras.
+See ``config/robot.example.toml``."""
 
 from __future__ import annotations
 
@@ -12,9 +12,7 @@ from typing import Literal
 from robot_hal import ARM_JOINTS, HEAD_JOINTS, WHEELS
 from robot_hal.configfile import bounds
 
-from ..dxl_emulator.control_table import BAUD_RATES, MODELS
-
-EMULATOR_PORT = "emulator"
+from .tables import BAUD_RATES, MODELS
 
 
 @dataclass(frozen=True)
@@ -34,9 +32,9 @@ class ServoConfig:
 
 @dataclass(frozen=True)
 class CameraSourceConfig:
-    # "opencv": real cameras; "twin": the emulated robot's view rendered by its digital twin (needs
-    # port = "emulator"); "static-test-double": a fixed test pattern, for tests and bus-only bring-up.
-    kind: Literal["opencv", "twin", "static-test-double"] = "opencv"
+    # "opencv": real cameras; "static-test-double": a fixed test pattern, for tests and bus-only
+    # bring-up. (The emulated robot's twin renders its own view: backends/emulated.)
+    kind: Literal["opencv", "static-test-double"] = "opencv"
     # Two devices (left, right indices or paths), or one side-by-side device split in two halves.
     left: int | str = 0
     right: int | str | None = 1
@@ -48,41 +46,13 @@ class CameraSourceConfig:
     calibration: Path | None = None
 
 
-@dataclass(frozen=True)
-class EmulatorFaultConfig:
-    drop_byte_rate: float = field(default=0.0, metadata=bounds(ge=0.0, le=1.0))
-    corrupt_byte_rate: float = field(default=0.0, metadata=bounds(ge=0.0, le=1.0))
-    corrupt_packet_rate: float = field(default=0.0, metadata=bounds(ge=0.0, le=1.0))
-    # Unplug this servo (its id; -1: none) this many emulated seconds after the emulator was built.
-    unplug_id: int = field(default=-1, metadata=bounds(ge=-1, le=252))
-    unplug_after_s: float = field(default=0.0, metadata=bounds(ge=0.0))
-
-
-@dataclass(frozen=True)
-class EmulatorConfig:
-    # Model the bus's wire time from the baud rate, and sleep so replies arrive when they would.
-    wire_time: bool = True
-    sleep: bool = True
-    # Supply voltage (V) and temperature (deg C) the emulated servos report.
-    voltage: float = field(default=12.0, metadata=bounds(gt=0.0, le=30.0))
-    temperature: int = field(default=32, metadata=bounds(ge=-20, le=120))
-    # Emulated seconds per wall second, for servos, wheels, the backend's clock and the twin alike
-    # (backends/dxl_emulator/clock.py): timeouts, the deadman and the watchdog keep their meaning.
-    time_scale: float = field(default=1.0, metadata=bounds(gt=0.0, le=100.0))
-    # When set, every servo's final state (torque, goals, present values) is written here as JSON when
-    # the emulator stops, after the backend's torque-off: evidence for run-level safety tests.
-    # A relative path is from the config file.
-    final_state: Path | None = None
-    faults: EmulatorFaultConfig = EmulatorFaultConfig()
-
-
 def _no_servos() -> Mapping[str, ServoConfig]:
     return types.MappingProxyType({})
 
 
 @dataclass(frozen=True)
 class SerialConfig:
-    # Serial device of the bus adapter (/dev/ttyUSB0, /dev/serial/by-id/...), or "emulator".
+    # Serial device of the bus adapter (/dev/ttyUSB0, /dev/serial/by-id/...).
     port: str = "/dev/ttyUSB0"
     # Bus speed (bit/s); every servo must be set to it.
     baud_rate: int = 1_000_000
@@ -110,7 +80,6 @@ class SerialConfig:
     # Servo speed limit applied as profile velocity: the joint's max_velocity from [robot].
     use_profile_velocity: bool = True
     cameras: CameraSourceConfig = CameraSourceConfig()
-    emulator: EmulatorConfig = EmulatorConfig()
 
     def __post_init__(self) -> None:
         if self.baud_rate not in BAUD_RATES.values():
@@ -131,10 +100,6 @@ class SerialConfig:
             raise ValueError(f"servos: id {dup[0]} used twice")
         if self.min_voltage >= self.max_voltage:
             raise ValueError("min_voltage must be below max_voltage")
-
-    @property
-    def emulated(self) -> bool:
-        return self.port == EMULATOR_PORT
 
     @property
     def baud_code(self) -> int:

@@ -23,8 +23,7 @@ from robot_hal import (
     WheelOdometry,
 )
 
-from ..dxl_emulator import control_table as ct
-from ..dxl_emulator.protocol import ERR_ALERT
+from . import tables as ct
 from .bus import ServoBus, _signed
 from .calibration import ServoCalibration
 from .cameras import CameraSource
@@ -209,7 +208,7 @@ class DynamixelWheels(WheelBase):
         out = {}
         for name, dxl_id in self.ids.items():
             data, error = replies[dxl_id]
-            if error & ERR_ALERT:
+            if error & ct.ERR_ALERT:
                 raise self.bus.hardware_fault(dxl_id)
             out[name] = (
                 _signed(int.from_bytes(data[4:8], "little"), 4),
@@ -270,12 +269,8 @@ class OperatorPlayground(Playground):
         grip = r.arm.specs["gripper"]
         r.arm.move({"gripper": grip.upper}, timeout=2.0)
         self._ask("hold one toy between the open fingers of the gripper, then confirm: it closes on the toy")
-        r.arm._write_goals({"gripper": grip.lower})  # the reflex: close fully, stall on the toy
-        deadline = r.clock.now() + GRASP_REFLEX_S
-        while r.clock.now() < deadline and not r.arm.tactile().contact:
-            r.clock.sleep(0.02)
-        r.clock.sleep(2 * SETTLE_S)
-        if not r.arm.tactile().contact:
+        # The reflex: close (clamped and counted like any command) until touch, let the squeeze build up.
+        if not r.arm.grasp_reflex(timeout=GRASP_REFLEX_S, settle=2 * SETTLE_S).contact:
             raise HalError("playground.place_in_gripper: the gripper did not close on the toy")
 
     def scatter(self, n: int, region: Region) -> int:

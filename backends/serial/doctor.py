@@ -16,11 +16,12 @@ import dynamixel_sdk as sdk
 import serial
 from serial.tools import list_ports
 
-from robot_hal import HalConnectionError, HalError
+from robot_hal import ConfigError, HalError
 
-from ..dxl_emulator import control_table as ct
+from . import tables as ct
 from .bus import BUSY_HINT, _port_problem, lock_port
-from .robot import DEFAULT_CONFIG, SerialRobot, load_config
+from .config import SerialConfig
+from .robot import NO_CONFIG, load_config
 
 PING_TRIES = 2
 
@@ -93,44 +94,37 @@ def latency_timers(sysfs: Path = Path("/sys")) -> dict[str, int]:
 
 
 def diagnose(
-    config_path: Path | str | None = None,
+    config_path: Path | str | None,
     *,
     port: str | None = None,
     sysfs: Path = Path("/sys"),
     scan_bauds: bool = True,
     can_listen_s: float | None = None,
+    emulated: bool = False,
 ) -> DoctorReport:
-    """Ping every servo of the config and read its health; ``port`` overrides the file's port.
+    """Ping every servo of the config and read its health; ``port`` overrides the file's port
+    (``emulated``: it is an emulator's pty, so other adapters' hints are left out).
     With ``wheels = "odrive"`` the CAN nodes of ``[can]`` are listened to as well (``backends.can``)."""
-    config_path = Path(config_path) if config_path is not None else DEFAULT_CONFIG
-    description, config, data = load_config(config_path)
-    robot = SerialRobot(description, config, can_table=data.get("can"))
-    report = DoctorReport(
-        config_path, port or config.port, config.baud_rate, config.emulated and port is None
-    )
+    if config_path is None:
+        raise ConfigError(NO_CONFIG)
+    config_path = Path(config_path)
+    _, config, data = load_config(config_path)
+    report = DoctorReport(config_path, port or config.port, config.baud_rate, emulated)
     timers = latency_timers(sysfs)
     report.ports = [
         PortInfo(p.device, p.description, p.hwid, timers.get(Path(p.device).name))
         for p in list_ports.comports()
     ]
-    emulator = robot.emulator if report.emulated else None
-    if emulator is not None:
-        emulator.start()
-        report.port = emulator.port
-    try:
-        _check_latency(report, timers)
-        _check_bus(report, robot, scan_bauds)
-    finally:
-        if emulator is not None:
-            emulator.stop()
+    _check_latency(report, timers)
+    _check_bus(report, config, scan_bauds)
     if config.wheels == "odrive":
         _check_can(report, data, config_path, can_listen_s)
     return report
 
 
-def _check_bus(report: DoctorReport, robot: SerialRobot, scan_bauds: bool) -> None:
+def _check_bus(report: DoctorReport, config: SerialConfig, scan_bauds: bool) -> None:
     handler = sdk.PortHandler(report.port)
-    handler.baudrate = robot.config.baud_rate
+    handler.baudrate = config.baud_rate
     try:
         handler.openPort()
     except serial.SerialException as e:
@@ -144,7 +138,7 @@ def _check_bus(report: DoctorReport, robot: SerialRobot, scan_bauds: bool) -> No
         return
     report.port_opened = True
     try:
-        _check_servos(report, robot, handler, scan_bauds)
+        _check_servos(report, config, handler, scan_bauds)
     finally:
         handler.closePort()
 
@@ -207,9 +201,8 @@ def _read(packets, handler, dxl_id: int, field: str) -> int | None:
     return None
 
 
-def _check_servos(report: DoctorReport, robot: SerialRobot, handler, scan_bauds: bool) -> None:
+def _check_servos(report: DoctorReport, config: SerialConfig, handler, scan_bauds: bool) -> None:
     packets = sdk.PacketHandler(2.0)
-    config = robot.config
     corrupt: list[str] = []
     for joint, servo in config.servos.items():
         model, result = _ping(packets, handler, servo.id)
@@ -283,11 +276,11 @@ def _check_servos(report: DoctorReport, robot: SerialRobot, handler, scan_bauds:
             "cable and daisy chain, or its id and baud rate (connect it alone and scan)"
         )
     if scan_bauds:
-        _scan_other_bauds(report, robot, handler, packets, [s.id for s in missing], found_any)
+        _scan_other_bauds(report, config, handler, packets, [s.id for s in missing], found_any)
 
 
 def _scan_other_bauds(
-    report: DoctorReport, robot: SerialRobot, handler, packets, ids: list[int], found_any: bool
+    report: DoctorReport, config: SerialConfig, handler, packets, ids: list[int], found_any: bool
 ) -> None:
     """Ping the missing ids at every other Dynamixel baud rate; a hit names the rate they are set to."""
     hits: dict[int, list[int]] = {}
@@ -297,29 +290,23 @@ def _scan_other_bauds(
     for rate in rates:
         if not remaining:
             break
-        if rate == robot.config.baud_rate or not handler.setBaudRate(rate):
+        if rate == config.baud_rate or not handler.setBaudRate(rate):
             continue
         for dxl_id in list(remaining):
             model, _, _ = packets.ping(handler, dxl_id)
             if model:
                 hits.setdefault(rate, []).append(dxl_id)
                 remaining.remove(dxl_id)
-    handler.setBaudRate(robot.config.baud_rate)
+    handler.setBaudRate(config.baud_rate)
     for rate, found in hits.items():
         which = ", ".join(map(str, found))
         report.hints.append(
-            f"servo {which} answer at {rate} bit/s, not {robot.config.baud_rate}: "
+            f"servo {which} answer at {rate} bit/s, not {config.baud_rate}: "
             f"set [serial] baud_rate = {rate}, or set their Baud Rate (address 8) to code "
-            f"{robot.config.baud_code} with DYNAMIXEL Wizard"
+            f"{config.baud_code} with DYNAMIXEL Wizard"
         )
     if not hits and not found_any:
         report.hints.append(
             f"no servo answers at any baud rate on {report.port}: check power (the servos' LEDs "
             "blink at power-on), the adapter's TTL/RS-485 setting, and that this is the bus port"
         )
-
-
-def raise_for(report: DoctorReport) -> None:
-    """HalConnectionError when the bus is not usable (for scripts that want an exception)."""
-    if not report.ok:
-        raise HalConnectionError(f"servo bus {report.port}: " + ("; ".join(report.hints) or "problems found"))

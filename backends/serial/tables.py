@@ -1,12 +1,37 @@
-"""X-series control table (XL430-W250, XM430-W350, XM430-W210): addresses, sizes, defaults, access.
+"""The Dynamixel facts the driver is built on: Protocol 2.0 instruction and error codes, and the
+X-series control table (XL430-W250, XM430-W350, XM430-W210): addresses, sizes, access, units, models.
 
-Addresses and units from the ROBOTIS e-Manual control tables. EEPROM is everything below address 64
-and is writable only with torque off.
+The driver owns them (LeRobot keeps ``motors/dynamixel/tables.py`` beside its bus the same way); the
+emulator (backends/dxl_emulator) imports them from here, never the other way round. Addresses and
+units from the ROBOTIS e-Manual. EEPROM is everything below address 64 and is writable only with
+torque off.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+BROADCAST_ID = 0xFE
+MAX_ID = 0xFC
+
+# Instructions.
+PING, READ, WRITE, REG_WRITE, ACTION, FACTORY_RESET = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+REBOOT, CLEAR = 0x08, 0x10
+STATUS, SYNC_READ, SYNC_WRITE, BULK_READ, BULK_WRITE = 0x55, 0x82, 0x83, 0x92, 0x93
+
+# Error byte of a status packet: bit 7 flags a hardware fault, the low bits a processing error number.
+ERR_ALERT = 0x80
+ERR_RESULT_FAIL, ERR_INSTRUCTION, ERR_CRC, ERR_DATA_RANGE = 1, 2, 3, 4
+ERR_DATA_LENGTH, ERR_DATA_LIMIT, ERR_ACCESS = 5, 6, 7
+ERROR_NAMES = {
+    ERR_RESULT_FAIL: "result fail",
+    ERR_INSTRUCTION: "instruction error",
+    ERR_CRC: "CRC error",
+    ERR_DATA_RANGE: "data range error",
+    ERR_DATA_LENGTH: "data length error",
+    ERR_DATA_LIMIT: "data limit error",
+    ERR_ACCESS: "access error",
+}
 
 
 @dataclass(frozen=True)
@@ -158,58 +183,3 @@ def hardware_error_meaning(bits: int) -> str:
     if unknown:
         names.append(f"unknown bits 0x{unknown:02x}")
     return ", ".join(names) or "no error"
-
-
-def defaults(model: Model, dxl_id: int, baud_code: int = 3, firmware: int = 46) -> dict[str, int]:
-    """Factory settings (baud rate and id as given) of one servo."""
-    return {
-        "model_number": model.number,
-        "model_information": 0,
-        "firmware_version": firmware,
-        "id": dxl_id,
-        "baud_rate": baud_code,
-        "return_delay_time": 250,
-        "drive_mode": 0,
-        "operating_mode": POSITION,
-        "secondary_id": 255,
-        "protocol_type": 2,
-        "homing_offset": 0,
-        "moving_threshold": 10,
-        "temperature_limit": 72 if model.number == 1060 else 80,
-        "max_voltage_limit": model.max_voltage,
-        "min_voltage_limit": model.min_voltage,
-        "pwm_limit": 885,
-        "current_limit": model.current_limit,
-        "velocity_limit": 265 if model.number == 1060 else 200,
-        "max_position_limit": 4095,
-        "min_position_limit": 0,
-        "shutdown": 52,
-        "torque_enable": 0,
-        "led": 0,
-        "status_return_level": 2,
-        "registered_instruction": 0,
-        "hardware_error_status": 0,
-        "velocity_i_gain": 1000,
-        "velocity_p_gain": 100,
-        "position_d_gain": 0,
-        "position_i_gain": 0,
-        "position_p_gain": 800,
-        "bus_watchdog": 0,
-        "goal_pwm": 885,
-        "goal_current": 0,
-        "goal_velocity": 0,
-        "profile_acceleration": 0,
-        "profile_velocity": 0,
-        "goal_position": 2048,
-        "realtime_tick": 0,
-        "moving": 0,
-        "moving_status": 0,
-        "present_pwm": 0,
-        "present_current": 0,
-        "present_velocity": 0,
-        "present_position": 2048,
-        "velocity_trajectory": 0,
-        "position_trajectory": 2048,
-        "present_input_voltage": 120,
-        "present_temperature": 30,
-    }

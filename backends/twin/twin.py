@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from backends.dxl_emulator import DxlBusEmulator, EmulatedServo
-from backends.dxl_emulator import control_table as ct
+from backends.serial import tables as ct
 from backends.sim._pybullet import p
 from backends.sim.config import SimConfig
 from backends.sim.world import FINGER_JOINTS, WHEEL_JOINTS, World
@@ -189,7 +189,7 @@ class DigitalTwin:
             if not self._warned and self.dropped_s > 1.0 and self.dropped_s > 0.02 * self.steps * dt:
                 self._warned = True
                 log.warning("digital twin: the physics fell %.1f s behind the emulated servos (the host is "
-                            "too slow for this time scale); lower serial.emulator.time_scale", self.dropped_s)
+                            "too slow for this time scale); lower emulator.time_scale", self.dropped_s)
         target = now if max_s is None else min(now, self.t + max_s)
         n = int((target - self.t) / dt)
         if n <= 0:

@@ -1,4 +1,5 @@
-"""``devlearn doctor``: what is on the servo bus of a physical robot, and what to do about problems."""
+"""``devlearn doctor``: what is on the servo bus of a physical robot (``--config robot.toml``), or of the
+emulated one (``--backend emulated``), and what to do about problems."""
 
 from __future__ import annotations
 
@@ -20,10 +21,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.backend != "serial":
-        print(f"devlearn doctor: the {args.backend!r} backend has no bus to examine (use --backend serial)")
+    # The backend's doctor, imported only when asked for (the one place devlearn names a backend module).
+    if args.backend == "serial":
+        from backends.serial.doctor import diagnose
+    elif args.backend == "emulated":
+        from backends.emulated.doctor import diagnose
+    else:
+        print(f"devlearn doctor: the {args.backend!r} backend has no bus to examine "
+              "(use --backend serial --config ROBOT.toml, or --backend emulated)")
         return 2
-    from backends.serial.doctor import diagnose  # the serial backend, only when asked for
 
     console = Console()
     report = diagnose(args.config, port=args.port, scan_bauds=not args.no_baud_scan)

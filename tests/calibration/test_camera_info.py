@@ -118,14 +118,3 @@ def test_errors_name_file_and_key_in_one_line(old, new, message):
 def test_missing_file(tmp_path):
     with pytest.raises(ConfigError, match=r"left\.yaml: no such file"):
         load_stereo_model(tmp_path)
-
-
-def test_yaml_subset_details():
-    from calibration.simple_yaml import parse_yaml
-
-    doc = parse_yaml('%YAML 1.1\n---\na: "x # not a comment"  # a comment\nb:\n  c: [1, [2, 3], {d: .inf}]\n'
-                     "  e: null\nf: -1.5e-3\ng: true\nh: 'it''s'\n")
-    assert doc == {"a": "x # not a comment", "b": {"c": [1, [2, 3], {"d": float("inf")}], "e": None},
-                   "f": -1.5e-3, "g": True, "h": "it's"}
-    with pytest.raises(ValueError):
-        parse_yaml("a: [1, 2\nb: 3\n")

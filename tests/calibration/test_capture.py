@@ -131,20 +131,21 @@ def test_folders_are_required_without_capture(tmp_path, capsys):
 
 def test_serial_capture_without_cameras_is_a_one_line_error(tmp_path, capsys):
     """The emulated robot's static test pattern shows no board: the capture times out, saying so."""
-    code = main(["calibrate", "stereo", "--capture", "--backend", "serial", "--pairs", "8", "--timeout", "0.5",
+    code = main(["calibrate", "stereo", "--capture", "--backend", "emulated", "--pairs", "8", "--timeout", "0.5",
                  "--period", "0.05", "--board", "9x6", "--square", "0.025", "--out", str(tmp_path)])
     assert code == 2
     err = capsys.readouterr().err.strip()
-    assert "stereo capture on the serial robot: only 0 of 8 pairs" in err and "in 0.5 s" in err
+    assert "stereo capture on the emulated robot: only 0 of 8 pairs" in err and "in 0.5 s" in err
 
 
 def test_missing_camera_device_is_one_line(tmp_path, capsys):
-    from backends.serial import DEFAULT_CONFIG
+    from backends.emulated import DEFAULT_CONFIG
 
     config = tmp_path / "robot.toml"
     cameras = 'kind = "opencv"\nleft = "/dev/video97"\nright = "/dev/video98"'
-    config.write_text(DEFAULT_CONFIG.read_text().replace('kind = "twin"', cameras))
-    code = main(["calibrate", "stereo", "--capture", "--backend", "serial", "--config", str(config),
+    text = DEFAULT_CONFIG.read_text().replace('world = "twin"', 'world = "none"')
+    config.write_text(text.replace('kind = "static-test-double"', cameras, 1))
+    code = main(["calibrate", "stereo", "--capture", "--backend", "emulated", "--config", str(config),
                  "--board", "9x6", "--square", "0.025", "--out", str(tmp_path / "out")])
     assert code == 1
     err = capsys.readouterr().err.strip()

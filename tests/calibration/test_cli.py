@@ -6,6 +6,7 @@ import argparse
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -109,3 +110,21 @@ def test_importing_calibration_pulls_in_no_backend():
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('backends', 'devlearn')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_calibration_builds_robots_only_through_the_registry():
+    """No module of calibration/ imports a backend (or the learner): robots come from create_robot,
+    backend tools from backend_tool."""
+    import ast
+
+    import calibration
+
+    for path in Path(calibration.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names = [node.module or ""]
+            else:
+                continue
+            assert not [n for n in names if n.split(".")[0] in ("backends", "devlearn")], (path.name, names)

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from backends.serial import DEFAULT_CONFIG, SerialRobot, load_config
+from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config
 from backends.serial.cameras import CameraSource, StereoImages
 from backends.serial.rectify import StereoRectifier
 from calibration import cli
@@ -49,14 +49,19 @@ def stereo_dir(calibrated, tmp_path_factory):
     return out
 
 
-def serial_robot(tmp_path, stereo_dir, width=640, height=480, cameras=None) -> SerialRobot:
-    text = DEFAULT_CONFIG.read_text().replace('kind = "twin"',
-                                             f'kind = "static-test-double"\ncalibration = "{stereo_dir}"')
+def bus_only(text: str, cameras: str) -> str:
+    """config/emulated.toml without the twin, its [serial.cameras] kind line replaced by ``cameras``."""
+    text = text.replace('world = "twin"', 'world = "none"')
+    return text.replace('kind = "static-test-double"', cameras, 1)
+
+
+def serial_robot(tmp_path, stereo_dir, width=640, height=480, cameras=None) -> EmulatedRobot:
+    text = bus_only(DEFAULT_CONFIG.read_text(), f'kind = "static-test-double"\ncalibration = "{stereo_dir}"')
     text = text.replace("width = 160\nheight = 120", f"width = {width}\nheight = {height}")
     path = tmp_path / "robot.toml"
     path.write_text(text)
-    description, config, data = load_config(path)
-    return SerialRobot(description, config, can_table=data.get("can"), cameras=cameras)
+    description, config, emulator, data = load_config(path)
+    return EmulatedRobot(description, config, emulator, can_table=data.get("can"), cameras=cameras)
 
 
 def row_error(left: np.ndarray, right: np.ndarray) -> float:
@@ -124,10 +129,9 @@ def test_size_mismatch_and_missing_folder_are_one_line_errors(stereo_dir, tmp_pa
 def test_relative_calibration_folder_is_from_the_config_file(stereo_dir, tmp_path):
     link = tmp_path / "cams"
     link.symlink_to(stereo_dir)
-    text = DEFAULT_CONFIG.read_text().replace('kind = "twin"',
-                                             'kind = "static-test-double"\ncalibration = "cams"')
+    text = bus_only(DEFAULT_CONFIG.read_text(), 'kind = "static-test-double"\ncalibration = "cams"')
     path = tmp_path / "robot.toml"
     path.write_text(text)
-    _, config, _ = load_config(path)
+    _, config, _, _ = load_config(path)
     assert config.cameras.calibration == link.resolve()
     assert dataclasses.replace(config.cameras, calibration=None).calibration is None

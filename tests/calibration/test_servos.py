@@ -10,11 +10,11 @@ import math
 
 import pytest
 
-from backends.serial import DEFAULT_CONFIG, SerialRobot, load_config
+from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config
 from backends.serial.calibration import RAD_PER_TICK, ServoCalibration
+from backends.serial.servo_calibration import JointRecord, SerialTickReader, calibrate_servos, fit_joint
 from calibration import cli
-from calibration.servo_cli import SerialTickReader, TerminalOperator
-from calibration.servos import JointRecord, calibrate_servos, fit_joint
+from calibration.servo_cli import HINTS, TerminalOperator
 from devlearn.cli import main
 from robot_hal import ConfigError, JointSpec
 
@@ -27,7 +27,7 @@ TRUTH = {
 
 def answers(tmp_path, truth=TRUTH, margin=0.1) -> tuple:
     """An answers file: each joint can physically move a little beyond its [robot] limits."""
-    description, config, _ = load_config(DEFAULT_CONFIG)
+    description, config, _, _ = load_config(DEFAULT_CONFIG)
     specs = {**description.head, **description.arm}
     data = {n: {"zero_ticks": z, "sign": s, "lower": specs[n].lower - margin, "upper": specs[n].upper + margin}
             for n, (z, s) in truth.items()}
@@ -55,7 +55,7 @@ def emulated_config(tmp_path, calibration: str | None) -> object:
 def test_recovers_offsets_and_directions_and_backend_reads_truth_within_one_tick(tmp_path, capsys):
     path, config = answers(tmp_path)
     out = tmp_path / "servos.json"
-    assert run(["servos", "--answers", str(path), "--out", str(out)]) == 0
+    assert run(["servos", "--backend", "emulated", "--answers", str(path), "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     written = json.loads(out.read_text())
     for name, (zero, sign) in TRUTH.items():
@@ -64,7 +64,7 @@ def test_recovers_offsets_and_directions_and_backend_reads_truth_within_one_tick
     assert printed.count("mounted reversed") == 3
 
     # The serial backend with the written file: emulated servos at known true angles read back right.
-    robot = SerialRobot.from_config(emulated_config(tmp_path, "servos.json"))
+    robot = EmulatedRobot.from_config(emulated_config(tmp_path, "servos.json"))
     robot.connect()
     try:
         for fraction in (0.1, 0.5, 0.93):
@@ -97,9 +97,9 @@ def test_toml_output_reads_back_and_wheels_are_kept(tmp_path):
     (tmp_path / "old.json").write_text(json.dumps(wheels))
     config = emulated_config(tmp_path, "old.json")
     out = tmp_path / "servos.toml"
-    assert run(["servos", "--config", str(config), "--answers", str(path), "--out", str(out),
-                "--joints", "pan,elbow"]) == 0
-    description, serial, _ = load_config(emulated_config(tmp_path, "servos.toml"))
+    assert run(["servos", "--backend", "emulated", "--config", str(config), "--answers", str(path),
+                "--out", str(out), "--joints", "pan,elbow"]) == 0
+    description, serial, _, _ = load_config(emulated_config(tmp_path, "servos.toml"))
     from backends.serial.robot import servo_calibration
 
     cal = servo_calibration(description, serial)
@@ -111,7 +111,7 @@ def test_toml_output_reads_back_and_wheels_are_kept(tmp_path):
 
 def test_torque_stays_off_and_goes_off_on_an_interrupt(tmp_path):
     """An operator who presses Ctrl-C in the middle: the tool exits with every servo limp."""
-    robot = SerialRobot.from_config()
+    robot = EmulatedRobot.from_config()
 
     class Interrupting:
         def __init__(self):
@@ -126,14 +126,14 @@ def test_torque_stays_off_and_goes_off_on_an_interrupt(tmp_path):
             sample()
             raise KeyboardInterrupt
 
-    description, config, _ = load_config(DEFAULT_CONFIG)
+    description, config, _, _ = load_config(DEFAULT_CONFIG)
     specs = {**description.head, **description.arm}
     operator = Interrupting()
     with pytest.raises(KeyboardInterrupt):
         try:
             robot.connect()
             calibrate_servos(SerialTickReader(robot), operator, {n: c.id for n, c in robot.calibration.items()},
-                             specs)
+                             specs, HINTS)
         finally:
             robot.close()
     assert operator.calls == 1
@@ -188,7 +188,7 @@ def test_unwrapping_follows_a_sweep_through_the_seam(tmp_path):
     """A joint whose zero reads 4000: its sweep passes 4095 -> 0; the tool sees one continuous range."""
     path, _ = answers(tmp_path, truth={"pan": (4000, 1)})
     out = tmp_path / "seam.json"
-    assert run(["servos", "--answers", str(path), "--out", str(out), "--joints", "pan"]) == 0
+    assert run(["servos", "--backend", "emulated", "--answers", str(path), "--out", str(out), "--joints", "pan"]) == 0
     pan = json.loads(out.read_text())["pan"]
     assert (pan["zero_ticks"], pan["sign"], pan["max_ticks"]) == (4000, 1, 4095)
 
@@ -196,7 +196,9 @@ def test_unwrapping_follows_a_sweep_through_the_seam(tmp_path):
 @pytest.mark.parametrize(("argv", "message"), [
     (["servos", "--backend", "sim"], "calibrate servos: --backend sim has no servos to calibrate"),
     (["servos", "--joints", "knee"], "--joints 'knee': expected some of"),
-    (["servos", "--answers", "/nonexistent/answers.json"], "/nonexistent/answers.json: no such answers file"),
+    (["servos", "--backend", "emulated", "--answers", "/nonexistent/answers.json"],
+     "/nonexistent/answers.json: no such answers file"),
+    (["servos"], "pass --config config/robot.toml"),
 ])
 def test_mistakes_are_one_line_exit_2(argv, message, capsys):
     assert main(["calibrate", *argv]) == 2
@@ -204,19 +206,23 @@ def test_mistakes_are_one_line_exit_2(argv, message, capsys):
     assert message in err and "\n" not in err
 
 
+def real_config(tmp_path):
+    """config/emulated.toml as a real robot's: the serial backend, a port that does not exist."""
+    config = tmp_path / "real.toml"
+    config.write_text(DEFAULT_CONFIG.read_text().replace('backend = "emulated"', 'backend = "serial"')
+                      .replace("[serial]\n", '[serial]\nport = "/dev/ttyUSB9"\n', 1))
+    return config
+
+
 def test_answers_need_the_emulator(tmp_path, capsys):
     path, _ = answers(tmp_path)
-    config = tmp_path / "real.toml"
-    config.write_text(DEFAULT_CONFIG.read_text().replace('port = "emulator"', 'port = "/dev/ttyUSB9"')
-                      .replace('kind = "twin"', 'kind = "static-test-double"'))
+    config = real_config(tmp_path)
     assert main(["calibrate", "servos", "--config", str(config), "--answers", str(path)]) == 2
-    assert 'not "emulator"' in capsys.readouterr().err
+    assert "use --backend emulated" in capsys.readouterr().err
 
 
 def test_missing_bus_device_is_one_line(tmp_path, capsys):
-    config = tmp_path / "real.toml"
-    config.write_text(DEFAULT_CONFIG.read_text().replace('port = "emulator"', 'port = "/dev/ttyUSB9"')
-                      .replace('kind = "twin"', 'kind = "static-test-double"'))
+    config = real_config(tmp_path)
     assert main(["calibrate", "servos", "--config", str(config), "--out", str(tmp_path / "x.json")]) == 1
     err = capsys.readouterr().err.strip()
     assert "/dev/ttyUSB9" in err and "\n" not in err
@@ -247,9 +253,9 @@ class FakeJoint:
 
 def test_a_too_small_positive_move_is_asked_again_then_refused():
     joint = FakeJoint([[2060], [2048 - 200], [2048 - 900, 2048 + 900]])
-    result = calibrate_servos(joint, joint, {"shoulder": 1}, {"shoulder": SPEC}, joints=("shoulder",))
+    result = calibrate_servos(joint, joint, {"shoulder": 1}, {"shoulder": SPEC}, HINTS, joints=("shoulder",))
     assert result.calibrations["shoulder"].sign == -1
     assert "moved only +12 ticks: move it further" in joint.prompts[2]
     stuck = FakeJoint([[2050], [2050], [2050]])
     with pytest.raises(ConfigError, match=r"shoulder: moved only \+2 ticks toward positive"):
-        calibrate_servos(stuck, stuck, {"shoulder": 1}, {"shoulder": SPEC}, joints=("shoulder",))
+        calibrate_servos(stuck, stuck, {"shoulder": 1}, {"shoulder": SPEC}, HINTS, joints=("shoulder",))

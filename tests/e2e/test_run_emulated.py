@@ -1,5 +1,5 @@
 """The whole curriculum through the real serial drivers against the emulated servos and the digital
-twin (config/emulated.toml), at run level: the run folder, 1 % corrupted status packets retried and
+twin (``--backend emulated``, config/emulated.toml), at run level: the run folder, 1 % corrupted status packets retried and
 counted, a servo unplugged mid-run, SIGTERM mid-run. Each run is a ``devlearn`` process; the emulator
 writes its servos' final state (after the backend's torque-off) to a file the tests read."""
 
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from backends.serial import DEFAULT_CONFIG
+from backends.emulated import DEFAULT_CONFIG
 
 PROFILE = str(Path(__file__).with_name("tiny_emulated.toml"))
 STAGES = ["visual_resolution", "eye_joint", "shoulder_elbow", "wrist_gripper", "wheel"]
@@ -27,7 +27,7 @@ def cli(*args: str) -> list[str]:
 
 
 def emulated_config(tmp: Path, **emulator: str) -> tuple[Path, Path]:
-    """config/emulated.toml with ``key = value`` lines of [serial.emulator] and its faults replaced, and
+    """config/emulated.toml with ``key = value`` lines of [emulator] and its faults replaced, and
     the final servo state written to a file; returns (config, final-state file)."""
     final = tmp / "final-state.json"
     text = DEFAULT_CONFIG.read_text()
@@ -41,7 +41,7 @@ def emulated_config(tmp: Path, **emulator: str) -> tuple[Path, Path]:
 
 
 def start(config: Path, out: Path, profile: str = PROFILE) -> subprocess.Popen:
-    return subprocess.Popen(cli("--backend", "serial", "--config", str(config), "--profile", profile,
+    return subprocess.Popen(cli("--backend", "emulated", "--config", str(config), "--profile", profile,
                                 "--out", str(out), "--rerun", "off"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -77,7 +77,7 @@ def test_the_emulated_run_completes(faulty_run):
 def test_the_run_folder_is_the_same_as_the_sims(faulty_run):
     run = faulty_run["dir"]
     report = json.loads((run / "report.json").read_text())
-    assert report["backend"] == "serial"
+    assert report["backend"] == "emulated"
     assert [s["constraint"] for s in report["stages"]] == STAGES
     phi = json.loads((run / "config.json").read_text())["learner"]["lcas"]["phi"]
     for stage in report["stages"]:

@@ -9,7 +9,7 @@ import pytest
 from robot_hal import LifecycleError, check_robot, create_robot
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
-CONTRACT_BACKENDS: dict[str, Path | None] = {"memory": None, "sim": None, "serial": CONFIG / "emulated.toml"}
+CONTRACT_BACKENDS: dict[str, Path | None] = {"memory": None, "sim": None, "emulated": CONFIG / "emulated.toml"}
 if os.environ.get("DEVLEARN_HARDWARE") == "1":
     CONTRACT_BACKENDS["serial"] = Path(os.environ.get("DEVLEARN_ROBOT_CONFIG", CONFIG / "robot.toml"))
 

@@ -9,7 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from backends.serial import OpenCVStereoSource, SerialRobot, StaticCameraSource, StereoImages
+from backends.emulated import EmulatedRobot
+from backends.serial import OpenCVStereoSource, StaticCameraSource, StereoImages
 from backends.serial.cameras import CameraSource
 from robot_hal import WallClock
 
@@ -94,7 +95,7 @@ class SlowCamera(CameraSource):
 
 def test_capture_pairs_the_head_state_read_closest_to_the_frame():
     clock = WallClock()
-    robot = SerialRobot.from_config(None, clock=clock, cameras=SlowCamera(160, 120, clock))
+    robot = EmulatedRobot.from_config(None, clock=clock, cameras=SlowCamera(160, 120, clock))
     with robot:
         robot.head.command({"pan": 0.6})  # 3 rad/s: the head moves ~0.12 rad during the exposure
         start = robot.head.read()["pan"]

@@ -8,26 +8,40 @@ from typing import Any
 import pytest
 
 from backends.dxl_emulator import DxlBusEmulator, ServoSpec
-from backends.serial import DEFAULT_CONFIG, load_config
+from backends.emulated import DEFAULT_CONFIG, load_config
+from backends.emulated.doctor import diagnose as diagnose_emulated
 from backends.serial.doctor import diagnose, latency_timers
 from devlearn.cli import main
 
 
 def config_servos(baud_code: int = 3, skip: tuple[int, ...] = ()) -> list[ServoSpec]:
-    _, config, _ = load_config(DEFAULT_CONFIG)
+    _, config, _, _ = load_config(DEFAULT_CONFIG)
     return [ServoSpec(s.id, s.model, baud_code) for s in config.servos.values() if s.id not in skip]
 
 
+def driver_config(tmp_path):
+    """config/emulated.toml as the real robot's driver reads it: the same servos, any port."""
+    path = tmp_path / "robot.toml"
+    path.write_text(DEFAULT_CONFIG.read_text().replace('backend = "emulated"', 'backend = "serial"'))
+    return path
+
+
 def test_cli_doctor_against_the_emulator_lists_every_servo(capsys):
-    assert main(["doctor"]) == 0
+    assert main(["doctor", "--backend", "emulated"]) == 0
     out = capsys.readouterr().out
     for joint in ("shoulder", "elbow", "wrist", "gripper", "pan", "tilt", "m1", "m2"):
         assert joint in out
     assert "XM430-W350" in out and "XL430-W250" in out and "8/8 servos answer" in out
 
 
+def test_doctor_of_the_real_robot_needs_its_config(capsys):
+    assert main(["doctor"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--config config/robot.toml" in err and "--backend emulated" in err and "\n" not in err
+
+
 def test_healthy_report_has_model_firmware_voltage_temperature():
-    report = diagnose(DEFAULT_CONFIG)
+    report = diagnose_emulated()
     assert report.ok and report.emulated and len(report.servos) == 8
     pan = next(s for s in report.servos if s.joint == "pan")
     assert (pan.id, pan.model, pan.firmware, pan.voltage, pan.temperature, pan.hardware_error) == (
@@ -95,13 +109,13 @@ def test_missing_port(port):
     assert any("no such device" in h for h in report.hints), report.hints
 
 
-def test_a_second_program_on_the_bus_is_refused_and_diagnosed():
+def test_a_second_program_on_the_bus_is_refused_and_diagnosed(tmp_path):
     from backends.serial import SerialRobot
     from robot_hal import HalConnectionError
 
     with DxlBusEmulator(config_servos()) as emu:
-        first = SerialRobot.from_config(None, port=emu.port)
-        second = SerialRobot.from_config(None, port=emu.port)
+        first = SerialRobot.from_config(driver_config(tmp_path), port=emu.port)
+        second = SerialRobot.from_config(driver_config(tmp_path), port=emu.port)
         with first:
             with pytest.raises(HalConnectionError, match="port busy"):
                 second.connect()
@@ -172,7 +186,7 @@ def test_doctor_includes_can_nodes_through_backends_can(tmp_path, monkeypatch):
     fake.hints = hints
     fake.OdriveWheelBase = lambda config, specs, clock, lifecycle, counters, deadman_s: None
     monkeypatch.setitem(sys.modules, "backends.can", fake)
-    report = diagnose(odrive_config(tmp_path, "unused"))
+    report = diagnose_emulated(odrive_config(tmp_path, "unused"))
     assert report.can_checked and [n.node_id for n in report.can_nodes] == [0, 1]
     assert len(report.servos) == 6 and all(s.found for s in report.servos)
     assert not report.ok and "node 1 (m2) is silent" in report.hints
@@ -184,12 +198,12 @@ def test_doctor_against_both_emulators(tmp_path, capsys):
     channel = f"doctor-{id(tmp_path)}"
     path = odrive_config(tmp_path, channel)
     with can_backend.OdriveEmulator(channel, [0, 1]):
-        assert main(["doctor", "--config", str(path)]) == 0
+        assert main(["doctor", "--backend", "emulated", "--config", str(path)]) == 0
     out = capsys.readouterr().out
     assert "ODrive nodes on CAN" in out and "6/6 servos answer" in out
 
 
-def test_emulator_in_its_own_process_serves_doctor_and_robot():
+def test_emulator_in_its_own_process_serves_doctor_and_robot(tmp_path):
     import os
     import signal
     import subprocess
@@ -207,7 +221,7 @@ def test_emulator_in_its_own_process_serves_doctor_and_robot():
         assert line[0] == "port", line
         report = diagnose(DEFAULT_CONFIG, port=line[1], scan_bauds=False)
         assert report.ok and len(report.servos) == 8
-        with SerialRobot.from_config(None, port=line[1]) as robot:
+        with SerialRobot.from_config(driver_config(tmp_path), port=line[1]) as robot:
             assert robot.arm.move({"elbow": 0.5}, timeout=2.0).reached
     finally:
         proc.send_signal(signal.SIGTERM)

@@ -10,18 +10,19 @@ import pytest
 
 from backends.dxl_emulator import DxlBusEmulator, Faults, ServoSpec
 from backends.dxl_emulator import protocol as p
+from backends.serial import tables as ct
 
 XM, XL = 1020, 1060
 
 
 def test_crc_and_ping_vector_from_the_manual():
-    assert p.encode(1, p.PING) == bytes.fromhex("FF FF FD 00 01 03 00 01 19 4E")
+    assert p.encode(1, ct.PING) == bytes.fromhex("FF FF FD 00 01 03 00 01 19 4E")
     assert p.crc16(bytes.fromhex("FF FF FD 00 01 03 00 01")) == 0x4E19
 
 
 def test_stuffing_round_trip_and_reader_resyncs_after_garbage():
     params = bytes.fromhex("74 00 FF FF FD 00 FF FF FD FD")
-    packet = p.encode(3, p.WRITE, params)
+    packet = p.encode(3, ct.WRITE, params)
     body = packet[7:-2]
     assert body.count(b"\xff\xff\xfd\xfd") == 2  # each FF FF FD got its FD
     reader = p.PacketReader()
@@ -29,7 +30,7 @@ def test_stuffing_round_trip_and_reader_resyncs_after_garbage():
     assert reader.next_packet() is None
     reader.feed(packet[5:])
     got = reader.next_packet()
-    assert (got.dxl_id, got.instruction, got.params) == (3, p.WRITE, params)
+    assert (got.dxl_id, got.instruction, got.params) == (3, ct.WRITE, params)
     bad = bytearray(packet)
     bad[-1] ^= 0xFF
     reader.feed(bytes(bad))
@@ -53,7 +54,7 @@ def test_ping_status_packet_is_the_manuals_example(bus):
     emu, port, _ = bus
     fd = os.open(emu.port, os.O_RDWR | os.O_NOCTTY)
     try:
-        os.write(fd, p.encode(1, p.PING))
+        os.write(fd, p.encode(1, ct.PING))
         deadline, got = time.monotonic() + 1.0, b""
         while len(got) < 14 and time.monotonic() < deadline:
             time.sleep(0.002)
@@ -73,8 +74,8 @@ def test_sdk_ping_read_write_round_trip(bus):
     assert ph.write1ByteTxRx(port, 2, 65, 1) == (sdk.COMM_SUCCESS, 0)
     assert ph.read1ByteTxRx(port, 2, 65) == (1, sdk.COMM_SUCCESS, 0)
     # Writing a read-only address is an access error; so is half of a 4-byte field.
-    assert ph.write2ByteTxRx(port, 2, 0, 5) == (sdk.COMM_SUCCESS, p.ERR_ACCESS)
-    assert ph.write2ByteTxRx(port, 2, 117, 5) == (sdk.COMM_SUCCESS, p.ERR_ACCESS)
+    assert ph.write2ByteTxRx(port, 2, 0, 5) == (sdk.COMM_SUCCESS, ct.ERR_ACCESS)
+    assert ph.write2ByteTxRx(port, 2, 117, 5) == (sdk.COMM_SUCCESS, ct.ERR_ACCESS)
     assert emu.stats.crc_errors == 0
 
 
@@ -90,7 +91,7 @@ def test_stuffing_both_ways_through_the_sdk(bus):
 def test_eeprom_refused_while_torque_on(bus):
     emu, port, ph = bus
     assert ph.write1ByteTxRx(port, 2, 64, 1) == (sdk.COMM_SUCCESS, 0)
-    assert ph.write1ByteTxRx(port, 2, 11, 1) == (sdk.COMM_SUCCESS, p.ERR_ACCESS)
+    assert ph.write1ByteTxRx(port, 2, 11, 1) == (sdk.COMM_SUCCESS, ct.ERR_ACCESS)
     assert emu.servo(2).mode == 3
     assert ph.write1ByteTxRx(port, 2, 64, 0) == (sdk.COMM_SUCCESS, 0)
     assert ph.write1ByteTxRx(port, 2, 11, 1) == (sdk.COMM_SUCCESS, 0)
@@ -126,7 +127,7 @@ def test_goal_outside_position_limits_is_refused(bus):
     emu, port, ph = bus
     ph.write4ByteTxRx(port, 2, 48, 3000)
     ph.write1ByteTxRx(port, 2, 64, 1)
-    assert ph.write4ByteTxRx(port, 2, 116, 3500) == (sdk.COMM_SUCCESS, p.ERR_DATA_LIMIT)
+    assert ph.write4ByteTxRx(port, 2, 116, 3500) == (sdk.COMM_SUCCESS, ct.ERR_DATA_LIMIT)
     assert emu.servo(2).get("goal_position") == 2048
 
 
@@ -199,7 +200,7 @@ def test_velocity_mode_integrates_and_watchdog_stops_the_wheel(bus):
     travelled = snap["present_position"] - 1000
     assert 0.8 * 3127 * 0.15 < travelled < 1.2 * 3127 * 0.15
     # Goals are refused until the host clears the watchdog.
-    assert ph.write4ByteTxRx(port, 3, 104, 100) == (sdk.COMM_SUCCESS, p.ERR_DATA_RANGE)
+    assert ph.write4ByteTxRx(port, 3, 104, 100) == (sdk.COMM_SUCCESS, ct.ERR_DATA_RANGE)
     assert ph.write1ByteTxRx(port, 3, 98, 0) == (sdk.COMM_SUCCESS, 0)
     assert ph.write4ByteTxRx(port, 3, 104, 100) == (sdk.COMM_SUCCESS, 0)
 
@@ -209,11 +210,11 @@ def test_hardware_error_alert_torque_off_and_reboot(bus):
     ph.write1ByteTxRx(port, 2, 64, 1)
     emu.set_hardware_error(2, 0x20)  # overload
     value, result, error = ph.read1ByteTxRx(port, 2, 70)
-    assert (value, result, error) == (0x20, sdk.COMM_SUCCESS, p.ERR_ALERT)
+    assert (value, result, error) == (0x20, sdk.COMM_SUCCESS, ct.ERR_ALERT)
     assert not emu.servo(2).torque_enabled
-    assert ph.write1ByteTxRx(port, 2, 64, 1) == (sdk.COMM_SUCCESS, p.ERR_ALERT)
+    assert ph.write1ByteTxRx(port, 2, 64, 1) == (sdk.COMM_SUCCESS, ct.ERR_ALERT)
     assert not emu.servo(2).torque_enabled  # shut down until rebooted
-    assert ph.reboot(port, 2) == (sdk.COMM_SUCCESS, p.ERR_ALERT)
+    assert ph.reboot(port, 2) == (sdk.COMM_SUCCESS, ct.ERR_ALERT)
     assert ph.read1ByteTxRx(port, 2, 70) == (0, sdk.COMM_SUCCESS, 0)
 
 
@@ -309,7 +310,7 @@ def test_bulk_read_and_status_return_level(bus):
 
 def test_instruction_with_a_bad_crc_gets_a_crc_error_status(bus):
     emu, port, _ = bus
-    packet = bytearray(p.encode(2, p.READ, bytes([132, 0, 4, 0])))
+    packet = bytearray(p.encode(2, ct.READ, bytes([132, 0, 4, 0])))
     packet[-1] ^= 0x01
     fd = os.open(emu.port, os.O_RDWR | os.O_NOCTTY)
     try:
@@ -320,7 +321,7 @@ def test_instruction_with_a_bad_crc_gets_a_crc_error_status(bus):
             got += os.read(fd, 64)
     finally:
         os.close(fd)
-    assert got == p.status(2, p.ERR_CRC)
+    assert got == p.status(2, ct.ERR_CRC)
     assert emu.stats.crc_errors == 1
 
 

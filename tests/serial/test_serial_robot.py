@@ -1,4 +1,5 @@
-"""SerialRobot against the in-process emulator (config/emulated.toml): conformance, cycles, faults, exits."""
+"""The serial driver against the in-process emulator (the emulated backend, config/emulated.toml):
+conformance, cycles, faults, exits; and the real robot's factory."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import json
 import pytest
 
 from backends.dxl_emulator import Faults
-from backends.serial import DEFAULT_CONFIG, SerialRobot, load_config
+from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config
+from backends.serial import SerialRobot
 from robot_hal import (
     ConfigError,
     DeviceFaultError,
@@ -23,21 +25,21 @@ class Terminated(BaseException):
     """What the CLI raises on SIGTERM."""
 
 
-def make_robot(clock=None, **serial_changes) -> SerialRobot:
-    description, config, data = load_config(DEFAULT_CONFIG)
+def make_robot(clock=None, **serial_changes) -> EmulatedRobot:
+    description, config, emulator, data = load_config(DEFAULT_CONFIG)
     if serial_changes:
         config = dataclasses.replace(config, **serial_changes)
-    return SerialRobot(description, config, can_table=data.get("can"), clock=clock)
+    return EmulatedRobot(description, config, emulator, can_table=data.get("can"), clock=clock)
 
 
-def torque(robot: SerialRobot) -> dict[int, int]:
+def torque(robot: EmulatedRobot) -> dict[int, int]:
     """After close(): every servo's torque enable as the emulator has it."""
     return {i: s["torque_enable"] for i, s in robot.emulator.snapshot().items()}
 
 
 def test_registry_builds_it_and_check_robot_passes():
-    robot = create_robot("serial")
-    assert isinstance(robot, SerialRobot)
+    robot = create_robot("emulated")
+    assert isinstance(robot, EmulatedRobot) and isinstance(robot, SerialRobot)
     with robot:
         report = check_robot(robot)
         assert report.ok, report.failures
@@ -228,17 +230,18 @@ def test_the_physical_template_drives_an_external_emulator():
     """config/robot.example.toml as written for hardware, with only the port pointed at an emulator."""
     from backends.dxl_emulator import DxlBusEmulator, ServoSpec
     from backends.serial import StaticCameraSource
+    from backends.serial import load_config as load_real
     from robot_hal import WallClock
 
     example = DEFAULT_CONFIG.parent / "robot.example.toml"
-    _, config, _ = load_config(example)
+    _, config, _ = load_real(example)
     assert config.port == "/dev/ttyUSB0" and config.cameras.kind == "opencv"
     servos = [ServoSpec(s.id, s.model, config.baud_code) for s in config.servos.values()]
     with DxlBusEmulator(servos) as emu:
         clock = WallClock()
         robot = SerialRobot.from_config(example, port=emu.port, clock=clock,
                                         cameras=StaticCameraSource(320, 240, clock))
-        assert robot.emulator is None
+        assert not hasattr(robot, "emulator") and robot.oracle is None
         with robot:
             report = check_robot(robot)
             assert report.ok, report.failures
@@ -297,13 +300,13 @@ def test_odrive_wheels_come_from_backends_can(monkeypatch):
     fake = types.ModuleType("backends.can")
     fake.CanConfig, fake.OdriveWheelBase = FakeCanConfig, FakeOdriveWheelBase
     monkeypatch.setitem(sys.modules, "backends.can", fake)
-    description, config, _ = load_config(DEFAULT_CONFIG)
+    description, config, emulator, _ = load_config(DEFAULT_CONFIG)
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
-    config = dataclasses.replace(config, wheels="odrive", servos=servos,
-                                 emulator=dataclasses.replace(config.emulator, time_scale=1.0))
+    config = dataclasses.replace(config, wheels="odrive", servos=servos)
+    emulator = dataclasses.replace(emulator, time_scale=1.0)
     with pytest.raises(ConfigError, match="can: missing table"):
-        SerialRobot(description, config)
-    robot = SerialRobot(description, config, can_table={"channel": "vcan9"})
+        EmulatedRobot(description, config, emulator)
+    robot = EmulatedRobot(description, config, emulator, can_table={"channel": "vcan9"})
     assert isinstance(robot.base, FakeOdriveWheelBase) and robot.base.config.channel == "vcan9"
     assert "m1" not in robot.calibration
     with robot:
@@ -360,16 +363,16 @@ def test_connect_writes_the_eeprom_setup_with_torque_off():
 def test_odrive_wheels_on_the_can_emulator_pass_check_robot():
     """Servos on the emulated Dynamixel bus, wheels on emulated ODrives (needs backends.can)."""
     can_backend = pytest.importorskip("backends.can")
-    description, config, _ = load_config(DEFAULT_CONFIG)
+    description, config, emulator, _ = load_config(DEFAULT_CONFIG)
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
     # The ODrive emulator runs on the wall clock: no time scale.
-    emulator = dataclasses.replace(config.emulator, time_scale=1.0)
-    config = dataclasses.replace(config, wheels="odrive", servos=servos, emulator=emulator)
+    emulator = dataclasses.replace(emulator, time_scale=1.0)
+    config = dataclasses.replace(config, wheels="odrive", servos=servos)
     channel = f"serial-odrive-{id(config)}"
     can_table = {"interface": "virtual", "channel": channel, "bitrate": 250000,
                  "motors": {"m1": {"node_id": 0, "direction": 1}, "m2": {"node_id": 1, "direction": -1}}}
     with can_backend.OdriveEmulator(channel, [0, 1]) as emu:
-        robot = SerialRobot(description, config, can_table=can_table)
+        robot = EmulatedRobot(description, config, emulator, can_table=can_table)
         assert isinstance(robot.base, can_backend.OdriveWheelBase)
         with robot:
             report = check_robot(robot)
@@ -424,10 +427,10 @@ def test_disable_turns_torque_off_and_stops_the_wheels_enable_restores():
 
 def test_final_state_file_scheduled_unplug_and_diagnostics(tmp_path):
     final = tmp_path / "final.json"
-    description, config, data = load_config(DEFAULT_CONFIG)
-    faults = dataclasses.replace(config.emulator.faults, unplug_id=3, unplug_after_s=3.0)
-    emulator = dataclasses.replace(config.emulator, final_state=final, faults=faults)
-    robot = SerialRobot(description, dataclasses.replace(config, emulator=emulator), sim_table=data.get("sim"))
+    description, config, emulator, data = load_config(DEFAULT_CONFIG)
+    faults = dataclasses.replace(emulator.faults, unplug_id=3, unplug_after_s=3.0)
+    emulator = dataclasses.replace(emulator, final_state=final, faults=faults)
+    robot = EmulatedRobot(description, config, emulator, sim_table=data.get("sim"))
     with pytest.raises(HalConnectionError, match=r"servo 3 \(wrist\)"):
         with robot:
             deadline = robot.clock.now() + 6.0
@@ -438,12 +441,25 @@ def test_final_state_file_scheduled_unplug_and_diagnostics(tmp_path):
     assert state["3"]["torque_enable"] == 1 and {s["torque_enable"] for k, s in state.items() if k != "3"} == {0}
     info = robot.diagnostics()
     assert info["bus"]["lost_servos"] == [3] and info["bus"]["retries"] >= robot.config.retries
-    assert info["emulator"]["time_scale"] == config.emulator.time_scale and "twin" in info
+    assert info["emulator"]["time_scale"] == emulator.time_scale and "twin" in info
 
 
-def test_twin_cameras_need_the_in_process_emulator(tmp_path):
-    text = DEFAULT_CONFIG.read_text().replace('port = "emulator"', 'port = "/dev/ttyUSB9"')
-    path = tmp_path / "robot.toml"
-    path.write_text(text)
-    with pytest.raises(ConfigError, match='kind = "twin" needs serial.port = "emulator"'):
-        SerialRobot.from_config(path)
+def test_the_real_robot_needs_its_own_config_and_refuses_the_emulated_one(tmp_path):
+    with pytest.raises(ConfigError, match=r"pass --config config/robot.toml .* or use --backend emulated"):
+        create_robot("serial")
+    with pytest.raises(ConfigError, match="use --backend emulated"):
+        SerialRobot.from_config(DEFAULT_CONFIG)
+
+
+def test_the_driver_imports_nothing_of_its_emulators_and_works_without_pty():
+    """backends.serial with pty and termios blocked (as on Windows) imports, and pulls in no emulator."""
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['pty'] = None; sys.modules['termios'] = None\n"
+            "import backends.serial, backends.serial.servo_calibration\n"
+            "bad = sorted(m for m in sys.modules if m.startswith(('backends.dxl_emulator', 'backends.twin', "
+            "'backends.emulated', 'backends.sim')))\n"
+            "assert not bad, bad\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr

@@ -11,7 +11,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from backends.serial import DEFAULT_CONFIG, SerialRobot
+from backends.emulated import DEFAULT_CONFIG, EmulatedRobot
 from backends.serial.operator import TerminalPrompt
 from backends.twin import DigitalTwin, TwinCameraSource, TwinPlayground
 from devlearn.config import GraspConfig
@@ -28,7 +28,7 @@ def yellow(image: np.ndarray) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def connected():
-    robot = SerialRobot.from_config(DEFAULT_CONFIG)
+    robot = EmulatedRobot.from_config(DEFAULT_CONFIG)
     assert isinstance(robot.twin, DigitalTwin) and isinstance(robot.cameras, TwinCameraSource)
     assert isinstance(robot.playground, TwinPlayground)
     with robot:
@@ -125,7 +125,7 @@ def test_wheel_servos_drive_the_chassis(robot):
 
 
 def test_time_scale_runs_servos_and_clock_together(robot):
-    scale = robot.config.emulator.time_scale
+    scale = robot.emulator_config.time_scale
     assert robot.clock.scale == scale == robot.emulator.time_scale
     robot.arm.move({"shoulder": -0.5}, timeout=3.0)
     wall, t0 = time.monotonic(), robot.clock.now()
@@ -142,12 +142,11 @@ def test_operator_playground_holds_still_prompts_and_closes_on_the_toy():
     blocking the gripper in the emulator while the prompt is open."""
     import dataclasses
 
-    from backends.serial import load_config
+    from backends.emulated import load_config
     from backends.serial.devices import OperatorPlayground
 
-    description, config, _ = load_config(DEFAULT_CONFIG)
-    cams = dataclasses.replace(config.cameras, kind="static-test-double")
-    robot = SerialRobot(description, dataclasses.replace(config, cameras=cams))
+    description, config, emulator, _ = load_config(DEFAULT_CONFIG)
+    robot = EmulatedRobot(description, config, dataclasses.replace(emulator, world="none"))
     asked = []
 
     def person(text):

@@ -1,25 +1,25 @@
-"""Servo calibration: each joint's zero offset, direction and range, recorded with torque off.
+"""Servo calibration's measurement: each joint's zero offset, direction and range in ticks, recorded
+with torque off, and the calibration file they make (``[serial] calibration``).
 
 For every position joint (head, then arm) the operator
-1. puts the joint in its zero pose: the tool reads the zero ticks;
+1. puts the joint in its zero pose: the zero ticks are read;
 2. moves it some way in its positive direction (the convention the robot description uses, as the
    prompt says): the sign of the tick change is the joint's direction;
-3. moves it through its whole range: the tool samples present position all along and keeps the
-   extremes, which become the servo's position limits (a little inside the mechanical stops).
+3. moves it through its whole range: present position is sampled all along and the extremes become
+   the servo's position limits (a little inside the mechanical stops).
 
 Samples are unwrapped across the 0/4095 seam (a jump of more than half a turn between two samples is
 a wrap, not a motion), so a range that crosses it is seen and warned about: position mode cannot
 cross it. Other warnings: a reversed direction (sign -1, which the file records) and one that
 differs from the previous calibration, a range that does not cover the joint limits of ``[robot]``.
 
-The result is the serial backend's own ``ServoCalibration`` (a frozen dataclass), written as the JSON
-or TOML file ``[serial] calibration`` names. The operator is an interface: ``servo_cli`` prompts a
-person; ``ScriptedEmulatorOperator`` positions the servos of the emulator, for tests.
+The interactive flow (the prompts, a person at the terminal) is ``calibration.servo_cli``'s; it gets
+this module through ``robot_hal.backend_tool(backend, "servo_calibration")`` and passes the words of
+each prompt (``hints``) and an ``Operator``.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import statistics
 from collections.abc import Callable, Mapping
@@ -27,8 +27,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
-from backends.serial.calibration import RAD_PER_TICK, TICKS_PER_REV, ServoCalibration, save_calibration
 from robot_hal import ARM_JOINTS, HEAD_JOINTS, ConfigError, JointSpec
+
+from . import tables as ct
+from .calibration import RAD_PER_TICK, TICKS_PER_REV, ServoCalibration, save_calibration
 
 JOINTS = HEAD_JOINTS + ARM_JOINTS
 # The positive move must change the reading by at least this much to tell the direction (~3.5 deg).
@@ -37,17 +39,6 @@ MIN_DIRECTION_TICKS = 40
 STOP_MARGIN_TICKS = 12
 # Reads averaged (median) for the zero pose and the positive pose.
 POSE_READS = 5
-
-# What zero and positive mean for each joint: the conventions of the robot description and the sim.
-HINTS = {
-    "pan": ("head looking straight ahead", "turn the head to the left (counter-clockwise seen from above)"),
-    "tilt": ("head looking level, at the horizon", "tilt the head up"),
-    "shoulder": ("arm pointing straight ahead", "swing the arm to the left (counter-clockwise from above)"),
-    "elbow": ("upper arm horizontal", "pitch the upper arm down, toward the floor"),
-    "wrist": ("hand in line with the upper arm", "fold the hand down"),
-    "gripper": ("fingers fully closed", "open the fingers"),
-}
-
 
 class TickReader(Protocol):
     def read_ticks(self) -> dict[str, int]:
@@ -111,9 +102,10 @@ def _median_read(reader: TickReader, name: str) -> int:
     return int(round(statistics.median(reader.read_ticks()[name] for _ in range(POSE_READS))))
 
 
-def record_joint(reader: TickReader, operator: Operator, name: str, tries: int = 3,
+def record_joint(reader: TickReader, operator: Operator, name: str, hints: tuple[str, str], tries: int = 3,
                  progress: Callable[[str], None] = lambda line: None) -> JointRecord:
-    zero_hint, positive_hint = HINTS[name]
+    """``hints``: what the zero pose and the positive move are for this joint, in the operator's words."""
+    zero_hint, positive_hint = hints
     operator.hold(name, f"{name}: put it in its zero pose ({zero_hint})")
     zero = _median_read(reader, name)
     progress(f"   zero pose reads {zero} ticks")
@@ -175,7 +167,8 @@ def fit_joint(record: JointRecord, dxl_id: int, spec: JointSpec, previous: Servo
 
 
 def calibrate_servos(reader: TickReader, operator: Operator, ids: Mapping[str, int],
-                     specs: Mapping[str, JointSpec], previous: Mapping[str, ServoCalibration] | None = None,
+                     specs: Mapping[str, JointSpec], hints: Mapping[str, tuple[str, str]],
+                     previous: Mapping[str, ServoCalibration] | None = None,
                      joints: tuple[str, ...] = JOINTS, on_joint: Callable[[str], None] | None = None,
                      progress: Callable[[str], None] = lambda line: None) -> ServoCalibrationResult:
     """Record and fit every joint in ``joints``; entries of ``previous`` for other servos (wheels) are kept."""
@@ -185,7 +178,7 @@ def calibrate_servos(reader: TickReader, operator: Operator, ids: Mapping[str, i
     for name in joints:
         if on_joint is not None:
             on_joint(name)
-        record = record_joint(reader, operator, name, progress=progress)
+        record = record_joint(reader, operator, name, hints[name], progress=progress)
         cal, notes = fit_joint(record, ids[name], specs[name], previous.get(name))
         records[name], calibrations[name] = record, cal
         warnings += notes
@@ -209,71 +202,52 @@ def write_calibration(path: Path, calibrations: Mapping[str, ServoCalibration]) 
     return path
 
 
-class ScriptedEmulatorOperator:
-    """Scripted answers for the servo emulator: plays an operator who knows each joint's true calibration.
+class SerialTickReader:
+    """Raw present position of the head and arm servos of a connected serial robot, one sync read."""
 
-    ``truth`` maps joint -> ``ServoCalibration`` of how the joint is really mounted (zero ticks, sign),
-    ``ranges`` joint -> (lower, upper) rad the joint can physically reach. With torque off the emulated
-    servos are moved by setting their position directly, in steps, sampling after each, as a hand would.
-    """
+    def __init__(self, robot, joints: tuple[str, ...] = JOINTS):
+        self.bus = robot.bus
+        self.ids = {n: robot.calibration[n].id for n in joints}
+        self.address = ct.BY_NAME["present_position"].address
 
-    def __init__(self, emulator, truth: Mapping[str, ServoCalibration],
-                 ranges: Mapping[str, tuple[float, float]], steps: int = 24):
-        self.emulator = emulator
-        self.truth = dict(truth)
-        self.ranges = dict(ranges)
-        self.steps = steps
-        self.phase: dict[str, int] = {}
-        self.prompts: list[str] = []
-
-    def _put(self, joint: str, radians: float) -> None:
-        ticks = self.truth[joint].zero_ticks + self.truth[joint].sign * radians / RAD_PER_TICK
-        with self.emulator.lock:
-            servo = self.emulator.servo(self.truth[joint].id)
-            if servo.torque_enabled:
-                raise ConfigError(f"scripted operator: servo {servo.dxl_id} ({joint}) has torque on; "
-                                  "it cannot be moved by hand")
-            # Present position is reported modulo one turn, as a servo in position mode does.
-            servo.position = float(round(ticks) % TICKS_PER_REV)
-            servo.advance(self.emulator.clock())
-
-    def _path(self, joint: str, start: float, end: float, sample: Callable[[], None]) -> None:
-        for i in range(1, self.steps + 1):
-            self._put(joint, start + (end - start) * i / self.steps)
-            sample()
-
-    def hold(self, joint: str, instruction: str) -> None:
-        self.prompts.append(instruction)
-        self._put(joint, 0.0)
-
-    def move(self, joint: str, instruction: str, sample: Callable[[], None]) -> None:
-        self.prompts.append(instruction)
-        lower, upper = self.ranges[joint]
-        phase = self.phase.get(joint, 0)
-        self.phase[joint] = phase + 1
-        if phase == 0:  # the positive move: a quarter of the way to the upper end
-            self._path(joint, 0.0, 0.25 * upper, sample)
-        else:  # the sweep: up to the upper end, down to the lower end, back to zero
-            self._path(joint, 0.25 * upper, upper, sample)
-            self._path(joint, upper, lower, sample)
-            self._path(joint, lower, 0.0, sample)
+    def read_ticks(self) -> dict[str, int]:
+        replies = self.bus.sync_read(self.ids.values(), self.address, 4)
+        # As the backend's chain reads it: signed 4 bytes, no wrap applied.
+        return {n: int.from_bytes(replies[i][0][:4], "little", signed=True) for n, i in self.ids.items()}
 
 
-def read_answers(path: Path) -> tuple[dict[str, dict], str]:
-    """A scripted-answers file (JSON or TOML): joint -> {zero_ticks, sign, lower, upper} (rad) of the truth."""
-    from robot_hal.configfile import read_toml
+def previous_calibration(robot, warn: Callable[[str], None] = print) -> dict[str, ServoCalibration]:
+    """The calibration the robot's config names, when that file can be read (for directions, and wheels)."""
+    from .robot import servo_calibration
 
+    path = robot.config.calibration
+    if path is None or not path.is_file():
+        return {}
     try:
-        data = json.loads(path.read_text()) if path.suffix.lower() == ".json" else read_toml(path)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such answers file") from None
-    except json.JSONDecodeError as e:
-        raise ConfigError(f"{path}: not valid JSON ({e})") from None
-    unknown = sorted(set(data) - set(JOINTS))
-    if unknown:
-        raise ConfigError(f"{path}: {unknown[0]}: unknown joint (expected {', '.join(JOINTS)})")
-    for name, entry in data.items():
-        missing = [k for k in ("zero_ticks", "sign", "lower", "upper") if k not in entry]
-        if missing:
-            raise ConfigError(f"{path}: {name}.{missing[0]}: missing")
-    return data, str(path)
+        return servo_calibration(robot.description, robot.config)
+    except ConfigError as e:
+        warn(f"warning: previous calibration not used: {e}")
+        return {}
+
+
+def default_output(robot, config_path: Path) -> Path:
+    """Where the calibration goes: the file the config names, else ROBOTNAME-servos.json beside it."""
+    if robot.config.calibration is not None:
+        return robot.config.calibration
+    return config_path.parent / f"{robot.description.name}-servos.json"
+
+
+def calibrate(robot, operator: Operator, hints: Mapping[str, tuple[str, str]], joints: tuple[str, ...] = JOINTS,
+              on_joint: Callable[[str], None] | None = None,
+              progress: Callable[[str], None] = lambda line: None) -> ServoCalibrationResult:
+    """Connect the robot (never enable it: torque stays off), record and fit ``joints``, close it
+    again (torque off on any exit)."""
+    previous = previous_calibration(robot, progress)
+    specs = {**robot.description.head, **robot.description.arm}
+    ids = {n: robot.config.servos[n].id for n in JOINTS}
+    try:
+        robot.connect()  # read only: torque off on every servo, never enabled here
+        return calibrate_servos(SerialTickReader(robot), operator, ids, specs, hints, previous, joints,
+                                on_joint=on_joint, progress=progress)
+    finally:
+        robot.close()  # torque off again, whatever happened

@@ -1,0 +1,58 @@
+"""The ``[emulator]`` table of the emulated robot's TOML (config/emulated.toml): the servo chain's
+wire and time model, what it reports, its scheduled faults, and whether a digital twin plays it."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from backends.serial import SerialConfig
+from backends.serial import load_config as load_serial
+from robot_hal import ConfigError, RobotDescription
+from robot_hal.configfile import bounds, build
+
+
+@dataclass(frozen=True)
+class EmulatorFaultConfig:
+    drop_byte_rate: float = field(default=0.0, metadata=bounds(ge=0.0, le=1.0))
+    corrupt_byte_rate: float = field(default=0.0, metadata=bounds(ge=0.0, le=1.0))
+    corrupt_packet_rate: float = field(default=0.0, metadata=bounds(ge=0.0, le=1.0))
+    # Unplug this servo (its id; -1: none) this many emulated seconds after the emulator was built.
+    unplug_id: int = field(default=-1, metadata=bounds(ge=-1, le=252))
+    unplug_after_s: float = field(default=0.0, metadata=bounds(ge=0.0))
+
+
+@dataclass(frozen=True)
+class EmulatorConfig:
+    # "twin": a digital twin (backends/twin) plays the servos in the sim's PyBullet world, renders the
+    # cameras and is the caretaker; "none": the bus alone (cameras from [serial.cameras], the
+    # caretaker's requests only logged).
+    world: Literal["twin", "none"] = "twin"
+    # Model the bus's wire time from the baud rate, and sleep so replies arrive when they would.
+    wire_time: bool = True
+    sleep: bool = True
+    # Supply voltage (V) and temperature (deg C) the emulated servos report.
+    voltage: float = field(default=12.0, metadata=bounds(gt=0.0, le=30.0))
+    temperature: int = field(default=32, metadata=bounds(ge=-20, le=120))
+    # Emulated seconds per wall second, for servos, wheels, the backend's clock and the twin alike
+    # (backends/dxl_emulator/clock.py): timeouts, the deadman and the watchdog keep their meaning.
+    time_scale: float = field(default=1.0, metadata=bounds(gt=0.0, le=100.0))
+    # When set, every servo's final state (torque, goals, present values) is written here as JSON when
+    # the emulator stops, after the backend's torque-off: evidence for run-level safety tests.
+    # A relative path is from the config file.
+    final_state: Path | None = None
+    faults: EmulatorFaultConfig = EmulatorFaultConfig()
+
+
+def load_config(path: Path) -> tuple[RobotDescription, SerialConfig, EmulatorConfig, dict]:
+    """The driver's tables (backends.serial.load_config) and the ``[emulator]`` table of one file."""
+    description, serial, data = load_serial(path)
+    if data.get("backend", "emulated") != "emulated":
+        raise ConfigError(f"{path}: is a config of the {data['backend']!r} backend, not of the emulated robot "
+                          f"(use --backend {data['backend']})")
+    emulator = build(EmulatorConfig, data.get("emulator", {}), source=str(path), key="emulator")
+    if emulator.final_state is not None and not emulator.final_state.is_absolute():
+        emulator = dataclasses.replace(emulator, final_state=(path.parent / emulator.final_state).resolve())
+    return description, serial, emulator, data

@@ -1,0 +1,25 @@
+"""``devlearn doctor --backend emulated``: the serial doctor against the emulated servo chain, started
+for the examination and stopped after it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from backends.serial import servo_calibration
+from backends.serial.doctor import DoctorReport
+from backends.serial.doctor import diagnose as diagnose_bus
+
+from .config import load_config
+from .robot import DEFAULT_CONFIG, emulated_bus
+
+
+def diagnose(config_path: Path | str | None = None, *, port: str | None = None, **options) -> DoctorReport:
+    """The emulated robot's bus, as the doctor sees a real one; ``port``: an emulator already serving
+    elsewhere (``python -m backends.dxl_emulator``) instead of a fresh one. Options as
+    ``backends.serial.doctor.diagnose``."""
+    path = Path(config_path) if config_path is not None else DEFAULT_CONFIG
+    if port is not None:
+        return diagnose_bus(path, port=port, **options)
+    description, serial, emulator, _ = load_config(path)
+    with emulated_bus(description, serial, emulator, servo_calibration(description, serial)) as emu:
+        return diagnose_bus(path, port=emu.port, emulated=True, **options)

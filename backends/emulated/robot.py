@@ -1,0 +1,218 @@
+"""``EmulatedRobot``: the real serial driver against the Dynamixel emulator, on a pseudo-terminal.
+
+A backend of its own, as python-can registers ``virtual``: this factory builds the emulated servo
+chain the config's ``[serial]`` table describes, starts it at connect and hands its pty to the
+driver as the port, and (``[emulator] world = "twin"``) plays it in a digital twin that renders the
+cameras and acts as the caretaker. Everything between the HAL and the pty is ``SerialRobot``'s.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Callable
+from pathlib import Path
+
+from devlearn_config import shipped
+
+from backends.dxl_emulator import DxlBusEmulator, Faults, ServoSpec
+from backends.dxl_emulator.clock import ScaledClock
+from backends.serial import SerialConfig, SerialRobot, ServoCalibration, camera_source, servo_calibration
+from backends.serial.cameras import CameraSource
+from backends.serial.devices import OperatorPlayground
+from backends.serial.robot import wheels_for
+from robot_hal import Clock, ConfigError, RobotDescription
+from robot_hal.configfile import build
+
+from .config import EmulatorConfig, load_config
+
+log = logging.getLogger("backends.emulated")
+
+DEFAULT_CONFIG = shipped("emulated.toml")
+
+
+def emulated_bus(
+    description: RobotDescription,
+    config: SerialConfig,
+    emulator: EmulatorConfig,
+    calibration: dict[str, ServoCalibration],
+    seed: int = 0,
+    sleep: bool | None = None,
+    clock: ScaledClock | None = None,
+) -> DxlBusEmulator:
+    """The emulated servo chain a config describes (not started): its servos at their home pose,
+    the ``[emulator]`` settings and faults (seeded), on ``clock`` (default: a clock at the
+    configured time scale)."""
+    joints = {**description.head, **description.arm}
+    specs = []
+    for name, servo in config.servos.items():
+        # Power-on pose: the home pose, where the robot was left when it was switched off.
+        home = joints[name].home if name in joints else 0.0
+        specs.append(
+            ServoSpec(
+                servo.id,
+                servo.model,
+                config.baud_code,
+                position=calibration[name].to_ticks(home),
+                voltage=emulator.voltage,
+                temperature=emulator.temperature,
+            )
+        )
+    f = emulator.faults
+    faults = Faults(f.drop_byte_rate, f.corrupt_byte_rate, f.corrupt_packet_rate, seed=seed)
+    clock = clock or ScaledClock(emulator.time_scale)
+    bus = DxlBusEmulator(
+        specs,
+        wire_time=emulator.wire_time,
+        sleep=emulator.sleep if sleep is None else sleep,
+        faults=faults,
+        clock=clock.now,
+        time_scale=clock.scale,
+    )
+    if f.unplug_id >= 0:
+        if f.unplug_id not in {s.dxl_id for s in specs}:
+            raise ConfigError(f"emulator.faults.unplug_id: no servo {f.unplug_id} on the bus")
+        bus.unplug_at[f.unplug_id] = clock.now() + f.unplug_after_s
+    return bus
+
+
+class EmulatedRobot(SerialRobot):
+    backend = "emulated"
+    default_config = DEFAULT_CONFIG
+
+    def __init__(
+        self,
+        description: RobotDescription,
+        config: SerialConfig,
+        emulator: EmulatorConfig | None = None,
+        *,
+        clock: Clock | None = None,
+        cameras: CameraSource | None = None,
+        prompt: Callable[[str], None] | None = None,
+        raw_cameras: bool = False,
+        calibrating: bool = False,
+        can_table: dict | None = None,
+        sim_table: dict | None = None,
+        seed: int = 0,
+        source: str = "<config>",
+    ):
+        emulator = emulator or EmulatorConfig()
+        if config.wheels == "odrive" and emulator.time_scale != 1.0:
+            raise ConfigError(f"{source}: emulator.time_scale: ODrive wheels on CAN run on the wall clock; "
+                              'set time_scale = 1 with wheels = "odrive"')
+        # The emulated robot runs on the emulator's (possibly sped-up) timeline.
+        clock = clock or ScaledClock(emulator.time_scale)
+        calibration = servo_calibration(description, config, calibrating)
+        self.emulator_config = emulator
+        bus_clock = clock if isinstance(clock, ScaledClock) else None
+        self.emulator = emulated_bus(description, config, emulator, calibration, seed, clock=bus_clock)
+        self.twin = None
+        self._oracle = None
+        if emulator.world == "twin":
+            from backends.sim.config import SimConfig
+            from backends.twin import DigitalTwin, TwinCameraSource
+
+            sim = build(SimConfig, sim_table or {}, source=source, key="sim")
+            self.twin = DigitalTwin(description, sim, calibration, seed=seed)
+            cameras = cameras or TwinCameraSource(self.twin, description.camera.model(), clock)
+        cams, model = camera_source(description, config, clock, cameras, raw=raw_cameras)
+        super().__init__(
+            description,
+            config,
+            port="",  # the emulator's pty, known once it started (at connect)
+            clock=clock,
+            cameras=cams,
+            camera_model=model,
+            wheels=wheels_for(config, can_table, source),
+            playground=self._playground(description, prompt),
+            calibration=calibration,
+        )
+
+    def _playground(self, description: RobotDescription, prompt):
+        twin = self.twin
+        if twin is None:
+            # Bus-only emulation: no world to put toys in, so the requests are only logged.
+            quiet = prompt or (lambda text: log.info("emulated caretaker (no twin): %s", text))
+            return lambda robot: OperatorPlayground(description.regions, quiet)
+
+        def make(robot: SerialRobot):
+            from backends.twin import TwinOracle, TwinPlayground
+
+            self._oracle = TwinOracle(twin, robot.arm, robot.clock, robot.lifecycle)
+            return TwinPlayground(twin, robot.arm, robot.clock, robot.lifecycle, description.regions)
+
+        return make
+
+    @classmethod
+    def from_config(cls, path: Path | None = None, *, seed: int = 0, **options) -> EmulatedRobot:
+        """Options: ``clock``, ``cameras`` (a CameraSource instead of the twin's), ``prompt`` (the
+        caretaker's requests without a twin), ``raw_cameras`` (no rectification), ``calibrating`` (a
+        servo calibration's session: the config's calibration file need not exist yet)."""
+        path = Path(path) if path is not None else DEFAULT_CONFIG
+        description, config, emulator, data = load_config(path)
+        options.pop("gui", None)  # a sim option the shared CLI arguments may pass
+        unknown = set(options) - {"clock", "cameras", "prompt", "raw_cameras", "calibrating"}
+        if unknown:
+            raise ConfigError(f"emulated backend: unknown option {sorted(unknown)[0]!r}")
+        return cls(description, config, emulator, can_table=data.get("can"), sim_table=data.get("sim"), seed=seed,
+                   source=str(path), **options)
+
+    @property
+    def oracle(self):
+        """The twin's ground truth (evaluation only); None without a twin."""
+        return self._oracle
+
+    def diagnostics(self) -> dict:
+        """The driver's bus figures, the emulator's traffic and time scale, how well the twin kept up."""
+        out = super().diagnostics()
+        stats = self.emulator.stats
+        out["emulator"] = {
+            "time_scale": self.emulator.time_scale,
+            "instructions": stats.instructions,
+            "status_packets": stats.status_packets,
+            "bytes_to_host": stats.bytes_to_host,
+            "bytes_from_host": stats.bytes_from_host,
+            "wire_time_s": round(stats.wire_time_s, 3),
+        }
+        if self.twin is not None:
+            t = self.twin
+            out["twin"] = {
+                "physics_steps": t.steps,
+                "servo_blocks": t.blocks,
+                "at_rest_s": round(t.rested_s, 3),
+                "dropped_s": round(t.dropped_s, 3),
+                "failed_placements": self.playground.failed_placements,
+            }
+        return out
+
+    # -- lifecycle: the emulator around the driver's own hooks -------------------------------------
+    def _connect(self) -> None:
+        try:
+            self.emulator.start()
+            self.bus.port_name = self.emulator.port
+            if self.twin is not None:
+                self.twin.attach(self.emulator)
+                self.chain.before_read = self.twin.catch_up
+        except BaseException:
+            self._stop_emulator()
+            raise
+        super()._connect()  # on failure it releases, which stops the emulator too
+
+    def _release(self) -> None:
+        try:
+            super()._release()
+        finally:
+            self._stop_emulator()
+
+    def _stop_emulator(self) -> None:
+        try:
+            path = self.emulator_config.final_state
+            if path is not None and self.emulator.port:
+                state = {str(i): s for i, s in self.emulator.snapshot().items()}
+                Path(path).write_text(json.dumps(state, indent=1))
+        finally:
+            try:
+                if self.twin is not None:
+                    self.twin.detach()
+            finally:
+                self.emulator.stop()
