@@ -1,7 +1,8 @@
 """The whole curriculum through the real serial drivers against the emulated servos and the digital
-twin (``--backend emulated``, config/emulated.toml), at run level: the run folder, 1 % corrupted status packets retried and
-counted, a servo unplugged mid-run, SIGTERM mid-run. Each run is a ``devlearn`` process; the emulator
-writes its servos' final state (after the backend's torque-off) to a file the tests read."""
+twin (``--backend emulated``, config/emulated.toml), at run level: the run folder, 1 % corrupted
+status packets retried and counted, a servo unplugged mid-run, SIGTERM mid-run. Each run is a
+``devlearn`` process; the emulator writes its servos' final state (after the backend's torque-off)
+to a file the tests read."""
 
 from __future__ import annotations
 
