@@ -10,7 +10,8 @@ from types import SimpleNamespace
 import pytest
 
 import robot_hal
-from backends.can import CanConfig, OdriveEmulator, OdriveWheelBase
+from backends.can import CanConfig, OdriveWheelBase
+from backends.odrive_emulator import OdriveEmulator
 from robot_hal.configfile import build
 
 LEFT, RIGHT = 3, 7  # deliberately not the defaults, so the config is really read

@@ -6,8 +6,9 @@ import time
 
 import pytest
 
-from backends.can import CanConfig, OdriveEmulator, hints, probe_nodes
+from backends.can import CanConfig, hints, probe_nodes
 from backends.can.odrive import AxisState
+from backends.odrive_emulator import OdriveEmulator
 from robot_hal import HalConnectionError
 from robot_hal.configfile import build
 

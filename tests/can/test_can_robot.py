@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 import robot_hal
-from backends.can import CanConfig, OdriveEmulator, OdriveWheelBase
+from backends.can import CanConfig, OdriveWheelBase
 from backends.can.odrive import AxisState
+from backends.odrive_emulator import OdriveEmulator
 from robot_hal.configfile import build
 
 

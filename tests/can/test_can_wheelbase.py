@@ -9,8 +9,9 @@ import time
 import can
 import pytest
 
-from backends.can import CanConfig, OdriveEmulator, odrive
+from backends.can import CanConfig, odrive
 from backends.can.odrive import AxisState, ControlMode, InputMode
+from backends.odrive_emulator import OdriveEmulator
 from robot_hal import DeviceFaultError, HalConnectionError
 from robot_hal.configfile import build
 

@@ -194,10 +194,12 @@ def test_doctor_includes_can_nodes_through_backends_can(tmp_path, monkeypatch):
 
 def test_doctor_against_both_emulators(tmp_path, capsys):
     """Servo emulator and ODrive emulator together (needs backends.can, merged from the CAN branch)."""
-    can_backend = pytest.importorskip("backends.can")
+    pytest.importorskip("backends.can")
+    from backends.odrive_emulator import OdriveEmulator
+
     channel = f"doctor-{id(tmp_path)}"
     path = odrive_config(tmp_path, channel)
-    with can_backend.OdriveEmulator(channel, [0, 1]):
+    with OdriveEmulator(channel, [0, 1]):
         assert main(["doctor", "--backend", "emulated", "--config", str(path)]) == 0
     out = capsys.readouterr().out
     assert "ODrive nodes on CAN" in out and "6/6 servos answer" in out

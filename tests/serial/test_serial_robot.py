@@ -363,6 +363,8 @@ def test_connect_writes_the_eeprom_setup_with_torque_off():
 def test_odrive_wheels_on_the_can_emulator_pass_check_robot():
     """Servos on the emulated Dynamixel bus, wheels on emulated ODrives (needs backends.can)."""
     can_backend = pytest.importorskip("backends.can")
+    from backends.odrive_emulator import OdriveEmulator
+
     description, config, emulator, _ = load_config(DEFAULT_CONFIG)
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
     # The ODrive emulator runs on the wall clock: no time scale.
@@ -371,7 +373,7 @@ def test_odrive_wheels_on_the_can_emulator_pass_check_robot():
     channel = f"serial-odrive-{id(config)}"
     can_table = {"interface": "virtual", "channel": channel, "bitrate": 250000,
                  "motors": {"m1": {"node_id": 0, "direction": 1}, "m2": {"node_id": 1, "direction": -1}}}
-    with can_backend.OdriveEmulator(channel, [0, 1]) as emu:
+    with OdriveEmulator(channel, [0, 1]) as emu:
         robot = EmulatedRobot(description, config, emulator, can_table=can_table)
         assert isinstance(robot.base, can_backend.OdriveWheelBase)
         with robot:

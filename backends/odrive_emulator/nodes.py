@@ -18,10 +18,10 @@ from dataclasses import dataclass, field
 
 import can
 
-from . import odrive
-from .odrive import AxisState, Cmd, ControlMode, InputMode
+from backends.can import odrive
+from backends.can.odrive import AxisState, Cmd, ControlMode, InputMode
 
-log = logging.getLogger("backends.can.emulator")
+log = logging.getLogger("backends.odrive_emulator")
 
 CONTROLLER_FAILED = 0x00000200
 
