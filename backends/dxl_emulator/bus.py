@@ -100,11 +100,16 @@ class DxlBusEmulator:
         faults: Faults | None = None,
         clock: Callable[[], float] = time.monotonic,
         time_scale: float = 1.0,
+        advance: Callable[[float], None] | None = None,
     ):
         if not time_scale > 0:
             raise ValueError(f"emulator: time_scale must be positive, got {time_scale}")
         self.clock = clock
         self.time_scale = float(time_scale)
+        # Host-driven time (dxl_emulator.clock.HostClock): each transaction advances the clock by its
+        # modelled wire time instead of sleeping it.
+        self.advance = advance
+        self.bytes_handled = 0  # bytes from the host read and acted on since start()
         self.unplug_at: dict[int, float] = {}  # servo id -> emulator time at which it is unplugged
         now = clock()
         # In chain order. Two servos may share an id (a classic bring-up mistake): their replies collide.
@@ -125,6 +130,7 @@ class DxlBusEmulator:
     def start(self) -> DxlBusEmulator:
         if self._running:
             return self
+        self.bytes_handled = 0
         self._master, self._slave = pty.openpty()
         tty.setraw(self._master)
         tty.setraw(self._slave)
@@ -230,6 +236,7 @@ class DxlBusEmulator:
                         time.sleep(0.01)
                         continue
                     self._receive(data)
+                    self.bytes_handled += len(data)
         except Exception as e:  # noqa: BLE001 - a dead emulator looks like unplugged servos: say why
             self.error = e
             log.exception("servo emulator on %s stopped", self.port)
@@ -281,6 +288,9 @@ class DxlBusEmulator:
             self.stats.status_packets += 1
             self.stats.bytes_to_host += len(out)
         self.stats.wire_time_s += busy
+        if self.advance is not None:
+            self.advance(busy)  # host-driven time: the bus was busy this long, then the replies are there
+            schedule = [(0.0, out) for _, out in schedule]
         start = time.monotonic()
         for due, out in schedule:
             if self.sleep and self.wire_time:

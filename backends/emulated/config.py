@@ -30,19 +30,29 @@ class EmulatorConfig:
     # cameras and is the caretaker; "none": the bus alone (cameras from [serial.cameras], the
     # caretaker's requests only logged).
     world: Literal["twin", "none"] = "twin"
-    # Model the bus's wire time from the baud rate, and sleep so replies arrive when they would.
+    # "host": emulated time advances only with the host's requests (what it sleeps, each transaction's
+    # wire time), never with the wall, so a busy host makes a run slower, never different or failed.
+    # "wall": the wall clock times time_scale (real time at 1), replies slept until due: the bus
+    # benchmark, and ODrive wheels on CAN (whose emulator runs on the wall).
+    clock: Literal["host", "wall"] = "host"
+    # Model the bus's wire time from the baud rate; with clock = "wall", sleep so replies arrive when
+    # they would (with "host" the wire time advances the clock instead).
     wire_time: bool = True
     sleep: bool = True
     # Supply voltage (V) and temperature (deg C) the emulated servos report.
     voltage: float = field(default=12.0, metadata=bounds(gt=0.0, le=30.0))
     temperature: int = field(default=32, metadata=bounds(ge=-20, le=120))
-    # Emulated seconds per wall second, for servos, wheels, the backend's clock and the twin alike
-    # (backends/dxl_emulator/clock.py): timeouts, the deadman and the watchdog keep their meaning.
+    # clock = "wall" only: emulated seconds per wall second, for servos, wheels, the backend's clock and
+    # the twin alike (backends/dxl_emulator/clock.py): timeouts, the deadman and the watchdog keep their meaning.
     time_scale: float = field(default=1.0, metadata=bounds(gt=0.0, le=100.0))
     # When set, every servo's final state (torque, goals, present values) is written here as JSON when
     # the emulator stops, after the backend's torque-off: evidence for run-level safety tests.
     # A relative path is from the config file.
     final_state: Path | None = None
+    # How much later than the SDK's packet timeout an emulated reply may come (wall s): the emulator
+    # shares the host's cores, and a late reply must not count as lost (it would be retried, and the
+    # run would differ). A servo that is really unplugged costs this much more per try.
+    reply_allowance_s: float = field(default=0.25, metadata=bounds(ge=0.0, le=5.0))
     faults: EmulatorFaultConfig = EmulatorFaultConfig()
 
 

@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from collections.abc import Callable
 from pathlib import Path
 
 from devlearn_config import shipped
 
 from backends.dxl_emulator import DxlBusEmulator, Faults, ServoSpec
-from backends.dxl_emulator.clock import ScaledClock
+from backends.dxl_emulator.clock import HostClock, ScaledClock
 from backends.serial import SerialConfig, SerialRobot, ServoCalibration, camera_source, servo_calibration
 from backends.serial.cameras import CameraSource
 from backends.serial.devices import OperatorPlayground
@@ -38,11 +39,10 @@ def emulated_bus(
     calibration: dict[str, ServoCalibration],
     seed: int = 0,
     sleep: bool | None = None,
-    clock: ScaledClock | None = None,
+    clock: HostClock | ScaledClock | None = None,
 ) -> DxlBusEmulator:
     """The emulated servo chain a config describes (not started): its servos at their home pose,
-    the ``[emulator]`` settings and faults (seeded), on ``clock`` (default: a clock at the
-    configured time scale)."""
+    the ``[emulator]`` settings and faults (seeded), on ``clock`` (default: the configured one)."""
     joints = {**description.head, **description.arm}
     specs = []
     for name, servo in config.servos.items():
@@ -60,20 +60,22 @@ def emulated_bus(
         )
     f = emulator.faults
     faults = Faults(f.drop_byte_rate, f.corrupt_byte_rate, f.corrupt_packet_rate, seed=seed)
-    clock = clock or ScaledClock(emulator.time_scale)
-    bus = DxlBusEmulator(
-        specs,
-        wire_time=emulator.wire_time,
-        sleep=emulator.sleep if sleep is None else sleep,
-        faults=faults,
-        clock=clock.now,
-        time_scale=clock.scale,
-    )
+    clock = clock or emulator_clock(emulator)
+    if isinstance(clock, HostClock):
+        bus = DxlBusEmulator(specs, wire_time=emulator.wire_time, sleep=False, faults=faults, clock=clock.time,
+                             advance=clock.advance)
+    else:
+        bus = DxlBusEmulator(specs, wire_time=emulator.wire_time, sleep=emulator.sleep if sleep is None else sleep,
+                             faults=faults, clock=clock.now, time_scale=clock.scale)
     if f.unplug_id >= 0:
         if f.unplug_id not in {s.dxl_id for s in specs}:
             raise ConfigError(f"emulator.faults.unplug_id: no servo {f.unplug_id} on the bus")
-        bus.unplug_at[f.unplug_id] = clock.now() + f.unplug_after_s
+        bus.unplug_at[f.unplug_id] = bus.clock() + f.unplug_after_s
     return bus
+
+
+def emulator_clock(emulator: EmulatorConfig) -> HostClock | ScaledClock:
+    return HostClock() if emulator.clock == "host" else ScaledClock(emulator.time_scale)
 
 
 class EmulatedRobot(SerialRobot):
@@ -97,14 +99,15 @@ class EmulatedRobot(SerialRobot):
         source: str = "<config>",
     ):
         emulator = emulator or EmulatorConfig()
-        if config.wheels == "odrive" and emulator.time_scale != 1.0:
-            raise ConfigError(f"{source}: emulator.time_scale: ODrive wheels on CAN run on the wall clock; "
-                              'set time_scale = 1 with wheels = "odrive"')
-        # The emulated robot runs on the emulator's (possibly sped-up) timeline.
-        clock = clock or ScaledClock(emulator.time_scale)
+        if config.wheels == "odrive" and (emulator.clock != "wall" or emulator.time_scale != 1.0):
+            raise ConfigError(f"{source}: emulator.clock: ODrive wheels on CAN run on the wall clock; "
+                              'set clock = "wall" and time_scale = 1 with wheels = "odrive"')
+        # The emulated robot runs on the emulator's timeline (unless a test gives it another clock).
+        clock = clock or emulator_clock(emulator)
         calibration = servo_calibration(description, config, calibrating)
         self.emulator_config = emulator
-        bus_clock = clock if isinstance(clock, ScaledClock) else None
+        # A clock of the test's own (a wall or a manual one): the servos then move in real time.
+        bus_clock = clock if isinstance(clock, HostClock | ScaledClock) else ScaledClock(1.0)
         self.emulator = emulated_bus(description, config, emulator, calibration, seed, clock=bus_clock)
         self.twin = None
         self._oracle = None
@@ -113,7 +116,8 @@ class EmulatedRobot(SerialRobot):
             from backends.twin import DigitalTwin, TwinCameraSource
 
             sim = build(SimConfig, sim_table or {}, source=source, key="sim")
-            self.twin = DigitalTwin(description, sim, calibration, seed=seed)
+            realtime = not isinstance(bus_clock, HostClock)
+            self.twin = DigitalTwin(description, sim, calibration, seed=seed, realtime=realtime)
             cameras = cameras or TwinCameraSource(self.twin, description.camera.model(), clock)
         cams, model = camera_source(description, config, clock, cameras, raw=raw_cameras)
         super().__init__(
@@ -126,7 +130,10 @@ class EmulatedRobot(SerialRobot):
             wheels=wheels_for(config, can_table, source),
             playground=self._playground(description, prompt),
             calibration=calibration,
+            reply_allowance_s=emulator.reply_allowance_s,
         )
+        if isinstance(clock, HostClock):
+            clock.settle = self._settle
 
     def _playground(self, description: RobotDescription, prompt):
         twin = self.twin
@@ -142,6 +149,27 @@ class EmulatedRobot(SerialRobot):
             return TwinPlayground(twin, robot.arm, robot.clock, robot.lifecycle, description.regions)
 
         return make
+
+    def _world_to_now(self) -> None:
+        if isinstance(self.clock, HostClock):
+            self._settle()
+        self.twin.catch_up()
+
+    def _settle(self, limit_s: float = 2.0) -> None:
+        """Wait (wall) until the emulator has handled every byte the driver sent: what the host did
+        so far has happened in emulated time before it advances (see HostClock)."""
+        emulator, bus = self.emulator, self.bus
+        deadline = None
+        while bus.is_open and emulator.port and emulator.bytes_handled < bus.bytes_sent:
+            if emulator.error is not None:
+                return
+            now = time.monotonic()
+            deadline = deadline or now + limit_s
+            if now > deadline:
+                log.warning("emulator: %d bytes unhandled after %.1f s", bus.bytes_sent - emulator.bytes_handled,
+                            limit_s)
+                return
+            time.sleep(0.0001)
 
     @classmethod
     def from_config(cls, path: Path | None = None, *, seed: int = 0, **options) -> EmulatedRobot:
@@ -167,6 +195,7 @@ class EmulatedRobot(SerialRobot):
         out = super().diagnostics()
         stats = self.emulator.stats
         out["emulator"] = {
+            "clock": self.emulator_config.clock,
             "time_scale": self.emulator.time_scale,
             "instructions": stats.instructions,
             "status_packets": stats.status_packets,
@@ -192,7 +221,9 @@ class EmulatedRobot(SerialRobot):
             self.bus.port_name = self.emulator.port
             if self.twin is not None:
                 self.twin.attach(self.emulator)
-                self.chain.before_read = self.twin.catch_up
+                # Before every transaction (wheel reads too), the world is brought to now: what the
+                # servos report is what the physics did, however loaded the host is.
+                self.bus.before_io = self._world_to_now
         except BaseException:
             self._stop_emulator()
             raise

@@ -13,7 +13,7 @@ import fcntl
 import functools
 import logging
 import time
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from types import ModuleType
 from typing import TYPE_CHECKING
@@ -45,6 +45,31 @@ def dynamixel() -> ModuleType:
     return dynamixel_sdk
 
 
+@functools.cache
+def port_class() -> type:
+    """dynamixel-sdk's PortHandler, counting the bytes it sends and waiting ``reply_allowance_ms``
+    longer than the SDK's own packet timeout (which assumes a servo answers within 34 ms)."""
+
+    class Port(dynamixel().PortHandler):
+        bytes_sent = 0
+        reply_allowance_ms = 0.0
+
+        def writePort(self, packet):  # noqa: N802 - the SDK's names
+            written = super().writePort(packet)
+            self.bytes_sent += written or 0
+            return written
+
+        def setPacketTimeout(self, packet_length):  # noqa: N802
+            super().setPacketTimeout(packet_length)
+            self.packet_timeout += self.reply_allowance_ms
+
+        def setPacketTimeoutMillis(self, msec):  # noqa: N802
+            super().setPacketTimeoutMillis(msec)
+            self.packet_timeout += self.reply_allowance_ms
+
+    return Port
+
+
 def _serial_errors() -> type[Exception]:
     import serial
 
@@ -60,9 +85,15 @@ class ServoBus:
     """One Dynamixel Protocol 2.0 bus. ``names`` maps servo id -> joint name, for messages."""
 
     def __init__(
-        self, port: str, baud_rate: int, names: Mapping[int, str], counters: SafetyCounters, retries: int = 3
+        self, port: str, baud_rate: int, names: Mapping[int, str], counters: SafetyCounters, retries: int = 3,
+        reply_allowance_s: float = 0.0,
     ):
         self.port_name = port
+        # Extra time a status packet may take beyond the SDK's timeout: 0 on a real bus; an emulator
+        # on a busy host answers late, and a late answer taken for a lost one would be retried.
+        self.reply_allowance_s = reply_allowance_s
+        # Called before every transaction: an emulated robot's twin brings its world up to now there.
+        self.before_io: Callable[[], None] | None = None
         self.baud_rate = baud_rate
         self.names = dict(names)
         self.counters = counters
@@ -79,7 +110,8 @@ class ServoBus:
 
     # -- port ------------------------------------------------------------------------------------
     def open(self) -> None:
-        port = self.sdk.PortHandler(self.port_name)
+        port = port_class()(self.port_name)
+        port.reply_allowance_ms = 1e3 * self.reply_allowance_s
         port.baudrate = self.baud_rate
         try:
             opened = port.openPort()
@@ -104,6 +136,11 @@ class ServoBus:
                 self.port.closePort()
             finally:
                 self.port = None
+
+    @property
+    def bytes_sent(self) -> int:
+        """Bytes written to the port since it was opened."""
+        return self.port.bytes_sent if self.port is not None else 0
 
     @property
     def is_open(self) -> bool:
@@ -139,6 +176,8 @@ class ServoBus:
         way out; this process owns the port, so the flag is cleared before each call.
         """
         port = self._require_port()
+        if self.before_io is not None:
+            self.before_io()
         try:
             if self._interrupted:
                 self._interrupted = False

@@ -52,9 +52,6 @@ class PositionChain:
         self.specs = dict(specs)
         self.clock = clock
         self.on_read = on_read
-        # Called before each fresh read: the digital twin brings its physics up to now there, so what
-        # the servos report (a stall on a toy) is what the world did, however loaded the host is.
-        self.before_read: Callable[[], None] | None = None
         self.ids = {name: cal.id for name, cal in self.cal.items()}
         self._cache: ChainState | None = None
         self._in_cycle = 0
@@ -145,8 +142,6 @@ class PositionChain:
             self._in_cycle or self.clock.now() - cache.stamp <= self.config.read_cache_s
         ):
             return cache
-        if self.before_read is not None:
-            self.before_read()
         t0 = self.clock.now()
         replies = self.bus.sync_read(self.ids.values(), STATE_ADDRESS, STATE_LENGTH)
         t1 = self.clock.now()

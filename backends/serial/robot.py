@@ -156,6 +156,7 @@ class SerialRobot(Robot):
         wheels: WheelsBuilder,
         playground: PlaygroundBuilder,
         calibration: Mapping[str, ServoCalibration] | None = None,
+        reply_allowance_s: float = 0.0,
     ):
         super().__init__(clock, description.name)
         self.description = description
@@ -163,7 +164,7 @@ class SerialRobot(Robot):
         specs = {**description.head, **description.arm, **description.wheels}
         self.calibration = dict(calibration) if calibration is not None else servo_calibration(description, config)
         names = {c.id: n for n, c in self.calibration.items()}
-        self.bus = ServoBus(port, config.baud_rate, names, self.counters, config.retries)
+        self.bus = ServoBus(port, config.baud_rate, names, self.counters, config.retries, reply_allowance_s)
         self.chain = PositionChain(
             self.bus,
             config,

@@ -101,7 +101,13 @@ class DigitalTwin:
     ``id``, ``sign``, ``zero_ticks`` (backends.serial's ServoCalibration) for the head, arm and, when they
     are servos, the wheels."""
 
-    def __init__(self, description: RobotDescription, config: SimConfig, calibration: Mapping, seed: int = 0):
+    def __init__(self, description: RobotDescription, config: SimConfig, calibration: Mapping, seed: int = 0,
+                 realtime: bool = True):
+        # realtime: the emulator's clock runs with the wall (ScaledClock), so a ticker thread follows it
+        # and a physics that cannot keep up drops time. Otherwise (HostClock) time moves only when the
+        # host acts, and the physics is stepped all the way, on the host's thread, before anything
+        # looks at the world: the same calls give the same world however busy the machine is.
+        self.realtime = realtime
         self.description = description
         self.config = config
         self.world = World(description, config, seed=seed)
@@ -144,6 +150,8 @@ class DigitalTwin:
                 j.last = j.value()
                 self._reset(j.name, j.last)
             self.t = now
+        if not self.realtime:
+            return
         self._ticking = True
         self._ticker = threading.Thread(target=self._tick, name="twin-ticker", daemon=True)
         self._ticker.start()
@@ -183,7 +191,7 @@ class DigitalTwin:
         if self.t is None or not self.world.connected or now <= self.t:
             return
         dt = self.config.timestep
-        if now - self.t > MAX_LAG_S:
+        if self.realtime and now - self.t > MAX_LAG_S:
             self.dropped_s += now - self.t - MAX_LAG_S
             self.t = now - MAX_LAG_S
             if not self._warned and self.dropped_s > 1.0 and self.dropped_s > 0.02 * self.steps * dt:

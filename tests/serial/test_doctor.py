@@ -141,7 +141,7 @@ def odrive_config(tmp_path, channel: str):
     """config/emulated.toml with the wheels moved to ODrive nodes 0 and 1 on a virtual CAN channel."""
     text = DEFAULT_CONFIG.read_text().replace('wheels = "dynamixel"', 'wheels = "odrive"')
     # The ODrive emulator runs on the wall clock, so the servo emulator must too.
-    text = re.sub(r"(?m)^time_scale = .*$", "time_scale = 1.0", text)
+    text = re.sub(r"(?m)^time_scale = .*$", "time_scale = 1.0", text).replace('clock = "host"', 'clock = "wall"')
     text = "\n".join(line for line in text.splitlines() if not line.startswith(("m1 = {", "m2 = {")))
     text += (f'\n[can]\ninterface = "virtual"\nchannel = "{channel}"\nbitrate = 250000\n'
              "[can.motors.m1]\nnode_id = 0\ndirection = 1\n[can.motors.m2]\nnode_id = 1\ndirection = -1\n")

@@ -303,7 +303,7 @@ def test_odrive_wheels_come_from_backends_can(monkeypatch):
     description, config, emulator, _ = load_config(DEFAULT_CONFIG)
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
     config = dataclasses.replace(config, wheels="odrive", servos=servos)
-    emulator = dataclasses.replace(emulator, time_scale=1.0)
+    emulator = dataclasses.replace(emulator, clock="wall", time_scale=1.0)
     with pytest.raises(ConfigError, match="can: missing table"):
         EmulatedRobot(description, config, emulator)
     robot = EmulatedRobot(description, config, emulator, can_table={"channel": "vcan9"})
@@ -368,7 +368,7 @@ def test_odrive_wheels_on_the_can_emulator_pass_check_robot():
     description, config, emulator, _ = load_config(DEFAULT_CONFIG)
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
     # The ODrive emulator runs on the wall clock: no time scale.
-    emulator = dataclasses.replace(emulator, time_scale=1.0)
+    emulator = dataclasses.replace(emulator, clock="wall", time_scale=1.0)
     config = dataclasses.replace(config, wheels="odrive", servos=servos)
     channel = f"serial-odrive-{id(config)}"
     can_table = {"interface": "virtual", "channel": channel, "bitrate": 250000,
@@ -443,7 +443,7 @@ def test_final_state_file_scheduled_unplug_and_diagnostics(tmp_path):
     assert state["3"]["torque_enable"] == 1 and {s["torque_enable"] for k, s in state.items() if k != "3"} == {0}
     info = robot.diagnostics()
     assert info["bus"]["lost_servos"] == [3] and info["bus"]["retries"] >= robot.config.retries
-    assert info["emulator"]["time_scale"] == emulator.time_scale and "twin" in info
+    assert info["emulator"]["clock"] == "host" and "twin" in info
 
 
 def test_the_real_robot_needs_its_own_config_and_refuses_the_emulated_one(tmp_path):

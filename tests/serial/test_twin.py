@@ -124,17 +124,36 @@ def test_wheel_servos_drive_the_chassis(robot):
     assert robot.twin.base_pose() == pytest.approx([0.0, 0.0, 0.0], abs=0.01)
 
 
-def test_time_scale_runs_servos_and_clock_together(robot):
-    scale = robot.emulator_config.time_scale
-    assert robot.clock.scale == scale == robot.emulator.time_scale
+def test_host_clock_moves_only_with_the_host(robot):
+    """Emulated time stands still while the host computes (or sleeps on the wall) and advances by what
+    the HAL sleeps and the bus's wire time: a move takes its emulated duration, whatever the wall."""
+    t0 = robot.clock.now()
+    time.sleep(0.2)  # the host busy elsewhere
+    assert robot.clock.now() == t0
     robot.arm.move({"shoulder": -0.5}, timeout=3.0)
-    wall, t0 = time.monotonic(), robot.clock.now()
+    t0 = robot.clock.now()
     result = robot.arm.move({"shoulder": 0.5}, timeout=3.0)
-    emulated, wall = robot.clock.now() - t0, time.monotonic() - wall
-    assert result.reached
-    # 1 rad at the 2 rad/s speed limit: 0.5 s on the robot's timeline, a time_scale-th of it on the wall.
-    assert 0.45 < emulated < 1.2
-    assert wall == pytest.approx(emulated / scale, rel=0.1)
+    # 1 rad at the 2 rad/s speed limit: 0.5 s on the robot's timeline.
+    assert result.reached and 0.45 < robot.clock.now() - t0 < 1.2
+    assert robot.twin.dropped_s == 0.0
+
+
+def test_wall_clock_mode_runs_servos_and_clock_together():
+    """clock = "wall": the servos, the HAL and the twin on the wall clock times time_scale."""
+    import dataclasses
+
+    from backends.emulated import load_config
+
+    description, config, emulator, data = load_config(DEFAULT_CONFIG)
+    emulator = dataclasses.replace(emulator, clock="wall", time_scale=10.0)
+    with EmulatedRobot(description, config, emulator, sim_table=data.get("sim")) as robot:
+        assert robot.clock.scale == 10.0 == robot.emulator.time_scale
+        robot.arm.move({"shoulder": -0.5}, timeout=3.0)
+        wall, t0 = time.monotonic(), robot.clock.now()
+        result = robot.arm.move({"shoulder": 0.5}, timeout=3.0)
+        emulated, wall = robot.clock.now() - t0, time.monotonic() - wall
+        # (How long it takes here depends on the host's load: that is what clock = "host" removes.)
+        assert result.reached and wall == pytest.approx(emulated / 10.0, rel=0.1)
 
 
 def test_operator_playground_holds_still_prompts_and_closes_on_the_toy():
