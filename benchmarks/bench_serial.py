@@ -51,7 +51,7 @@ def run(seconds: float, sleep: bool = True) -> dict:
     leaves the CPU cost of driver and emulator alone."""
     description, config, emulator, _ = load_config(DEFAULT_CONFIG)
     # Real time (no speed-up) and no rendering: the bus alone, as on the physical robot.
-    emulator = dataclasses.replace(emulator, wire_time=True, sleep=sleep, time_scale=1.0, world="none")
+    emulator = dataclasses.replace(emulator, clock="wall", wire_time=True, sleep=sleep, time_scale=1.0, world="none")
     config = dataclasses.replace(config, cameras=dataclasses.replace(config.cameras, kind="static-test-double"))
     robot = EmulatedRobot(description, config, emulator)
     with robot:

@@ -10,6 +10,7 @@ from typing import ClassVar
 
 from .clock import Clock
 from .devices import Arm, Lifecycle, Oracle, Playground, StereoHead, WheelBase
+from .signals import signals_held
 from .types import JointSpec, SafetyCounters
 
 log = logging.getLogger("robot_hal")
@@ -44,7 +45,8 @@ class Robot(ABC):
     # -- backend hooks ----------------------------------------------------------------------------
     @abstractmethod
     def _connect(self) -> None:
-        """Open devices, verify them; no torque, no motion."""
+        """Open devices, verify them; no torque, no motion. When it fails (or is interrupted), it
+        leaves what it may have found or left torqued (a killed run's servos) limp, and released."""
 
     @abstractmethod
     def _enable(self) -> None:
@@ -87,21 +89,23 @@ class Robot(ABC):
         self.lifecycle.state = "enabled"
 
     def disable(self) -> None:
-        """Stop the wheels, then torque off. Both are attempted even if one fails; the first error is raised."""
+        """Stop the wheels, then torque off. Both are attempted even if one fails; the first error is
+        raised. A Ctrl-C or SIGTERM arriving meanwhile takes effect only once both are done."""
         if self.lifecycle.state == "closed":
             return
         first: BaseException | None = None
-        try:
-            self.base.stop()
-        except Exception as e:  # noqa: BLE001 - torque must go off even if the wheels failed
-            first = e
-            log.error("disable: stopping wheels failed: %s", e)
-        try:
-            self._disable()
-        except Exception as e:  # noqa: BLE001
-            first = first or e
-            log.error("disable: torque off failed: %s", e)
-        self.lifecycle.state = "connected"
+        with signals_held():
+            try:
+                self.base.stop()
+            except Exception as e:  # noqa: BLE001 - torque must go off even if the wheels failed
+                first = e
+                log.error("disable: stopping wheels failed: %s", e)
+            try:
+                self._disable()
+            except Exception as e:  # noqa: BLE001
+                first = first or e
+                log.error("disable: torque off failed: %s", e)
+            self.lifecycle.state = "connected"
         if first is not None:
             raise first
 

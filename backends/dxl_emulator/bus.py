@@ -41,6 +41,9 @@ from .servo import EmulatedServo, ServoSpec
 
 log = logging.getLogger("backends.dxl_emulator")
 
+# An obstacle this close ahead of a servo pushing toward it holds the servo on it (ticks).
+SNAP_TICKS = 4.0
+
 _TERMIOS_BAUD = {
     getattr(termios, f"B{rate}"): rate for rate in ct.BAUD_RATES.values() if hasattr(termios, f"B{rate}")
 }
@@ -194,10 +197,15 @@ class DxlBusEmulator:
             servo.obstacle = None if at_ticks is None else float(at_ticks)
             servo.obstacle_side = side if at_ticks is not None else 0
             servo.load = load if at_ticks is not None else None
-            if servo.obstacle is not None and side and (servo.position - servo.obstacle) * side > 0:
-                servo.position = servo.obstacle
-                servo.velocity = 0.0
-                servo.advance(servo.t)  # republish the present values
+            if servo.obstacle is not None and side:
+                beyond = (servo.position - servo.obstacle) * side
+                goal = servo.get("goal_position") - servo.get("homing_offset")
+                # Beyond it, or a hair short of it while pushing toward it (the world squeezed a little
+                # further than the servo had got): the servo is where the world holds it.
+                if beyond > 0 or (beyond > -SNAP_TICKS and (goal - servo.obstacle) * side > 0):
+                    servo.position = servo.obstacle
+                    servo.velocity = 0.0
+                    servo.advance(servo.t)  # republish the present values
 
     def snapshot(self) -> dict[int, dict[str, int]]:
         """Every servo's torque, mode, goal/present values now (for assertions)."""

@@ -49,10 +49,6 @@ class EmulatorConfig:
     # the emulator stops, after the backend's torque-off: evidence for run-level safety tests.
     # A relative path is from the config file.
     final_state: Path | None = None
-    # How much later than the SDK's packet timeout an emulated reply may come (wall s): the emulator
-    # shares the host's cores, and a late reply must not count as lost (it would be retried, and the
-    # run would differ). A servo that is really unplugged costs this much more per try.
-    reply_allowance_s: float = field(default=0.25, metadata=bounds(ge=0.0, le=5.0))
     faults: EmulatorFaultConfig = EmulatorFaultConfig()
 
 

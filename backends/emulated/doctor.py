@@ -22,5 +22,4 @@ def diagnose(config_path: Path | str | None = None, *, port: str | None = None, 
         return diagnose_bus(path, port=port, **options)
     description, serial, emulator, _ = load_config(path)
     with emulated_bus(description, serial, emulator, servo_calibration(description, serial)) as emu:
-        return diagnose_bus(path, port=emu.port, emulated=True, reply_allowance_s=emulator.reply_allowance_s,
-                            **options)
+        return diagnose_bus(path, port=emu.port, emulated=True, **options)

@@ -130,7 +130,6 @@ class EmulatedRobot(SerialRobot):
             wheels=wheels_for(config, can_table, source),
             playground=self._playground(description, prompt),
             calibration=calibration,
-            reply_allowance_s=emulator.reply_allowance_s,
         )
         if isinstance(clock, HostClock):
             clock.settle = self._settle

@@ -18,7 +18,7 @@ from contextlib import contextmanager
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from robot_hal import DeviceFaultError, HalConnectionError, SafetyCounters
+from robot_hal import CommandError, DeviceFaultError, HalConnectionError, SafetyCounters
 
 from .tables import BY_NAME, ERR_ALERT, ERROR_NAMES, hardware_error_meaning
 
@@ -74,6 +74,18 @@ def _serial_errors() -> type[Exception]:
     import serial
 
     return serial.SerialException
+
+
+def encode(field, value: int, where: str) -> int:
+    """``value`` as the unsigned bits of its register; CommandError when it does not fit the register
+    (masking it would write another number: 1e12 in a 4-byte limit became 147,612,716)."""
+    bits = 8 * field.size
+    low, high = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if field.signed else (0, (1 << bits) - 1)
+    value = int(value)
+    if not low <= value <= high:
+        raise CommandError(f"{where}: {field.name} = {value} does not fit its {field.size}-byte register "
+                           f"[{low}, {high}]")
+    return value & ((1 << bits) - 1)
 
 
 def _signed(value: int, size: int) -> int:
@@ -260,7 +272,7 @@ class ServoBus:
             2: self.packets.write2ByteTxRx,
             4: self.packets.write4ByteTxRx,
         }[f.size]
-        raw = int(value) & ((1 << (8 * f.size)) - 1)
+        raw = encode(f, value, self.describe(dxl_id))
 
         def call(port):
             result, error = writer(port, dxl_id, f.address, raw)
@@ -312,9 +324,8 @@ class ServoBus:
         port = self._require_port()
         f = BY_NAME[field]
         group = self.sdk.GroupSyncWrite(port, self.packets, f.address, f.size)
-        mask = (1 << (8 * f.size)) - 1
         for dxl_id, value in values.items():
-            group.addParam(dxl_id, list((int(value) & mask).to_bytes(f.size, "little")))
+            group.addParam(dxl_id, list(encode(f, value, self.describe(dxl_id)).to_bytes(f.size, "little")))
         with self._io():
             result = group.txPacket()
         if result != self.sdk.COMM_SUCCESS:

@@ -64,6 +64,10 @@ class SerialConfig:
     calibration: Path | None = None
     # A missing or corrupt status packet is retried this many times before the servo counts as gone.
     retries: int = field(default=3, metadata=bounds(ge=0, le=20))
+    # How much longer than dynamixel-sdk's packet timeout (~34 ms) to wait for a status packet (s).
+    # 0 on a bus whose adapter has a short latency timer; an emulator sharing a busy host's cores
+    # answers late, and a late reply taken for a lost one is retried (a missing servo costs this more).
+    reply_allowance_s: float = field(default=0.0, metadata=bounds(ge=0.0, le=5.0))
     # Status return delay written to every servo at connect (microseconds; 0 = fastest bus).
     return_delay_us: int = field(default=0, metadata=bounds(ge=0, le=508))
     # Wheel servos stop by themselves when the host is silent this long (Bus Watchdog, 20 ms units).

@@ -101,11 +101,9 @@ def diagnose(
     scan_bauds: bool = True,
     can_listen_s: float | None = None,
     emulated: bool = False,
-    reply_allowance_s: float = 0.0,
 ) -> DoctorReport:
     """Ping every servo of the config and read its health; ``port`` overrides the file's port
-    (``emulated``: it is an emulator's pty, so other adapters' hints are left out, and
-    ``reply_allowance_s`` how much later than a servo it may answer on a busy host).
+    (``emulated``: it is an emulator's pty, so other adapters' hints are left out).
     With ``wheels = "odrive"`` the CAN nodes of ``[can]`` are listened to as well (``backends.can``)."""
     if config_path is None:
         raise ConfigError(NO_CONFIG)
@@ -118,15 +116,15 @@ def diagnose(
         for p in list_ports.comports()
     ]
     _check_latency(report, timers)
-    _check_bus(report, config, scan_bauds, reply_allowance_s)
+    _check_bus(report, config, scan_bauds)
     if config.wheels == "odrive":
         _check_can(report, data, config_path, can_listen_s)
     return report
 
 
-def _check_bus(report: DoctorReport, config: SerialConfig, scan_bauds: bool, reply_allowance_s: float) -> None:
+def _check_bus(report: DoctorReport, config: SerialConfig, scan_bauds: bool) -> None:
     handler = port_class()(report.port)
-    handler.reply_allowance_ms = 1e3 * reply_allowance_s
+    handler.reply_allowance_ms = 1e3 * config.reply_allowance_s
     handler.baudrate = config.baud_rate
     try:
         handler.openPort()

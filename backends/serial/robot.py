@@ -16,6 +16,7 @@ from pathlib import Path
 from robot_hal import (
     ARM_JOINTS,
     HEAD_JOINTS,
+    WHEELS,
     Clock,
     ConfigError,
     DeviceFaultError,
@@ -29,6 +30,7 @@ from robot_hal import (
     WheelBase,
 )
 from robot_hal.configfile import build, read_toml
+from robot_hal.signals import signals_held
 
 from . import tables as ct
 from .bus import ServoBus
@@ -156,7 +158,6 @@ class SerialRobot(Robot):
         wheels: WheelsBuilder,
         playground: PlaygroundBuilder,
         calibration: Mapping[str, ServoCalibration] | None = None,
-        reply_allowance_s: float = 0.0,
     ):
         super().__init__(clock, description.name)
         self.description = description
@@ -164,7 +165,8 @@ class SerialRobot(Robot):
         specs = {**description.head, **description.arm, **description.wheels}
         self.calibration = dict(calibration) if calibration is not None else servo_calibration(description, config)
         names = {c.id: n for n, c in self.calibration.items()}
-        self.bus = ServoBus(port, config.baud_rate, names, self.counters, config.retries, reply_allowance_s)
+        self.bus = ServoBus(port, config.baud_rate, names, self.counters, config.retries,
+                            config.reply_allowance_s)
         self.chain = PositionChain(
             self.bus,
             config,
@@ -259,8 +261,32 @@ class SerialRobot(Robot):
                 _call(self.base, "connect")
             self.cameras.open()
         except BaseException:
-            self._release()
+            # A servo may still be torqued (a killed run's; a half-done configure): limp, then release,
+            # and a second Ctrl-C or SIGTERM waits until that is done.
+            with signals_held():
+                try:
+                    self._limp()
+                finally:
+                    self._release()
             raise
+
+    def _limp(self) -> None:
+        """Best effort, when connect failed: torque off on every servo of the config that answers."""
+        if not self.bus.is_open:
+            return
+        if not isinstance(self.base, DynamixelWheels):
+            try:
+                _call(self.base, "disable")
+            except Exception as e:  # noqa: BLE001 - the servos must still go limp
+                log.debug("limp: wheels: %s", e)
+        for name, servo in self.config.servos.items():
+            # Wheels: clear a fired watchdog (it refuses goals), zero the velocity; then torque off.
+            steps = (("bus_watchdog", 0), ("goal_velocity", 0)) if name in WHEELS else ()
+            for field, value in (*steps, ("torque_enable", 0)):
+                try:
+                    self.bus.write(servo.id, field, value, check_alert=False, retries=1)
+                except Exception as e:  # noqa: BLE001 - the rest must still be tried
+                    log.debug("limp: %s", e)
 
     def _check_servos(self) -> None:
         """Every configured servo answers, is the model the config names, and is healthy."""
@@ -281,6 +307,13 @@ class SerialRobot(Robot):
                 f"servo bus {self.bus.port_name} at {self.config.baud_rate} bit/s: no answer from "
                 f"servo {', '.join(missing)} (run `devlearn doctor` to scan ids and baud rates)"
             )
+        torqued = [f"{s.id} ({n})" for n, s in self.config.servos.items()
+                   if self.bus.read(s.id, "torque_enable", check=False)]
+        if torqued:
+            # A run that was killed (SIGKILL, a power cut of the host) could not turn them off.
+            log.warning("servo %s: torque was still on (a previous run did not end cleanly); turning it off",
+                        ", ".join(torqued))
+            self._limp()
         for servo in self.config.servos.values():
             where = self.bus.describe(servo.id)
             bits = self.bus.read(servo.id, "hardware_error_status", check=False)
