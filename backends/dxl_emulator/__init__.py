@@ -4,7 +4,7 @@ Shipped in the package so the serial backend, its doctor and its benchmark can r
 the real driver (``dynamixel-sdk`` on pyserial) opens ``DxlBusEmulator(...).start().port``.
 """
 
-from .bus import BusStats, DxlBusEmulator, Faults
+from .bus import BusStats, DxlBusEmulator, Faults, ScheduledFault
 from .servo import EmulatedServo, ServoSpec
 
 __all__ = [
@@ -12,5 +12,6 @@ __all__ = [
     "DxlBusEmulator",
     "EmulatedServo",
     "Faults",
+    "ScheduledFault",
     "ServoSpec",
 ]

@@ -78,6 +78,19 @@ class Faults:
         return bytes(out)
 
 
+@dataclass(frozen=True)
+class ScheduledFault:
+    """``kind`` on servo ``dxl_id`` (-1: every servo, as a supply sag hits the whole bus) at emulator
+    time ``at``: "overload" (Hardware Error bit 5, torque off), "supply_sag" (input voltage ``value``
+    V; outside the servo's voltage limits also bit 0), "overheat" (temperature ``value`` deg C; above
+    its Temperature Limit also bit 2, torque off)."""
+
+    at: float
+    dxl_id: int
+    kind: str
+    value: float = 0.0
+
+
 @dataclass
 class BusStats:
     instructions: int = 0
@@ -114,6 +127,7 @@ class DxlBusEmulator:
         self.advance = advance
         self.bytes_handled = 0  # bytes from the host read and acted on since start()
         self.unplug_at: dict[int, float] = {}  # servo id -> emulator time at which it is unplugged
+        self.scheduled: list[ScheduledFault] = []  # faults that strike at an emulator time (schedule())
         now = clock()
         # In chain order. Two servos may share an id (a classic bring-up mistake): their replies collide.
         self.chain: list[EmulatedServo] = [EmulatedServo(spec, now) for spec in servos]
@@ -179,6 +193,31 @@ class DxlBusEmulator:
     def plug(self, dxl_id: int) -> None:
         with self.lock:
             self.servo(dxl_id).unplugged = False
+
+    def schedule(self, fault: ScheduledFault) -> None:
+        """A fault that strikes when the emulator's time reaches ``fault.at`` (checked at each packet)."""
+        with self.lock:
+            self.scheduled.append(fault)
+
+    def _strike(self, fault: ScheduledFault, now: float) -> None:
+        """What the servos do when the fault happens, as X-series firmware does: the alert bit and the
+        Hardware Error Status bit, torque off when the Shutdown setting covers it."""
+        targets = self.chain if fault.dxl_id < 0 else [self.servo(fault.dxl_id)]
+        for servo in targets:
+            servo.advance(now)
+            if fault.kind == "overload":
+                servo.set_hardware_error(ct.HW_OVERLOAD, now)
+            elif fault.kind == "supply_sag":
+                servo.voltage = fault.value
+                low, high = (servo.get(f"{end}_voltage_limit") * ct.VOLTAGE_UNIT for end in ("min", "max"))
+                if not low <= fault.value <= high:
+                    servo.set_hardware_error(ct.HW_INPUT_VOLTAGE, now)
+            elif fault.kind == "overheat":
+                servo.temperature = int(fault.value)
+                if fault.value > servo.get("temperature_limit"):
+                    servo.set_hardware_error(ct.HW_OVERHEATING, now)
+            servo.advance(now)  # republish the present values
+        log.info("emulator: %s on servo %s at %.2f s", fault.kind, "all" if fault.dxl_id < 0 else fault.dxl_id, now)
 
     def set_hardware_error(self, dxl_id: int, bits: int) -> None:
         with self.lock:
@@ -330,6 +369,9 @@ class DxlBusEmulator:
 
     def _handle(self, packet: p.Packet, baud: int) -> list[tuple[EmulatedServo, bytes]]:
         now = self.clock()
+        for fault in [f for f in self.scheduled if now >= f.at]:
+            self.scheduled.remove(fault)
+            self._strike(fault, now)
         for dxl_id, at in list(self.unplug_at.items()):
             if now >= at:
                 del self.unplug_at[dxl_id]

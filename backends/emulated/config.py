@@ -15,6 +15,18 @@ from robot_hal.configfile import bounds, build
 
 
 @dataclass(frozen=True)
+class FaultEvent:
+    # What strikes (backends/dxl_emulator/bus.py ScheduledFault): "overload", "supply_sag" (value:
+    # the supply's volts, every servo), "overheat" (value: deg C).
+    kind: Literal["overload", "supply_sag", "overheat"]
+    # Emulated seconds after the emulator was built.
+    after_s: float = field(metadata=bounds(ge=0.0))
+    # The servo's id; -1: every servo on the bus.
+    id: int = field(default=-1, metadata=bounds(ge=-1, le=252))
+    value: float = field(default=0.0, metadata=bounds(ge=-20.0, le=150.0))
+
+
+@dataclass(frozen=True)
 class EmulatorFaultConfig:
     drop_byte_rate: float = field(default=0.0, metadata=bounds(ge=0.0, le=1.0))
     corrupt_byte_rate: float = field(default=0.0, metadata=bounds(ge=0.0, le=1.0))
@@ -22,6 +34,8 @@ class EmulatorFaultConfig:
     # Unplug this servo (its id; -1: none) this many emulated seconds after the emulator was built.
     unplug_id: int = field(default=-1, metadata=bounds(ge=-1, le=252))
     unplug_after_s: float = field(default=0.0, metadata=bounds(ge=0.0))
+    # Faults scheduled during the run: [[emulator.faults.events]] tables.
+    events: tuple[FaultEvent, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from devlearn_config import shipped
 
-from backends.dxl_emulator import DxlBusEmulator, Faults, ServoSpec
+from backends.dxl_emulator import DxlBusEmulator, Faults, ScheduledFault, ServoSpec
 from backends.dxl_emulator.clock import HostClock, ScaledClock
 from backends.serial import SerialConfig, SerialRobot, ServoCalibration, camera_source, servo_calibration
 from backends.serial.cameras import CameraSource
@@ -71,6 +71,11 @@ def emulated_bus(
         if f.unplug_id not in {s.dxl_id for s in specs}:
             raise ConfigError(f"emulator.faults.unplug_id: no servo {f.unplug_id} on the bus")
         bus.unplug_at[f.unplug_id] = bus.clock() + f.unplug_after_s
+    ids = {s.dxl_id for s in specs}
+    for event in f.events:
+        if event.id >= 0 and event.id not in ids:
+            raise ConfigError(f"emulator.faults.events: {event.kind}: no servo {event.id} on the bus")
+        bus.schedule(ScheduledFault(bus.clock() + event.after_s, event.id, event.kind, event.value))
     return bus
 
 

@@ -30,7 +30,11 @@ class StereoImages:
 
 
 class CameraSource(ABC):
-    """Two images at ``width`` x ``height``; ``open`` before ``grab``, ``close`` is idempotent."""
+    """Two images at ``width`` x ``height``; ``open`` before ``grab``, ``close`` is idempotent.
+    ``live``: its frames change when the head turns (a fixed test pattern's do not), so the head may
+    take the same frame over and over while it turns for a frozen camera."""
+
+    live = True
 
     def __init__(self, width: int, height: int, clock: Clock):
         self.width = width
@@ -134,6 +138,8 @@ class OpenCVStereoSource(CameraSource):
 class StaticCameraSource(CameraSource):
     """TEST DOUBLE: the same synthetic pattern every time (a grey gradient with a yellow disc, shifted
     between the eyes by a fixed disparity). For tests and bus-only bring-up; it sees nothing real."""
+
+    live = False  # a fixed pattern: never "frozen"
 
     def __init__(self, width: int, height: int, clock: Clock, disparity_px: int = 6):
         super().__init__(width, height, clock)

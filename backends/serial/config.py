@@ -72,7 +72,11 @@ class SerialConfig:
     return_delay_us: int = field(default=0, metadata=bounds(ge=0, le=508))
     # Wheel servos stop by themselves when the host is silent this long (Bus Watchdog, 20 ms units).
     bus_watchdog_s: float = field(default=0.5, metadata=bounds(ge=0.02, le=2.54))
-    # Supply window and temperature ceiling checked at connect.
+    # Supply window and temperature ceiling: checked at connect, and every health_period_s during a
+    # run (one extra sync read of voltage and temperature of every servo; 0 turns the poll off). A
+    # reading outside stops the run; one within warn_margin of a limit (V, or deg C) is logged once.
+    health_period_s: float = field(default=1.0, metadata=bounds(ge=0.0, le=60.0))
+    warn_margin: float = field(default=0.5, metadata=bounds(ge=0.0, le=20.0))
     min_voltage: float = field(default=10.0, metadata=bounds(gt=0.0))
     max_voltage: float = field(default=14.8, metadata=bounds(gt=0.0))
     max_temperature: int = field(default=70, metadata=bounds(gt=0, le=100))

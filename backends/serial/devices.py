@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import logging
 import math
+import zlib
 from collections.abc import Callable, Mapping, Sequence
 
 from robot_hal import (
     Arm,
     Clock,
+    DeviceFaultError,
     HalError,
     JointSpec,
     Lifecycle,
@@ -31,6 +33,11 @@ from .chain import PositionChain
 
 log = logging.getLogger("backends.serial")
 
+# A live camera is frozen when it returns one frame this many times in a row while the head turned
+# more than this (rad).
+FROZEN_CAPTURES = 5
+FROZEN_TURN_RAD = 0.05
+
 
 class SerialHead(StereoHead):
     def __init__(
@@ -47,6 +54,7 @@ class SerialHead(StereoHead):
         self.chain = chain
         self.cameras = cameras
         self._model = camera_model
+        self._same: tuple[int, dict[str, float], int] | None = None  # (frame crc, head then, captures)
 
     @property
     def camera_model(self) -> StereoCameraModel:
@@ -70,7 +78,25 @@ class SerialHead(StereoHead):
         after = self.chain.state() if abs(before.stamp - images.stamp) > 1e-3 else before
         best = min((before, after), key=lambda s: abs(s.stamp - images.stamp))
         head = {n: best.positions[n] for n in self.names}
+        self._watch_frozen(images.left, head)
         return StereoFrame(images.left, images.right, images.stamp_left, images.stamp_right, head)
+
+    def _watch_frozen(self, left, head: dict[str, float]) -> None:
+        """A live camera whose frame stays bit for bit the same while the head turns is frozen (a
+        driver that keeps returning its last buffer): a device fault, not a scene that did not change."""
+        if not self.cameras.live:
+            return
+        crc = zlib.crc32(left.tobytes())
+        if self._same is None or self._same[0] != crc:
+            self._same = (crc, dict(head), 1)
+            return
+        _, start, count = self._same
+        count += 1
+        self._same = (crc, start, count)
+        turned = max(abs(head[n] - start[n]) for n in head)
+        if count >= FROZEN_CAPTURES and turned > FROZEN_TURN_RAD:
+            raise DeviceFaultError("camera", f"the same frame {count} times while the head turned {turned:.2f} rad: "
+                                             "frozen (check its cable, or another program holding it)")
 
 
 class SerialArm(Arm):

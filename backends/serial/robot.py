@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import logging
+import math
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
@@ -173,7 +174,7 @@ class SerialRobot(Robot):
             {n: self.calibration[n] for n in POSITION_JOINTS},
             specs,
             self.clock,
-            on_read=self._service_wheels,
+            on_read=self._on_read,
         )
         self.cameras = cameras
         self.head = SerialHead(
@@ -191,6 +192,9 @@ class SerialRobot(Robot):
         )
         self.base = wheels(self)
         self.playground = playground(self)
+        self._health_due = -math.inf
+        self._warned: set[str] = set()
+        self.health_polls = 0
 
     # -- construction ----------------------------------------------------------------------------
     @classmethod
@@ -245,9 +249,42 @@ class SerialRobot(Robot):
         with self.chain.cycle():
             yield
 
-    def _service_wheels(self) -> None:
-        if self.lifecycle.state == "enabled":
-            self.base._service()
+    def _on_read(self) -> None:
+        """After every fresh read of the chain: the wheels' deadman, and the health poll when due."""
+        if self.lifecycle.state != "enabled":
+            return
+        self.base._service()
+        period = self.config.health_period_s
+        if period > 0 and self.clock.now() >= self._health_due:
+            self._health_due = self.clock.now() + period
+            self.check_health()
+
+    def check_health(self) -> None:
+        """One sync read of every servo's input voltage and temperature (addresses 144-146); a servo
+        whose alert bit is set, or a reading beyond the config's limits, raises DeviceFaultError
+        (the run stops, torque goes off on the way out). Near a limit: a warning, once per servo."""
+        cfg = self.config
+        ids = {s.id: n for n, s in cfg.servos.items()}
+        replies = self.bus.sync_read(ids, ct.BY_NAME["present_input_voltage"].address, 3)
+        self.health_polls += 1
+        for dxl_id, (data, error) in replies.items():
+            if error & ct.ERR_ALERT:
+                raise self.bus.hardware_fault(dxl_id)
+            where = self.bus.describe(dxl_id)
+            volts = int.from_bytes(data[0:2], "little") * ct.VOLTAGE_UNIT
+            celsius = data[2]
+            if not cfg.min_voltage <= volts <= cfg.max_voltage:
+                raise DeviceFaultError(where, f"input voltage {volts:.1f} V outside [{cfg.min_voltage}, "
+                                              f"{cfg.max_voltage}] V during the run: check the supply")
+            if celsius > cfg.max_temperature:
+                raise DeviceFaultError(where, f"temperature {celsius} C above {cfg.max_temperature} C during "
+                                              "the run: let it cool down")
+            near = (min(volts - cfg.min_voltage, cfg.max_voltage - volts) <= cfg.warn_margin
+                    or celsius >= cfg.max_temperature - cfg.warn_margin)
+            if near and where not in self._warned:
+                self._warned.add(where)
+                log.warning("%s: %.1f V, %d C: near the limits [%s, %s] V, %s C", where, volts, celsius,
+                            cfg.min_voltage, cfg.max_voltage, cfg.max_temperature)
 
     # -- lifecycle hooks -------------------------------------------------------------------------
     def _connect(self) -> None:

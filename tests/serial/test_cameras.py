@@ -108,3 +108,28 @@ def test_capture_pairs_the_head_state_read_closest_to_the_frame():
         assert frame.head["pan"] - start > 0.05
         assert frame.head["pan"] <= later
         assert robot.cameras.seen[-1]["pan"] == pytest.approx(start)  # the state read before the grab
+
+
+def test_a_frozen_camera_is_a_device_fault():
+    """A live camera that keeps returning its last buffer while the head turns: one line, no
+    misleading 'could not fixate' minutes later. A still scene with a still head is not frozen."""
+    import dataclasses
+
+    from backends.emulated import DEFAULT_CONFIG, load_config
+    from robot_hal import DeviceFaultError
+
+    class FrozenCamera(CameraSource):
+        def grab(self, head=None):
+            img = np.full((self.height, self.width, 3), 90, np.uint8)
+            return StereoImages(img, img.copy(), self.clock.now(), self.clock.now())
+
+    description, config, emulator, _ = load_config(DEFAULT_CONFIG)
+    robot = EmulatedRobot(description, config, dataclasses.replace(emulator, world="none"))
+    robot.head.cameras = FrozenCamera(160, 120, robot.clock)
+    with robot:
+        for _ in range(8):
+            robot.head.capture()  # the head still: the same frame is no fault
+        with pytest.raises(DeviceFaultError, match=r"camera: the same frame \d+ times while the head turned"):
+            for k in range(10):
+                robot.head.move({"pan": 0.1 * (k + 1)}, timeout=1.0)
+                robot.head.capture()
