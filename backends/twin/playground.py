@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from backends.sim.playground import SimOracle, SimPlayground
-from robot_hal import Arm, Clock, HalError, Region
+from robot_hal import Arm, Clock, DeviceFaultError, HalConnectionError, HalError, Region
 from robot_hal.devices import Lifecycle
 
 from .twin import DigitalTwin, TwinWorldView
@@ -50,6 +50,8 @@ class TwinPlayground(SimPlayground):
         for attempt in range(PLACE_TRIES):
             try:
                 return super().place_in_gripper()
+            except (DeviceFaultError, HalConnectionError):
+                raise  # a fault of the robot, not a ball that slipped
             except HalError:
                 self.failed_placements += 1
                 if attempt == PLACE_TRIES - 1:

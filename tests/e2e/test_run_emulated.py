@@ -129,6 +129,27 @@ def test_a_servo_unplugged_mid_run_ends_it_with_one_line_and_the_checkpoint_inta
     assert ckpt.stage == max(written) - 1 and len(ckpt.results) == max(written)
 
 
+def test_a_supply_sag_mid_run_ends_it_with_one_line_torque_off_and_the_checkpoint_kept(tmp_path):
+    """The supply sags to 8 V while the arm learns: the servos' alert bit (input voltage) stops the
+    run with one line; every servo goes limp on the way out; the finished stages stay checkpointed."""
+    from devlearn.checkpoint import CheckpointStore
+
+    config, final = emulated_config(tmp_path)
+    config.write_text(config.read_text() + '\n[[emulator.faults.events]]\nkind = "supply_sag"\nafter_s = 110.0\n'
+                                           "value = 8.0\n")
+    proc = start(config, tmp_path / "run")
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 1, err[-3000:]
+    last = err.strip().splitlines()[-1]
+    assert "input voltage" in last and "Traceback" not in err, last
+    assert_safe(final)
+    written = [int(k) for k in re.findall(r"checkpoint written after stage (\d)", err)]
+    assert written, "no stage finished before the sag"
+    run = tmp_path / "run"
+    fingerprint = json.loads((run / "config.json").read_text())["fingerprint"]
+    assert CheckpointStore(run).load(fingerprint).stage == max(written) - 1
+
+
 def assert_safe_except(final: Path, lost: str) -> dict:
     state = json.loads(final.read_text())
     others = {i: s["torque_enable"] for i, s in state.items() if i != lost}
