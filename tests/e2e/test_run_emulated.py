@@ -19,6 +19,9 @@ import pytest
 from backends.emulated import DEFAULT_CONFIG
 
 PROFILE = str(Path(__file__).with_name("tiny_emulated.toml"))
+# Wall-time guards against a hang, not timing targets: emulated time does not race the wall, so a
+# busy machine (benchmarks/under_load.py) makes a run slower, never different; these allow for that.
+RUN_S = 900
 STAGES = ["visual_resolution", "eye_joint", "shoulder_elbow", "wrist_gripper", "wheel"]
 WHEEL_IDS = ("7", "8")
 
@@ -64,7 +67,7 @@ def faulty_run(tmp_path_factory):
     config, final = emulated_config(tmp, corrupt_packet_rate="0.01")
     t0 = time.monotonic()
     proc = start(config, tmp / "run")
-    out, err = proc.communicate(timeout=300)
+    out, err = proc.communicate(timeout=RUN_S)
     return {"dir": tmp / "run", "rc": proc.returncode, "out": out, "err": err, "final": final,
             "wall_s": time.monotonic() - t0}
 
@@ -114,7 +117,7 @@ def test_a_servo_unplugged_mid_run_ends_it_with_one_line_and_the_checkpoint_inta
     # 110 emulated seconds: after fixation and saccade, while the arm learns (hand-eye or near-body).
     config, final = emulated_config(tmp_path, unplug_id="2", unplug_after_s="110.0")
     proc = start(config, tmp_path / "run")
-    _, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=RUN_S)
     assert proc.returncode == 1, err[-3000:]
     last = err.strip().splitlines()[-1]
     assert re.search(r"servo 2 \(elbow\)", last), last
@@ -138,7 +141,7 @@ def test_a_supply_sag_mid_run_ends_it_with_one_line_torque_off_and_the_checkpoin
     config.write_text(config.read_text() + '\n[[emulator.faults.events]]\nkind = "supply_sag"\nafter_s = 110.0\n'
                                            "value = 8.0\n")
     proc = start(config, tmp_path / "run")
-    _, err = proc.communicate(timeout=180)
+    _, err = proc.communicate(timeout=RUN_S)
     assert proc.returncode == 1, err[-3000:]
     last = err.strip().splitlines()[-1]
     assert "input voltage" in last and "Traceback" not in err, last
@@ -171,14 +174,14 @@ def test_sigterm_mid_run_leaves_every_servo_limp_and_the_wheels_stopped(tmp_path
     out = tmp_path / "run"
     proc = start(config, out, str(tmp_path / "fast.toml"))
     manifest = out / "checkpoint.json"
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + RUN_S
     while not (manifest.exists() and json.loads(manifest.read_text())["stage"] >= 3):
         assert proc.poll() is None, proc.stderr.read()[-3000:]
         assert time.monotonic() < deadline, "stage 4 did not finish in time"
         time.sleep(0.2)
     time.sleep(2.0)  # inside the mobile stage: random walks of the wheels
     proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=RUN_S)
     assert proc.returncode == 143, err[-3000:]
     assert "terminated; robot stopped and disabled" in err.strip().splitlines()[-1]
     assert "constraint wheel lifted" in err
