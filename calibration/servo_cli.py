@@ -3,7 +3,7 @@
 The robot is built through ``robot_hal.create_robot`` and connected, never enabled: every servo has
 torque off from the first packet to the last (``Robot.close`` in a ``finally`` turns it off again on
 any exit: Enter, Ctrl-C, an error). The ticks and the file are the backend's
-(``robot_hal.backend_tool(backend, "servo_calibration")``); this module is the conversation. A person
+(``robot_hal.backend_tool(backend, "servo_calibrator")``); this module is the conversation. A person
 answers the prompts on the terminal; ``--answers FILE`` replaces the person by a script that, on the
 emulated robot (``--backend emulated``), moves the emulated servos to the poses the prompts ask for.
 """
@@ -107,7 +107,7 @@ def run_servos(args: argparse.Namespace) -> int:
     if args.answers is not None and args.backend != "emulated":
         raise ConfigError(f"--answers {args.answers}: scripted answers move emulated servos; use --backend "
                           f"emulated, not {args.backend}")
-    api = backend_tool(args.backend, "servo_calibration")
+    api = backend_tool(args.backend, "servo_calibrator")
     path = Path(args.config) if args.config is not None else robot_class(args.backend).default_config
     # Ticks are read raw; a calibration file the config names but that is missing or unreadable is
     # replaced by the defaults for the session (the connect writes the servos' position limits with it).

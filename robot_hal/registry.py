@@ -53,7 +53,7 @@ def robot_class(name: str) -> type[Robot]:
 
 def backend_tool(name: str, tool: str) -> ModuleType:
     """A backend's public tool module ``<backend package>.<tool>``, imported lazily: what a program
-    needs of a backend beyond its Robot (``backend_tool("serial", "servo_calibration")``,
+    needs of a backend beyond its Robot (``backend_tool("serial", "servo_calibrator")``,
     ``backend_tool("sim", "calibration_board")``), without importing the backend by name."""
     if name in BACKENDS:
         package = BACKENDS[name][0]

@@ -12,7 +12,7 @@ import pytest
 
 from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config
 from backends.serial.calibration import RAD_PER_TICK, ServoCalibration
-from backends.serial.servo_calibration import JointRecord, SerialTickReader, calibrate_servos, fit_joint
+from backends.serial.servo_calibrator import JointRecord, SerialTickReader, calibrate_servos, fit_joint
 from calibration import cli
 from calibration.servo_cli import HINTS, TerminalOperator
 from devlearn.cli import main

@@ -49,7 +49,7 @@ def test_registry_builds_it_and_check_robot_passes():
 
 def test_one_sync_read_and_one_sync_write_per_cycle():
     # The robot's clock decides how old a cached read is: a manual one makes the counts exact.
-    with make_robot(clock=ManualClock()) as robot:
+    with make_robot(clock=ManualClock(), health_period_s=0.0) as robot:  # no health poll in the counts
         stats = robot.emulator.stats
         reads, writes, packets = robot.chain.reads, robot.chain.writes, stats.instructions
         with robot.control_cycle():
@@ -459,7 +459,7 @@ def test_the_driver_imports_nothing_of_its_emulators_and_works_without_pty():
     import sys
 
     code = ("import sys; sys.modules['pty'] = None; sys.modules['termios'] = None\n"
-            "import backends.serial, backends.serial.servo_calibration\n"
+            "import backends.serial, backends.serial.servo_calibrator\n"
             "bad = sorted(m for m in sys.modules if m.startswith(('backends.dxl_emulator', 'backends.twin', "
             "'backends.emulated', 'backends.sim')))\n"
             "assert not bad, bad\n")

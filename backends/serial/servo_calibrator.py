@@ -14,7 +14,7 @@ cross it. Other warnings: a reversed direction (sign -1, which the file records)
 differs from the previous calibration, a range that does not cover the joint limits of ``[robot]``.
 
 The interactive flow (the prompts, a person at the terminal) is ``calibration.servo_cli``'s; it gets
-this module through ``robot_hal.backend_tool(backend, "servo_calibration")`` and passes the words of
+this module through ``robot_hal.backend_tool(backend, "servo_calibrator")`` and passes the words of
 each prompt (``hints``) and an ``Operator``.
 """
 
