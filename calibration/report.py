@@ -12,8 +12,8 @@ import cv2
 import numpy as np
 
 from robot_hal import ConfigError
+from robot_hal.camera_info import save_stereo_infos
 
-from .camera_info import save_stereo_infos
 from .stereo import Detection, StereoCalibration, rectify_images
 
 THUMB_WIDTH = 200  # px per image on the contact sheet

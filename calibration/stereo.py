@@ -17,9 +17,9 @@ import cv2
 import numpy as np
 
 from robot_hal import ConfigError, HalError, StereoCameraModel
+from robot_hal.camera_info import CameraInfo, stereo_model
 
 from .board import Chessboard, find_corners, match_order
-from .camera_info import CameraInfo, stereo_model
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm"}
 MIN_PAIRS = 8

@@ -22,22 +22,10 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("robot_hal", "backends", "devlearn", "calibration")
 BASE_CLASSES = (devices.JointGroup, devices.StereoHead, devices.Arm, devices.WheelBase, devices.Playground,
                 devices.Oracle, robot.Robot)
-# Modules still calling hooks from outside, fixed by other work in flight (the serial driver's
-# restructure): each is expected to fail until then. Remove an entry once its module is clean.
-KNOWN = {
-    "backends/serial/devices.py": "the operator playground's grasp reflex writes raw goals",
-    "backends/serial/robot.py": "the bus read services the wheel deadman through _service",
-}
+KNOWN: dict[str, str] = {}  # module -> why it may still call a hook from outside (none now)
 
 
-# Contracts that other work in flight makes true (the serial driver's restructure: calibration through
-# the registry, the protocol tables beside the driver, rectification without calibration/). Each is
-# expected to fail until then; remove an entry once it holds.
-KNOWN_BROKEN = {
-    "calibration": "calibration still builds sim and serial robots by hand",
-    "backends": "backends.serial.rectify imports calibration.camera_info",
-    "drivers": "backends.serial imports the protocol tables from backends.dxl_emulator, and the twin",
-}
+KNOWN_BROKEN: dict[str, str] = {}  # contract -> why it does not hold yet (none now)
 
 
 def hook_names() -> set[str]:

@@ -4,17 +4,14 @@ Shipped in the package so the serial backend, its doctor and its benchmark can r
 the real driver (``dynamixel-sdk`` on pyserial) opens ``DxlBusEmulator(...).start().port``.
 """
 
-from .bus import BusStats, DxlBusEmulator, Faults
-from .control_table import MODELS, hardware_error_meaning, model_name
+from .bus import BusStats, DxlBusEmulator, Faults, ScheduledFault
 from .servo import EmulatedServo, ServoSpec
 
 __all__ = [
-    "MODELS",
     "BusStats",
     "DxlBusEmulator",
     "EmulatedServo",
     "Faults",
+    "ScheduledFault",
     "ServoSpec",
-    "hardware_error_meaning",
-    "model_name",
 ]

@@ -34,11 +34,15 @@ import tty
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
-from . import control_table as ct
+from backends.serial import tables as ct
+
 from . import protocol as p
 from .servo import EmulatedServo, ServoSpec
 
 log = logging.getLogger("backends.dxl_emulator")
+
+# An obstacle this close ahead of a servo pushing toward it holds the servo on it (ticks).
+SNAP_TICKS = 4.0
 
 _TERMIOS_BAUD = {
     getattr(termios, f"B{rate}"): rate for rate in ct.BAUD_RATES.values() if hasattr(termios, f"B{rate}")
@@ -74,6 +78,19 @@ class Faults:
         return bytes(out)
 
 
+@dataclass(frozen=True)
+class ScheduledFault:
+    """``kind`` on servo ``dxl_id`` (-1: every servo, as a supply sag hits the whole bus) at emulator
+    time ``at``: "overload" (Hardware Error bit 5, torque off), "supply_sag" (input voltage ``value``
+    V; outside the servo's voltage limits also bit 0), "overheat" (temperature ``value`` deg C; above
+    its Temperature Limit also bit 2, torque off)."""
+
+    at: float
+    dxl_id: int
+    kind: str
+    value: float = 0.0
+
+
 @dataclass
 class BusStats:
     instructions: int = 0
@@ -99,12 +116,18 @@ class DxlBusEmulator:
         faults: Faults | None = None,
         clock: Callable[[], float] = time.monotonic,
         time_scale: float = 1.0,
+        advance: Callable[[float], None] | None = None,
     ):
         if not time_scale > 0:
             raise ValueError(f"emulator: time_scale must be positive, got {time_scale}")
         self.clock = clock
         self.time_scale = float(time_scale)
+        # Host-driven time (dxl_emulator.clock.HostClock): each transaction advances the clock by its
+        # modelled wire time instead of sleeping it.
+        self.advance = advance
+        self.bytes_handled = 0  # bytes from the host read and acted on since start()
         self.unplug_at: dict[int, float] = {}  # servo id -> emulator time at which it is unplugged
+        self.scheduled: list[ScheduledFault] = []  # faults that strike at an emulator time (schedule())
         now = clock()
         # In chain order. Two servos may share an id (a classic bring-up mistake): their replies collide.
         self.chain: list[EmulatedServo] = [EmulatedServo(spec, now) for spec in servos]
@@ -124,6 +147,7 @@ class DxlBusEmulator:
     def start(self) -> DxlBusEmulator:
         if self._running:
             return self
+        self.bytes_handled = 0
         self._master, self._slave = pty.openpty()
         tty.setraw(self._master)
         tty.setraw(self._slave)
@@ -170,6 +194,31 @@ class DxlBusEmulator:
         with self.lock:
             self.servo(dxl_id).unplugged = False
 
+    def schedule(self, fault: ScheduledFault) -> None:
+        """A fault that strikes when the emulator's time reaches ``fault.at`` (checked at each packet)."""
+        with self.lock:
+            self.scheduled.append(fault)
+
+    def _strike(self, fault: ScheduledFault, now: float) -> None:
+        """What the servos do when the fault happens, as X-series firmware does: the alert bit and the
+        Hardware Error Status bit, torque off when the Shutdown setting covers it."""
+        targets = self.chain if fault.dxl_id < 0 else [self.servo(fault.dxl_id)]
+        for servo in targets:
+            servo.advance(now)
+            if fault.kind == "overload":
+                servo.set_hardware_error(ct.HW_OVERLOAD, now)
+            elif fault.kind == "supply_sag":
+                servo.voltage = fault.value
+                low, high = (servo.get(f"{end}_voltage_limit") * ct.VOLTAGE_UNIT for end in ("min", "max"))
+                if not low <= fault.value <= high:
+                    servo.set_hardware_error(ct.HW_INPUT_VOLTAGE, now)
+            elif fault.kind == "overheat":
+                servo.temperature = int(fault.value)
+                if fault.value > servo.get("temperature_limit"):
+                    servo.set_hardware_error(ct.HW_OVERHEATING, now)
+            servo.advance(now)  # republish the present values
+        log.info("emulator: %s on servo %s at %.2f s", fault.kind, "all" if fault.dxl_id < 0 else fault.dxl_id, now)
+
     def set_hardware_error(self, dxl_id: int, bits: int) -> None:
         with self.lock:
             self.servo(dxl_id).set_hardware_error(bits, self.clock())
@@ -187,10 +236,15 @@ class DxlBusEmulator:
             servo.obstacle = None if at_ticks is None else float(at_ticks)
             servo.obstacle_side = side if at_ticks is not None else 0
             servo.load = load if at_ticks is not None else None
-            if servo.obstacle is not None and side and (servo.position - servo.obstacle) * side > 0:
-                servo.position = servo.obstacle
-                servo.velocity = 0.0
-                servo.advance(servo.t)  # republish the present values
+            if servo.obstacle is not None and side:
+                beyond = (servo.position - servo.obstacle) * side
+                goal = servo.get("goal_position") - servo.get("homing_offset")
+                # Beyond it, or a hair short of it while pushing toward it (the world squeezed a little
+                # further than the servo had got): the servo is where the world holds it.
+                if beyond > 0 or (beyond > -SNAP_TICKS and (goal - servo.obstacle) * side > 0):
+                    servo.position = servo.obstacle
+                    servo.velocity = 0.0
+                    servo.advance(servo.t)  # republish the present values
 
     def snapshot(self) -> dict[int, dict[str, int]]:
         """Every servo's torque, mode, goal/present values now (for assertions)."""
@@ -229,6 +283,7 @@ class DxlBusEmulator:
                         time.sleep(0.01)
                         continue
                     self._receive(data)
+                    self.bytes_handled += len(data)
         except Exception as e:  # noqa: BLE001 - a dead emulator looks like unplugged servos: say why
             self.error = e
             log.exception("servo emulator on %s stopped", self.port)
@@ -280,6 +335,9 @@ class DxlBusEmulator:
             self.stats.status_packets += 1
             self.stats.bytes_to_host += len(out)
         self.stats.wire_time_s += busy
+        if self.advance is not None:
+            self.advance(busy)  # host-driven time: the bus was busy this long, then the replies are there
+            schedule = [(0.0, out) for _, out in schedule]
         start = time.monotonic()
         for due, out in schedule:
             if self.sleep and self.wire_time:
@@ -302,15 +360,18 @@ class DxlBusEmulator:
 
     @staticmethod
     def _status(servo: EmulatedServo, error: int, params: bytes = b"") -> bytes:
-        alert = p.ERR_ALERT if servo.hardware_error else 0
+        alert = ct.ERR_ALERT if servo.hardware_error else 0
         return p.status(servo.dxl_id, alert | error, params)
 
     def _crc_error(self, dxl_id: int, baud: int) -> list[tuple[EmulatedServo, bytes]]:
         servo = next((s for s in self._listening(baud) if s.dxl_id == dxl_id), None)
-        return [(servo, self._status(servo, p.ERR_CRC))] if servo else []
+        return [(servo, self._status(servo, ct.ERR_CRC))] if servo else []
 
     def _handle(self, packet: p.Packet, baud: int) -> list[tuple[EmulatedServo, bytes]]:
         now = self.clock()
+        for fault in [f for f in self.scheduled if now >= f.at]:
+            self.scheduled.remove(fault)
+            self._strike(fault, now)
         for dxl_id, at in list(self.unplug_at.items()):
             if now >= at:
                 del self.unplug_at[dxl_id]
@@ -321,9 +382,9 @@ class DxlBusEmulator:
         for s in listening:
             by_id.setdefault(s.dxl_id, []).append(s)
         inst, prm = packet.instruction, packet.params
-        broadcast = packet.dxl_id == p.BROADCAST_ID
+        broadcast = packet.dxl_id == ct.BROADCAST_ID
         targets = listening if broadcast else by_id.get(packet.dxl_id, [])
-        if inst not in (p.SYNC_READ, p.SYNC_WRITE, p.BULK_READ, p.BULK_WRITE):
+        if inst not in (ct.SYNC_READ, ct.SYNC_WRITE, ct.BULK_READ, ct.BULK_WRITE):
             for s in targets:
                 s.touch(now)
         replies: list[tuple[EmulatedServo, bytes]] = []
@@ -332,33 +393,33 @@ class DxlBusEmulator:
         answers = {id(s): s.get("status_return_level") for s in listening}
 
         def reply(servo: EmulatedServo, error: int, params: bytes = b"", level: int = 2) -> None:
-            if inst == p.PING or answers[id(servo)] >= level:
+            if inst == ct.PING or answers[id(servo)] >= level:
                 replies.append((servo, self._status(servo, error, params)))
 
-        if inst == p.PING:
+        if inst == ct.PING:
             for s in targets:
                 reply(s, 0, s.get("model_number").to_bytes(2, "little") + bytes([s.get("firmware_version")]))
-        elif inst == p.READ:
+        elif inst == ct.READ:
             if len(prm) != 4:
-                return [] if broadcast else [(s, self._status(s, p.ERR_DATA_LENGTH)) for s in targets]
+                return [] if broadcast else [(s, self._status(s, ct.ERR_DATA_LENGTH)) for s in targets]
             addr, length = int.from_bytes(prm[:2], "little"), int.from_bytes(prm[2:], "little")
             if not broadcast:
                 for s in targets:
                     error, data = s.read(addr, length)
                     reply(s, error, data, level=1)
-        elif inst in (p.WRITE, p.REG_WRITE):
+        elif inst in (ct.WRITE, ct.REG_WRITE):
             if len(prm) < 3:
-                return [] if broadcast else [(s, self._status(s, p.ERR_DATA_LENGTH)) for s in targets]
+                return [] if broadcast else [(s, self._status(s, ct.ERR_DATA_LENGTH)) for s in targets]
             addr = int.from_bytes(prm[:2], "little")
             for s in targets:
-                if inst == p.WRITE:
+                if inst == ct.WRITE:
                     error = s.write(addr, prm[2:], now)
                 else:
                     s.registered, error = (addr, prm[2:]), 0
                     s.store("registered_instruction", 1)
                 if not broadcast:
                     reply(s, error)
-        elif inst == p.ACTION:
+        elif inst == ct.ACTION:
             for s in targets:
                 if s.registered is not None:
                     s.write(*s.registered, now)
@@ -366,26 +427,26 @@ class DxlBusEmulator:
                     s.store("registered_instruction", 0)
                 if not broadcast:
                     reply(s, 0)
-        elif inst == p.REBOOT:
+        elif inst == ct.REBOOT:
             for s in targets:
                 if not broadcast:
                     reply(s, 0)
                 s.reboot(now)
-        elif inst == p.SYNC_READ and broadcast and len(prm) >= 5:
+        elif inst == ct.SYNC_READ and broadcast and len(prm) >= 5:
             addr, length = int.from_bytes(prm[:2], "little"), int.from_bytes(prm[2:4], "little")
             for dxl_id in prm[4:]:
                 for s in by_id.get(dxl_id, ()):
                     s.touch(now)
                     error, data = s.read(addr, length)
                     reply(s, error, data, level=1)
-        elif inst == p.SYNC_WRITE and broadcast and len(prm) >= 4:
+        elif inst == ct.SYNC_WRITE and broadcast and len(prm) >= 4:
             addr, length = int.from_bytes(prm[:2], "little"), int.from_bytes(prm[2:4], "little")
             body = prm[4:]
             for i in range(0, len(body) - length, length + 1):
                 for s in by_id.get(body[i], ()):
                     s.touch(now)
                     s.write(addr, body[i + 1 : i + 1 + length], now)
-        elif inst == p.BULK_READ and broadcast:
+        elif inst == ct.BULK_READ and broadcast:
             for i in range(0, len(prm) - 4, 5):
                 for s in by_id.get(prm[i], ()):
                     s.touch(now)
@@ -394,7 +455,7 @@ class DxlBusEmulator:
                         int.from_bytes(prm[i + 3 : i + 5], "little"),
                     )
                     reply(s, error, data, level=1)
-        elif inst == p.BULK_WRITE and broadcast:
+        elif inst == ct.BULK_WRITE and broadcast:
             i = 0
             while i + 5 <= len(prm):
                 length = int.from_bytes(prm[i + 3 : i + 5], "little")
@@ -404,7 +465,7 @@ class DxlBusEmulator:
                 i += 5 + length
         elif not broadcast:
             for s in targets:
-                reply(s, p.ERR_INSTRUCTION)
+                reply(s, ct.ERR_INSTRUCTION)
         return replies
 
 

@@ -10,18 +10,21 @@ from __future__ import annotations
 
 import errno
 import fcntl
+import functools
 import logging
 import time
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from contextlib import contextmanager
+from types import ModuleType
+from typing import TYPE_CHECKING
 
-import dynamixel_sdk as sdk
-import serial
+from robot_hal import CommandError, DeviceFaultError, HalConnectionError, SafetyCounters
 
-from robot_hal import DeviceFaultError, HalConnectionError, SafetyCounters
+from .tables import BY_NAME, ERR_ALERT, ERROR_NAMES, hardware_error_meaning
 
-from ..dxl_emulator.control_table import BY_NAME, hardware_error_meaning
-from ..dxl_emulator.protocol import ERR_ALERT, ERROR_NAMES
+if TYPE_CHECKING:
+    import dynamixel_sdk as sdk
+    import serial
 
 log = logging.getLogger("backends.serial")
 
@@ -33,6 +36,58 @@ DRAIN_MAX_S = 0.05
 READ_POLL_S = 0.0005
 
 
+@functools.cache
+def dynamixel() -> ModuleType:
+    """dynamixel-sdk, imported when the first bus is made, not with the backend: it pulls in pyserial,
+    whose POSIX half needs termios, and importing the driver (its tables, its config) needs neither."""
+    import dynamixel_sdk
+
+    return dynamixel_sdk
+
+
+@functools.cache
+def port_class() -> type:
+    """dynamixel-sdk's PortHandler, counting the bytes it sends and waiting ``reply_allowance_ms``
+    longer than the SDK's own packet timeout (which assumes a servo answers within 34 ms)."""
+
+    class Port(dynamixel().PortHandler):
+        bytes_sent = 0
+        reply_allowance_ms = 0.0
+
+        def writePort(self, packet):  # noqa: N802 - the SDK's names
+            written = super().writePort(packet)
+            self.bytes_sent += written or 0
+            return written
+
+        def setPacketTimeout(self, packet_length):  # noqa: N802
+            super().setPacketTimeout(packet_length)
+            self.packet_timeout += self.reply_allowance_ms
+
+        def setPacketTimeoutMillis(self, msec):  # noqa: N802
+            super().setPacketTimeoutMillis(msec)
+            self.packet_timeout += self.reply_allowance_ms
+
+    return Port
+
+
+def _serial_errors() -> type[Exception]:
+    import serial
+
+    return serial.SerialException
+
+
+def encode(field, value: int, where: str) -> int:
+    """``value`` as the unsigned bits of its register; CommandError when it does not fit the register
+    (masking it would write another number: 1e12 in a 4-byte limit became 147,612,716)."""
+    bits = 8 * field.size
+    low, high = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if field.signed else (0, (1 << bits) - 1)
+    value = int(value)
+    if not low <= value <= high:
+        raise CommandError(f"{where}: {field.name} = {value} does not fit its {field.size}-byte register "
+                           f"[{low}, {high}]")
+    return value & ((1 << bits) - 1)
+
+
 def _signed(value: int, size: int) -> int:
     bits = 8 * size
     return value - (1 << bits) if value & (1 << (bits - 1)) else value
@@ -42,9 +97,15 @@ class ServoBus:
     """One Dynamixel Protocol 2.0 bus. ``names`` maps servo id -> joint name, for messages."""
 
     def __init__(
-        self, port: str, baud_rate: int, names: Mapping[int, str], counters: SafetyCounters, retries: int = 3
+        self, port: str, baud_rate: int, names: Mapping[int, str], counters: SafetyCounters, retries: int = 3,
+        reply_allowance_s: float = 0.0,
     ):
         self.port_name = port
+        # Extra time a status packet may take beyond the SDK's timeout: 0 on a real bus; an emulator
+        # on a busy host answers late, and a late answer taken for a lost one would be retried.
+        self.reply_allowance_s = reply_allowance_s
+        # Called before every transaction: an emulated robot's twin brings its world up to now there.
+        self.before_io: Callable[[], None] | None = None
         self.baud_rate = baud_rate
         self.names = dict(names)
         self.counters = counters
@@ -52,7 +113,8 @@ class ServoBus:
         self.lost: set[int] = set()  # servos that stopped answering
         self._interrupted = False  # a transaction was cut short: late replies may still arrive
         self.port: sdk.PortHandler | None = None
-        self.packets = sdk.PacketHandler(2.0)
+        self.sdk = dynamixel()
+        self.packets = self.sdk.PacketHandler(2.0)
 
     def describe(self, dxl_id: int) -> str:
         name = self.names.get(dxl_id)
@@ -60,11 +122,12 @@ class ServoBus:
 
     # -- port ------------------------------------------------------------------------------------
     def open(self) -> None:
-        port = sdk.PortHandler(self.port_name)
+        port = port_class()(self.port_name)
+        port.reply_allowance_ms = 1e3 * self.reply_allowance_s
         port.baudrate = self.baud_rate
         try:
             opened = port.openPort()
-        except serial.SerialException as e:
+        except _serial_errors() as e:
             raise HalConnectionError(f"servo bus {self.port_name}: cannot open ({_port_problem(e)})") from e
         except OSError as e:
             raise HalConnectionError(f"servo bus {self.port_name}: cannot open ({e.strerror})") from e
@@ -85,6 +148,11 @@ class ServoBus:
                 self.port.closePort()
             finally:
                 self.port = None
+
+    @property
+    def bytes_sent(self) -> int:
+        """Bytes written to the port since it was opened."""
+        return self.port.bytes_sent if self.port is not None else 0
 
     @property
     def is_open(self) -> bool:
@@ -120,13 +188,15 @@ class ServoBus:
         way out; this process owns the port, so the flag is cleared before each call.
         """
         port = self._require_port()
+        if self.before_io is not None:
+            self.before_io()
         try:
             if self._interrupted:
                 self._interrupted = False
                 self._drain()
             port.is_using = False
             yield port
-        except (serial.SerialException, OSError) as e:
+        except (_serial_errors(), OSError) as e:
             self._interrupted = True
             raise HalConnectionError(f"servo bus {self.port_name}: I/O failed ({e})") from e
         except BaseException:
@@ -143,7 +213,7 @@ class ServoBus:
                 self._drain()
             with self._io() as port:
                 value, result, error = call(port)
-            if result == sdk.COMM_SUCCESS:
+            if result == self.sdk.COMM_SUCCESS:
                 self.lost.discard(dxl_id)
                 return value, error
             last = result
@@ -179,7 +249,7 @@ class ServoBus:
             firmware, result, _ = self.packets.read1ByteTxRx(
                 port, dxl_id, BY_NAME["firmware_version"].address
             )
-        return model, firmware if result == sdk.COMM_SUCCESS else 0
+        return model, firmware if result == self.sdk.COMM_SUCCESS else 0
 
     def read(self, dxl_id: int, field: str, check: bool = True) -> int:
         f = BY_NAME[field]
@@ -202,7 +272,7 @@ class ServoBus:
             2: self.packets.write2ByteTxRx,
             4: self.packets.write4ByteTxRx,
         }[f.size]
-        raw = int(value) & ((1 << (8 * f.size)) - 1)
+        raw = encode(f, value, self.describe(dxl_id))
 
         def call(port):
             result, error = writer(port, dxl_id, f.address, raw)
@@ -217,7 +287,7 @@ class ServoBus:
         """One GroupSyncRead: {id: (data, error byte)}. Retried as a whole; raises naming the failed servo."""
         port = self._require_port()
         ids = list(ids)
-        group = sdk.GroupSyncRead(port, self.packets, address, length)
+        group = self.sdk.GroupSyncRead(port, self.packets, address, length)
         for i in ids:
             group.addParam(i)
         failed, last = ids[0], 0
@@ -228,11 +298,11 @@ class ServoBus:
             out: dict[int, tuple[bytes, int]] = {}
             with self._io():
                 result = group.txPacket()
-                if result == sdk.COMM_SUCCESS:
+                if result == self.sdk.COMM_SUCCESS:
                     for i in ids:
                         # The group's own rxPacket drops the error byte; read each status through the handler.
                         data, result, error = self.packets.readRx(port, i, length)
-                        if result != sdk.COMM_SUCCESS or len(data) != length:
+                        if result != self.sdk.COMM_SUCCESS or len(data) != length:
                             failed, last = i, result
                             break
                         out[i] = (bytes(data), error)
@@ -253,13 +323,12 @@ class ServoBus:
             return
         port = self._require_port()
         f = BY_NAME[field]
-        group = sdk.GroupSyncWrite(port, self.packets, f.address, f.size)
-        mask = (1 << (8 * f.size)) - 1
+        group = self.sdk.GroupSyncWrite(port, self.packets, f.address, f.size)
         for dxl_id, value in values.items():
-            group.addParam(dxl_id, list((int(value) & mask).to_bytes(f.size, "little")))
+            group.addParam(dxl_id, list(encode(f, value, self.describe(dxl_id)).to_bytes(f.size, "little")))
         with self._io():
             result = group.txPacket()
-        if result != sdk.COMM_SUCCESS:
+        if result != self.sdk.COMM_SUCCESS:
             raise HalConnectionError(
                 f"servo bus {self.port_name}: sync write {field} failed "
                 f"({self.packets.getTxRxResult(result).strip()})"

@@ -18,8 +18,7 @@ from dataclasses import dataclass
 
 from robot_hal import Clock, DeviceFaultError, HalConnectionError, JointSpec
 
-from ..dxl_emulator import control_table as ct
-from ..dxl_emulator.protocol import ERR_ALERT
+from . import tables as ct
 from .bus import ServoBus, _signed
 from .calibration import ServoCalibration
 from .config import SerialConfig
@@ -53,9 +52,6 @@ class PositionChain:
         self.specs = dict(specs)
         self.clock = clock
         self.on_read = on_read
-        # Called before each fresh read: the digital twin brings its physics up to now there, so what
-        # the servos report (a stall on a toy) is what the world did, however loaded the host is.
-        self.before_read: Callable[[], None] | None = None
         self.ids = {name: cal.id for name, cal in self.cal.items()}
         self._cache: ChainState | None = None
         self._in_cycle = 0
@@ -146,8 +142,6 @@ class PositionChain:
             self._in_cycle or self.clock.now() - cache.stamp <= self.config.read_cache_s
         ):
             return cache
-        if self.before_read is not None:
-            self.before_read()
         t0 = self.clock.now()
         replies = self.bus.sync_read(self.ids.values(), STATE_ADDRESS, STATE_LENGTH)
         t1 = self.clock.now()
@@ -155,7 +149,7 @@ class PositionChain:
         positions, currents = {}, {}
         for name, dxl_id in self.ids.items():
             data, error = replies[dxl_id]
-            if error & ERR_ALERT:
+            if error & ct.ERR_ALERT:
                 raise self.bus.hardware_fault(dxl_id)
             currents[name] = _signed(int.from_bytes(data[0:2], "little"), 2)
             ticks = _signed(int.from_bytes(data[6:10], "little"), 4)

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import logging
 import math
+import zlib
 from collections.abc import Callable, Mapping, Sequence
 
 from robot_hal import (
     Arm,
     Clock,
+    DeviceFaultError,
     HalError,
     JointSpec,
     Lifecycle,
@@ -23,14 +25,18 @@ from robot_hal import (
     WheelOdometry,
 )
 
-from ..dxl_emulator import control_table as ct
-from ..dxl_emulator.protocol import ERR_ALERT
+from . import tables as ct
 from .bus import ServoBus, _signed
 from .calibration import ServoCalibration
 from .cameras import CameraSource
 from .chain import PositionChain
 
 log = logging.getLogger("backends.serial")
+
+# A live camera is frozen when it returns one frame this many times in a row while the head turned
+# more than this (rad).
+FROZEN_CAPTURES = 5
+FROZEN_TURN_RAD = 0.05
 
 
 class SerialHead(StereoHead):
@@ -48,6 +54,7 @@ class SerialHead(StereoHead):
         self.chain = chain
         self.cameras = cameras
         self._model = camera_model
+        self._same: tuple[int, dict[str, float], int] | None = None  # (frame crc, head then, captures)
 
     @property
     def camera_model(self) -> StereoCameraModel:
@@ -71,7 +78,25 @@ class SerialHead(StereoHead):
         after = self.chain.state() if abs(before.stamp - images.stamp) > 1e-3 else before
         best = min((before, after), key=lambda s: abs(s.stamp - images.stamp))
         head = {n: best.positions[n] for n in self.names}
+        self._watch_frozen(images.left, head)
         return StereoFrame(images.left, images.right, images.stamp_left, images.stamp_right, head)
+
+    def _watch_frozen(self, left, head: dict[str, float]) -> None:
+        """A live camera whose frame stays bit for bit the same while the head turns is frozen (a
+        driver that keeps returning its last buffer): a device fault, not a scene that did not change."""
+        if not self.cameras.live:
+            return
+        crc = zlib.crc32(left.tobytes())
+        if self._same is None or self._same[0] != crc:
+            self._same = (crc, dict(head), 1)
+            return
+        _, start, count = self._same
+        count += 1
+        self._same = (crc, start, count)
+        turned = max(abs(head[n] - start[n]) for n in head)
+        if count >= FROZEN_CAPTURES and turned > FROZEN_TURN_RAD:
+            raise DeviceFaultError("camera", f"the same frame {count} times while the head turned {turned:.2f} rad: "
+                                             "frozen (check its cable, or another program holding it)")
 
 
 class SerialArm(Arm):
@@ -209,7 +234,7 @@ class DynamixelWheels(WheelBase):
         out = {}
         for name, dxl_id in self.ids.items():
             data, error = replies[dxl_id]
-            if error & ERR_ALERT:
+            if error & ct.ERR_ALERT:
                 raise self.bus.hardware_fault(dxl_id)
             out[name] = (
                 _signed(int.from_bytes(data[4:8], "little"), 4),
@@ -270,12 +295,8 @@ class OperatorPlayground(Playground):
         grip = r.arm.specs["gripper"]
         r.arm.move({"gripper": grip.upper}, timeout=2.0)
         self._ask("hold one toy between the open fingers of the gripper, then confirm: it closes on the toy")
-        r.arm._write_goals({"gripper": grip.lower})  # the reflex: close fully, stall on the toy
-        deadline = r.clock.now() + GRASP_REFLEX_S
-        while r.clock.now() < deadline and not r.arm.tactile().contact:
-            r.clock.sleep(0.02)
-        r.clock.sleep(2 * SETTLE_S)
-        if not r.arm.tactile().contact:
+        # The reflex: close (clamped and counted like any command) until touch, let the squeeze build up.
+        if not r.arm.grasp_reflex(timeout=GRASP_REFLEX_S, settle=2 * SETTLE_S).contact:
             raise HalError("playground.place_in_gripper: the gripper did not close on the toy")
 
     def scatter(self, n: int, region: Region) -> int:

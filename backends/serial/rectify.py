@@ -28,7 +28,7 @@ class StereoRectifier:
     """Remap maps of both cameras and the rectified model, from ``folder/left.yaml`` and ``right.yaml``."""
 
     def __init__(self, folder: Path | str):
-        from calibration.camera_info import read_camera_info, rectification_maps, stereo_model
+        from robot_hal.camera_info import read_camera_info, rectification_maps, stereo_model
 
         self.folder = Path(folder)
         if not self.folder.is_dir():

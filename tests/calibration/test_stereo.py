@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from calibration.board import Chessboard, find_corners, match_order, squares_beyond
-from calibration.camera_info import rectification_maps
 from calibration.stereo import (
     CalibrationError,
     calibrate,
@@ -21,6 +20,7 @@ from calibration.stereo import (
 )
 from calibration.synthetic import StereoRig
 from robot_hal import ConfigError
+from robot_hal.camera_info import rectification_maps
 
 # The same set-up as conftest.py renders.
 BOARD = Chessboard(9, 6, 0.03)

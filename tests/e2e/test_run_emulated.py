@@ -1,7 +1,8 @@
 """The whole curriculum through the real serial drivers against the emulated servos and the digital
-twin (config/emulated.toml), at run level: the run folder, 1 % corrupted status packets retried and
-counted, a servo unplugged mid-run, SIGTERM mid-run. Each run is a ``devlearn`` process; the emulator
-writes its servos' final state (after the backend's torque-off) to a file the tests read."""
+twin (``--backend emulated``, config/emulated.toml), at run level: the run folder, 1 % corrupted
+status packets retried and counted, a servo unplugged mid-run, SIGTERM mid-run. Each run is a
+``devlearn`` process; the emulator writes its servos' final state (after the backend's torque-off)
+to a file the tests read."""
 
 from __future__ import annotations
 
@@ -15,9 +16,12 @@ from pathlib import Path
 
 import pytest
 
-from backends.serial import DEFAULT_CONFIG
+from backends.emulated import DEFAULT_CONFIG
 
 PROFILE = str(Path(__file__).with_name("tiny_emulated.toml"))
+# Wall-time guards against a hang, not timing targets: emulated time does not race the wall, so a
+# busy machine (benchmarks/under_load.py) makes a run slower, never different; these allow for that.
+RUN_S = 900
 STAGES = ["visual_resolution", "eye_joint", "shoulder_elbow", "wrist_gripper", "wheel"]
 WHEEL_IDS = ("7", "8")
 
@@ -27,7 +31,7 @@ def cli(*args: str) -> list[str]:
 
 
 def emulated_config(tmp: Path, **emulator: str) -> tuple[Path, Path]:
-    """config/emulated.toml with ``key = value`` lines of [serial.emulator] and its faults replaced, and
+    """config/emulated.toml with ``key = value`` lines of [emulator] and its faults replaced, and
     the final servo state written to a file; returns (config, final-state file)."""
     final = tmp / "final-state.json"
     text = DEFAULT_CONFIG.read_text()
@@ -41,7 +45,7 @@ def emulated_config(tmp: Path, **emulator: str) -> tuple[Path, Path]:
 
 
 def start(config: Path, out: Path, profile: str = PROFILE) -> subprocess.Popen:
-    return subprocess.Popen(cli("--backend", "serial", "--config", str(config), "--profile", profile,
+    return subprocess.Popen(cli("--backend", "emulated", "--config", str(config), "--profile", profile,
                                 "--out", str(out), "--rerun", "off"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -63,7 +67,7 @@ def faulty_run(tmp_path_factory):
     config, final = emulated_config(tmp, corrupt_packet_rate="0.01")
     t0 = time.monotonic()
     proc = start(config, tmp / "run")
-    out, err = proc.communicate(timeout=300)
+    out, err = proc.communicate(timeout=RUN_S)
     return {"dir": tmp / "run", "rc": proc.returncode, "out": out, "err": err, "final": final,
             "wall_s": time.monotonic() - t0}
 
@@ -77,7 +81,7 @@ def test_the_emulated_run_completes(faulty_run):
 def test_the_run_folder_is_the_same_as_the_sims(faulty_run):
     run = faulty_run["dir"]
     report = json.loads((run / "report.json").read_text())
-    assert report["backend"] == "serial"
+    assert report["backend"] == "emulated"
     assert [s["constraint"] for s in report["stages"]] == STAGES
     phi = json.loads((run / "config.json").read_text())["learner"]["lcas"]["phi"]
     for stage in report["stages"]:
@@ -113,7 +117,7 @@ def test_a_servo_unplugged_mid_run_ends_it_with_one_line_and_the_checkpoint_inta
     # 110 emulated seconds: after fixation and saccade, while the arm learns (hand-eye or near-body).
     config, final = emulated_config(tmp_path, unplug_id="2", unplug_after_s="110.0")
     proc = start(config, tmp_path / "run")
-    _, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=RUN_S)
     assert proc.returncode == 1, err[-3000:]
     last = err.strip().splitlines()[-1]
     assert re.search(r"servo 2 \(elbow\)", last), last
@@ -126,6 +130,27 @@ def test_a_servo_unplugged_mid_run_ends_it_with_one_line_and_the_checkpoint_inta
     fingerprint = json.loads((run / "config.json").read_text())["fingerprint"]
     ckpt = CheckpointStore(run).load(fingerprint)
     assert ckpt.stage == max(written) - 1 and len(ckpt.results) == max(written)
+
+
+def test_a_supply_sag_mid_run_ends_it_with_one_line_torque_off_and_the_checkpoint_kept(tmp_path):
+    """The supply sags to 8 V while the arm learns: the servos' alert bit (input voltage) stops the
+    run with one line; every servo goes limp on the way out; the finished stages stay checkpointed."""
+    from devlearn.checkpoint import CheckpointStore
+
+    config, final = emulated_config(tmp_path)
+    config.write_text(config.read_text() + '\n[[emulator.faults.events]]\nkind = "supply_sag"\nafter_s = 110.0\n'
+                                           "value = 8.0\n")
+    proc = start(config, tmp_path / "run")
+    _, err = proc.communicate(timeout=RUN_S)
+    assert proc.returncode == 1, err[-3000:]
+    last = err.strip().splitlines()[-1]
+    assert "input voltage" in last and "Traceback" not in err, last
+    assert_safe(final)
+    written = [int(k) for k in re.findall(r"checkpoint written after stage (\d)", err)]
+    assert written, "no stage finished before the sag"
+    run = tmp_path / "run"
+    fingerprint = json.loads((run / "config.json").read_text())["fingerprint"]
+    assert CheckpointStore(run).load(fingerprint).stage == max(written) - 1
 
 
 def assert_safe_except(final: Path, lost: str) -> dict:
@@ -149,14 +174,14 @@ def test_sigterm_mid_run_leaves_every_servo_limp_and_the_wheels_stopped(tmp_path
     out = tmp_path / "run"
     proc = start(config, out, str(tmp_path / "fast.toml"))
     manifest = out / "checkpoint.json"
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + RUN_S
     while not (manifest.exists() and json.loads(manifest.read_text())["stage"] >= 3):
         assert proc.poll() is None, proc.stderr.read()[-3000:]
         assert time.monotonic() < deadline, "stage 4 did not finish in time"
         time.sleep(0.2)
     time.sleep(2.0)  # inside the mobile stage: random walks of the wheels
     proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=RUN_S)
     assert proc.returncode == 143, err[-3000:]
     assert "terminated; robot stopped and disabled" in err.strip().splitlines()[-1]
     assert "constraint wheel lifted" in err
