@@ -15,15 +15,16 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from exp_helpers import FIGURES, check_run_folder, cli, write_spec  # noqa: E402
 
-# Two good runs and two that fail at once (a toy colour range the ball detector refuses when it starts).
+# Two good runs and two that fail at once (a fixed wrist angle beyond the robot's wrist limits: the
+# profile is valid on its own, so the spec passes, and the run refuses it when it meets the robot).
 SPEC = """name = "e2e"
 profile = "micro.toml"
 seeds = [0]
 curricula = ["developmental", "direct"]
 [overrides]
-"vision.hsv_low" = [[20, 100, 100], [100, 100, 100]]
+"wrist_fixed" = [0.3, 3.0]
 """
-GOOD = "vision.hsv_low=_20_100_100_"
+GOOD = "wrist_fixed=0.3"
 FIRST, SECOND = f"developmental-s0-{GOOD}", f"direct-s0-{GOOD}"
 
 
@@ -98,23 +99,23 @@ def test_rerun_skips_the_finished_run_resumes_the_half_finished_and_records_fail
         check_run_folder(out / "runs" / run, curriculum)
     attempts = json.loads((out / "attempts.json").read_text())
     failed = {k: a for k, a in attempts.items() if a["result"] == "failed"}
-    assert sorted(failed) == ["developmental-s0-vision.hsv_low=_100_100_100_", "direct-s0-vision.hsv_low=_100_100_100_"]
+    assert sorted(failed) == ["developmental-s0-wrist_fixed=3.0", "direct-s0-wrist_fixed=3.0"]
     for a in failed.values():
-        assert len(a["error"].splitlines()) == 1 and "hsv_low (100, 100, 100)" in a["error"], a["error"]
+        assert len(a["error"].splitlines()) == 1 and "wrist_fixed: 3.0 outside" in a["error"], a["error"]
     assert "2/4 finished, 2 failed" in second.stderr.strip().splitlines()[-1]
 
 
 def test_report_writes_the_six_figures_and_results_json(experiment):
     out = experiment["out"]
     assert experiment["report"].returncode == 0, experiment["report"].stderr
-    for name in [*FIGURES, "sweep_vision.hsv_low.png"]:
+    for name in [*FIGURES, "sweep_wrist_fixed.png"]:
         assert (out / "figures" / name).stat().st_size > 10_000, name
     result = json.loads((out / "results.json").read_text())
     assert result["engine"]["name"] == "ray" and result["engine"]["nodes"] == 1 and result["engine"]["cpus"] >= 1
     assert result["runs"] == {"total": 4, "finished": 2, "failed": 2}
     assert [(g["curriculum"], g["n"]) for g in result["groups"]] == [("developmental", 1), ("direct", 1)]
     for g in result["groups"]:
-        assert g["profile"] == "micro" and g["overrides"] == {"vision.hsv_low": [20, 100, 100]}
+        assert g["profile"] == "micro" and g["overrides"] == {"wrist_fixed": 0.3}
         for metric in ("near_body_test_error", "grasp_near_body", "grasp_mobile"):
             assert set(g["metrics"][metric]) == {"mean", "std", "n"} and g["metrics"][metric]["n"] == 1
     dev = result["groups"][0]["metrics"]
