@@ -17,6 +17,7 @@ from .evaluation import evaluate
 from .figures import write_figures
 from .lcas import LCASScheduler, Saturation, StageHistory
 from .learner import Learner, SamplePool, make_network
+from .provenance import provenance
 from .rbf import RBFNetwork
 from .stages import build_stages
 from .telemetry import Sink
@@ -188,7 +189,8 @@ class Curriculum:
             per_sample = np.abs(net.predict(Xte) - Yte).mean(axis=1)
             nets[name] = {"centres": net.n_centres, "width": net.width, "test_error": float(per_sample.mean()),
                           "test_samples": int(len(Xte)), "per_sample_error": per_sample.tolist()}
-        return {"backend": self.spec.backend, "profile": self.cfg.profile, "curriculum": self.spec.curriculum,
+        return {"devlearn": provenance(),
+                "backend": self.spec.backend, "profile": self.cfg.profile, "curriculum": self.spec.curriculum,
                 "seed": self.spec.seed, "wall_s": wall_s, "resumed_at_stage": resumed_at, "stages": stages,
                 "networks": nets, "comparison": comparison, "evaluation": evaluation,
                 "safety": self.counters(),

@@ -6,6 +6,7 @@ be traced to the code that produced it.
 
 from __future__ import annotations
 
+import os
 import platform
 import subprocess
 import time
@@ -43,8 +44,6 @@ def provenance() -> dict:
 
 def machine() -> str:
     """One line about the machine a measurement ran on."""
-    import os
-
     return f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()}"
 
 

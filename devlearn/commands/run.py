@@ -18,6 +18,7 @@ from ..config import LearnerConfig, check_fits_robot, load_profile
 from ..curriculum import Curriculum, RunSpec
 from ..errors import UsageError
 from ..progress import ProgressSink
+from ..provenance import provenance
 from ..stages import CURRICULA
 from ..telemetry import Sink, TeeSink
 from .common import add_robot_arguments, robot_options
@@ -222,7 +223,7 @@ def run(args: argparse.Namespace) -> int:
         make_run_folder(run_dir)
         write_json_atomic(run_dir / CONFIG_FILE, {**spec.as_dict(),
                                                   "robot_config": str(robot_path) if robot_path else None,
-                                                  "fingerprint": fingerprint})
+                                                  "fingerprint": fingerprint, "devlearn": provenance()})
     console = Console(stderr=True)
     progress = ProgressSink(console, cfg)
     sink = TeeSink([progress])

@@ -4,13 +4,11 @@
 from __future__ import annotations
 
 import datetime
-import os
-import platform
-import subprocess
 from pathlib import Path
 
 from ..checkpoint import write_bytes_atomic, write_json_atomic
 from ..errors import UsageError
+from ..provenance import git_commit, machine
 from .aggregate import HAND_EYE_LEARNED, PAPER_VALUES, claims, groups, load_runs
 from .plots import write_figures
 
@@ -23,13 +21,7 @@ TABLE = ["near_body_test_error", "near_body_test_below_0.1", "near_body_final_G"
 
 
 def stamp() -> dict:
-    here = Path(__file__).resolve().parent
-    try:
-        commit = subprocess.run(["git", "-C", str(here), "rev-parse", "--short", "HEAD"], capture_output=True,
-                                text=True, timeout=10).stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        commit = None
-    return {"commit": commit, "machine": f"{platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs)",
+    return {"commit": git_commit(), "machine": machine(),
             "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")}
 
 
