@@ -87,12 +87,13 @@ class Curriculum:
         result["samples"] = stage.samples
         result.update({key: getattr(stage, key) for key in TRY_KEYS if hasattr(stage, key)})
         self.results.append(result)
-        # The next stage starts from a restarted world in this process and in one that resumes here.
         world = self.robot.world_state()
         extra = {**self.learner.state_dict(), "world": world, "counters": self.counters()}
         self.store.save(k, self.fingerprint, self.results, self._arrays(), extra)
         self.sink.log_event(f"checkpoint written after stage {k + 1} ({hist.name})")
-        self.robot.restart_world(world)
+        if self.cfg.lcas.exact_resume:
+            # The next stage starts from the same restarted world here and in a process resuming here.
+            self.robot.restart_world(world)
 
     def counters(self) -> dict:
         """The robot's safety counters over every process of this run."""
