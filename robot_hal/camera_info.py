@@ -222,6 +222,11 @@ def parse_camera_info(text: str, source: str = "<camera_info>") -> CameraInfo:
     k = matrix("camera_matrix", (3, 3))
     r = matrix("rectification_matrix", (3, 3)) if "rectification_matrix" in doc else _IDENTITY3
     p = matrix("projection_matrix", (3, 4)) if "projection_matrix" in doc else ()
+    # The focal lengths divide everything downstream (the baseline is -P[3] / P[0]).
+    for key, values, fy in (("camera_matrix", k, 4), ("projection_matrix", p, 5)):
+        if values and not (values[0] > 0 and values[fy] > 0):
+            raise ConfigError(f"{source}: {key}: the focal lengths (data[0], data[{fy}]) must be positive, "
+                              f"got {values[0]} and {values[fy]}")
     name = doc.get("camera_name")
     return CameraInfo(integer("image_width"), integer("image_height"), "" if name is None else str(name),
                       k, d, r, p, model)

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import pytest
+import yaml
 
 from robot_hal import CameraModel, ConfigError
 from robot_hal.camera_info import (
     CameraInfo,
     camera_model,
     format_camera_info,
+    info_from_model,
     load_stereo_model,
     parse_camera_info,
     read_camera_info,
@@ -118,3 +120,15 @@ def test_errors_name_file_and_key_in_one_line(old, new, message):
 def test_missing_file(tmp_path):
     with pytest.raises(ConfigError, match=r"left\.yaml: no such file"):
         load_stereo_model(tmp_path)
+
+
+@pytest.mark.parametrize(("key", "index"), [("camera_matrix", 0), ("camera_matrix", 4), ("projection_matrix", 0),
+                                            ("projection_matrix", 5)])
+def test_a_zero_focal_length_is_one_config_error(tmp_path, key, index):
+    info = info_from_model(CameraModel(160, 120, 100.0, 100.0, 79.5, 59.5), "cam", baseline=0.06)
+    path = write_camera_info(tmp_path / "cam.yaml", info)
+    doc = yaml.safe_load(path.read_text())
+    doc[key]["data"][index] = 0.0
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match=f"{key}: the focal lengths"):
+        read_camera_info(path)
