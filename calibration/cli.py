@@ -10,7 +10,6 @@ Errors a user can fix raise ``robot_hal.ConfigError``; devlearn's CLI prints the
 from __future__ import annotations
 
 import argparse
-import re
 import time
 from pathlib import Path
 
@@ -127,10 +126,9 @@ def run_stereo(args: argparse.Namespace) -> int:
 
 
 def _size(text: str) -> tuple[int, int]:
-    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
-    if not match or min(int(match.group(1)), int(match.group(2))) < 16:
-        raise ConfigError(f"--size {text!r}: expected WIDTHxHEIGHT in pixels, e.g. 640x480")
-    return int(match.group(1)), int(match.group(2))
+    from .stereo_capture import parse_resolution
+
+    return parse_resolution(text, "--size")
 
 
 def _add_synthetic(targets) -> None:

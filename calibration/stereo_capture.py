@@ -26,12 +26,16 @@ from .capture import BoardPresenter, OperatorPresenter, capture_pairs, save_pair
 SIM_CAPTURE_RESOLUTION = (640, 480)
 
 
-def parse_resolution(text: str | None) -> tuple[int, int] | None:
+MAX_SIDE = 4096  # pixels: beyond any camera here, and a 60000x60000 request would allocate 100+ GB
+
+
+def parse_resolution(text: str | None, option: str = "--resolution") -> tuple[int, int] | None:
+    """``WIDTHxHEIGHT`` in pixels, each side 16 to MAX_SIDE; None stays None."""
     if text is None:
         return None
     match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
-    if not match or min(int(match.group(1)), int(match.group(2))) < 16:
-        raise ConfigError(f"--resolution {text!r}: expected WIDTHxHEIGHT in pixels, e.g. 640x480")
+    if not match or not all(16 <= int(side) <= MAX_SIDE for side in match.groups()):
+        raise ConfigError(f"{option} {text!r}: expected WIDTHxHEIGHT in pixels (16 to {MAX_SIDE} each), e.g. 640x480")
     return int(match.group(1)), int(match.group(2))
 
 

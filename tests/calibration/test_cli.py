@@ -104,6 +104,14 @@ def test_synthetic_renders_pairs(tmp_path, capsys):
     assert "calibrate stereo --left" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("size", ["60000x60000", "8x8", "640"])
+def test_an_image_size_out_of_range_is_one_line_before_anything_is_allocated(tmp_path, capsys, size):
+    assert main(["calibrate", "synthetic", "--out", str(tmp_path / "shots"), "--size", size]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--size" in err[0] and "16 to 4096" in err[0]
+    assert not (tmp_path / "shots").exists()
+
+
 def test_importing_calibration_pulls_in_no_backend():
     code = ("import sys, argparse, calibration.cli, calibration.stereo, calibration.report, calibration.synthetic; "
             "calibration.cli.add_arguments(argparse.ArgumentParser()); "
