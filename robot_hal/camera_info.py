@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .configfile import read_text
 from .errors import ConfigError
 from .types import CameraModel, StereoCameraModel
 
@@ -165,12 +166,7 @@ def write_camera_info(path: Path | str, info: CameraInfo) -> Path:
 def read_camera_info(path: Path | str) -> CameraInfo:
     """Parse a camera_info YAML file; anything missing or malformed raises ConfigError naming file and key."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ConfigError(f"{path}: cannot read ({getattr(e, 'strerror', None) or e})") from None
+    text = read_text(path)
     return parse_camera_info(text, source=str(path))
 
 
