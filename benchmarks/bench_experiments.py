@@ -6,8 +6,8 @@ runs one after another, measured side by side in one benchmark run.
 Serial: ``devlearn --backend sim --profile P --seed s --rerun off`` for s = 0..N-1, one after another.
 Ray: ``devlearn experiment run`` of the same N runs (one spec, developmental, seeds 0..N-1) on a local
 Ray with one worker per CPU, wall time including Ray's start. The run folders of both must agree
-(same report figures), so the speed-up compares the same work. Writes the table to
-docs/results/experiments-speedup.md, stamped with commit, machine and date.
+(same report figures), so the speed-up compares the same work. Publishes the table to
+docs/results/experiments-speedup.md (benchmarks/results.py: stamped with commit, machine and date).
 """
 
 from __future__ import annotations
@@ -21,10 +21,12 @@ import sys
 import time
 from pathlib import Path
 
-from devlearn.experiments.report import stamp
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks.results import publish, table  # noqa: E402
 
 TARGET = 1.8
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def cli(*args: str) -> list[str]:
@@ -77,27 +79,23 @@ def main() -> int:
     ap.add_argument("--profile", default="quick")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, default=Path("runs/bench-experiments"))
-    ap.add_argument("--results", type=Path, default=ROOT / "docs" / "results" / "experiments-speedup.md")
     args = ap.parse_args()
     shutil.rmtree(args.out, ignore_errors=True)
     s_wall, s_runs = serial(args.profile, args.n, args.out / "serial")
     r_wall, r_runs = through_ray(args.profile, args.n, args.out / "ray", args.workers)
     speedup = s_wall / r_wall
     agree = same_results(args.out, args.n)
-    st = stamp()
-    lines = [
-        "# Experiments: local Ray against one run after another", "",
-        f"Written by `benchmarks/bench_experiments.py` at commit {st['commit']} on {st['machine']}, {st['date']}.",
-        f"N = {args.n} `{args.profile}` runs (developmental, seeds 0..{args.n - 1}), in one benchmark run.", "",
-        "| | wall s | per run s (mean, min-max) |", "|---|---|---|",
-        f"| one after another | {s_wall:.1f} | {sum(s_runs) / len(s_runs):.1f} ({min(s_runs):.1f}-{max(s_runs):.1f}) |",
-        f"| local Ray, {args.workers} workers (incl. Ray start) | {r_wall:.1f} | "
-        f"{sum(r_runs) / len(r_runs):.1f} ({min(r_runs):.1f}-{max(r_runs):.1f}) |", "",
+    body = "\n\n".join([
+        f"N = {args.n} `{args.profile}` runs (developmental, seeds 0..{args.n - 1}), in one benchmark run.",
+        table(("", "wall s", "per run s (mean, min-max)"), [
+            ("one after another", f"{s_wall:.1f}",
+             f"{sum(s_runs) / len(s_runs):.1f} ({min(s_runs):.1f}-{max(s_runs):.1f})"),
+            (f"local Ray, {args.workers} workers (incl. Ray start)", f"{r_wall:.1f}",
+             f"{sum(r_runs) / len(r_runs):.1f} ({min(r_runs):.1f}-{max(r_runs):.1f})")]),
         f"Speed-up {speedup:.2f}x (target >= {TARGET}x: {'met' if speedup >= TARGET else 'NOT met'}). "
-        f"Reports of the two ways {'agree' if agree else 'DIFFER'} (all but wall times).", ""]
-    args.results.parent.mkdir(parents=True, exist_ok=True)
-    args.results.write_text("\n".join(lines))
-    print("\n".join(lines))
+        f"Reports of the two ways {'agree' if agree else 'DIFFER'} (all but wall times)."])
+    print(body)
+    publish("experiments-speedup", "Experiments: local Ray against one run after another", body)
     return 0 if agree else 1
 
 

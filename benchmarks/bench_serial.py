@@ -29,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from backends.dxl_emulator import protocol as p  # noqa: E402
 from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config  # noqa: E402
 from backends.serial import SerialRobot  # noqa: E402
+from benchmarks.results import publish, table  # noqa: E402
 
 SERVOS = 6
 
@@ -135,28 +136,22 @@ def main() -> int:
     r = run(args.seconds)
     r["cpu_only_cycles_per_s"] = run(args.seconds / 2, sleep=False)["cycles_per_s"]
     r["out_of_process_cycles_per_s"] = round(run_out_of_process(args.seconds), 1)
-    print(
-        f"serial backend vs emulator at {r['baud_rate'] / 1e6:g} Mbit/s, {SERVOS} servos, "
-        f"{r['cycles']} cycles"
-    )
-    print(f"  measured        {r['cycles_per_s']:8.1f} cycles/s  (target >= 200)")
-    print(
-        f"  wire time alone {r['wire_limited_cycles_per_s']:8.1f} cycles/s  "
-        f"({r['wire_time_per_cycle_ms']} ms a cycle)"
-    )
-    print(
-        f"  own process     {r['out_of_process_cycles_per_s']:8.1f} cycles/s  (emulator in a second process)"
-    )
-    print(f"  CPU alone       {r['cpu_only_cycles_per_s']:8.1f} cycles/s  (driver + emulator, no wire waits)")
-    print(
-        f"  per cycle: {r['sync_reads_per_cycle']} sync read, {r['sync_writes_per_cycle']} sync write, "
-        f"{r['bytes_per_cycle']} bytes on the wire"
-    )
-    print(
-        f"  protocol minimum: {r['protocol_minimum_bytes']} bytes (positions only), "
-        f"{r['protocol_minimum_bytes_with_current']} bytes (current, velocity, position: the block read here)"
-    )
-    print(f"  retries: {r['retries']}")
+    rows = [
+        ("measured (target >= 200)", f"{r['cycles_per_s']:.1f}"),
+        (f"wire time alone ({r['wire_time_per_cycle_ms']} ms a cycle)", f"{r['wire_limited_cycles_per_s']:.1f}"),
+        ("emulator in a second process", f"{r['out_of_process_cycles_per_s']:.1f}"),
+        ("CPU alone (driver + emulator, no wire waits)", f"{r['cpu_only_cycles_per_s']:.1f}"),
+    ]
+    body = "\n\n".join([
+        f"The serial driver against the servo emulator at {r['baud_rate'] / 1e6:g} Mbit/s, {SERVOS} servos, "
+        f"{r['cycles']} cycles of one sync write and one sync read; the wire time is modelled.",
+        table(("cycles/s", "value"), rows),
+        f"Per cycle: {r['sync_reads_per_cycle']} sync read, {r['sync_writes_per_cycle']} sync write, "
+        f"{r['bytes_per_cycle']} bytes on the wire; protocol minimum {r['protocol_minimum_bytes']} bytes "
+        f"(positions only), {r['protocol_minimum_bytes_with_current']} bytes (current, velocity and position, "
+        f"the block read here). Retries: {r['retries']}."])
+    print(body)
+    publish("serial-bus", "Servo bus against the emulator", body)
     if args.json:
         args.json.write_text(json.dumps(r, indent=2) + "\n")
     return 0 if r["cycles_per_s"] >= 200 else 1
