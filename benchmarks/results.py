@@ -19,8 +19,8 @@ SECTIONS = ROOT / "docs" / "results"
 INDEX = ROOT / "docs" / "results.md"
 HEADER = """# Results
 
-Generated: every section below is written by the script it names (`benchmarks/`, `devlearn experiment
-report`), stamped with the commit, machine and date it was measured on; nothing here is typed by hand.
+Generated: every section below is written by the script it names (under `benchmarks/`), stamped with
+the commit, machine and date it was measured on; nothing here is typed by hand.
 Rerun a script to refresh its section. The machine here is a shared 2-core VM, so speed figures are
 given as ratios measured side by side in one run wherever the comparison allows it.
 """
