@@ -239,10 +239,13 @@ class LearnerConfig:
                                  f"(got {n})")
 
 
-def profile_path(profile: str) -> Path:
-    """A profile name (quick, default, paper) or a path to a TOML file."""
+def profile_path(profile: str, beside: Path | None = None) -> Path:
+    """A profile name (quick, default, paper) or a path to a TOML file; a relative path is taken from
+    the folder ``beside`` when given (an ``extends`` inside a profile file names its parent from
+    where the file is, not from where devlearn was started)."""
     if profile.endswith(".toml") or "/" in profile:
-        return Path(profile)
+        path = Path(profile)
+        return beside / path if beside is not None and not path.is_absolute() else path
     path = PROFILES_DIR / f"{profile}.toml"
     if not path.exists():
         names = sorted(p.stem for p in PROFILES_DIR.glob("*.toml"))
@@ -254,13 +257,14 @@ def load_profile(profile: str, overrides: Mapping | None = None) -> LearnerConfi
     """Load a profile, following ``extends`` chains, then apply ``overrides`` (plain data)."""
     path = profile_path(profile)
     data = configfile.read_toml(path)
-    seen = {path.resolve()}
+    seen, current = {path.resolve()}, path
     while "extends" in data:
-        parent = profile_path(str(data.pop("extends")))
+        parent = profile_path(str(data.pop("extends")), beside=current.parent)
         if parent.resolve() in seen:
             raise ConfigError(f"{path}: extends: a cycle through {parent}")
         seen.add(parent.resolve())
         data = configfile.merge(configfile.read_toml(parent), data)
+        current = parent
     data.setdefault("profile", path.stem)
     if overrides:
         data = configfile.merge(data, overrides)

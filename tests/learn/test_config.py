@@ -33,3 +33,14 @@ def test_the_learners_timings_come_from_the_profile(tmp_path):
     mine = tmp_path / "slow.toml"
     mine.write_text('extends = "quick"\n[timing]\narm_move_s = 6.0\n')
     assert load_profile(str(mine)).timing.arm_move_s == 6.0
+
+
+def test_a_relative_extends_is_found_beside_the_file_not_in_the_working_folder(tmp_path, monkeypatch):
+    (tmp_path / "base").mkdir()
+    (tmp_path / "base" / "parent.toml").write_text('extends = "quick"\nwrist_fixed = 0.25\n')
+    (tmp_path / "child.toml").write_text('extends = "base/parent.toml"\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    cfg = load_profile(str(tmp_path / "child.toml"))
+    assert cfg.wrist_fixed == 0.25 and cfg.hand_eye.train_samples == 60
