@@ -1,23 +1,27 @@
 #!/usr/bin/env bash
 # The README's test command on a busy machine: N runs of `ruff check . && pytest`, each with K
 # CPU-bound processes spinning beside it. Reports pass/fail and wall time per run and writes
-# docs/results/load-test.md (commit, machine, date). Takes ~30 min at the defaults.
+# docs/results/load-test.md (commit, machine, date). Takes ~30 min at the defaults. A run that
+# exceeds TIMEOUT minutes (default 30, twice CI's limit) is stopped and counted as a failure, with
+# the test it was in; each row names the slowest tests of its run.
 #
-#   benchmarks/load_test.sh [-n RUNS] [-k BURNERS] [-- PYTEST_ARGS...]
+#   benchmarks/load_test.sh [-n RUNS] [-k BURNERS] [-t TIMEOUT_MIN] [-- PYTEST_ARGS...]
 #   benchmarks/load_test.sh -n 1 -k 1 -- tests/learn     # a quick proof that it works
 set -u
 cd "$(dirname "$0")/.."
 runs=3
 burners=4
+timeout_min=30
 while [ $# -gt 0 ]; do
     case "$1" in
         -n) runs="$2"; shift 2 ;;
         -k) burners="$2"; shift 2 ;;
+        -t) timeout_min="$2"; shift 2 ;;
         --) shift; break ;;
-        *) echo "load_test.sh: unknown option $1 (use -n RUNS -k BURNERS -- PYTEST_ARGS)" >&2; exit 2 ;;
+        *) echo "load_test.sh: unknown option $1 (use -n RUNS -k BURNERS -t TIMEOUT_MIN -- PYTEST_ARGS)" >&2; exit 2 ;;
     esac
 done
-case "$runs$burners" in *[!0-9]*) echo "load_test.sh: -n and -k take whole numbers" >&2; exit 2 ;; esac
+case "$runs$burners$timeout_min" in *[!0-9]*|"") echo "load_test.sh: -n, -k and -t take whole numbers" >&2; exit 2 ;; esac
 pytest_args=("$@")
 out=docs/results/load-test.md
 mkdir -p docs/results
@@ -39,17 +43,24 @@ for run in $(seq 1 "$runs"); do
     done
     start=$(date +%s.%N)
     log=$(mktemp)
-    if .venv/bin/ruff check . >"$log" 2>&1 && .venv/bin/pytest -p no:cacheprovider "${pytest_args[@]}" >>"$log" 2>&1; then
+    # -v names each test as it starts, so a stopped run shows where it hung.
+    if .venv/bin/ruff check . >"$log" 2>&1 &&
+        timeout -k 30 "${timeout_min}m" .venv/bin/pytest -p no:cacheprovider -v --durations=3 "${pytest_args[@]}" >>"$log" 2>&1; then
         result=pass; passed=$((passed + 1))
     else
+        rc=$?
         result=FAIL
+        if [ "$rc" -eq 124 ] || [ "$rc" -eq 137 ]; then
+            result="FAIL: over ${timeout_min} min in $(grep -E '::' "$log" | tail -1 | cut -d' ' -f1)"
+        fi
     fi
     wall=$(python3 -c "import sys; print(f'{float(sys.argv[2]) - float(sys.argv[1]):.0f}')" "$start" "$(date +%s.%N)")
     load=$(cut -d' ' -f1 /proc/loadavg)
     summary=$(grep -E '^(FAILED|ERROR)|[0-9]+ (passed|failed)' "$log" | tail -6 | tr '\n' ';' | sed -e 's/;$//' -e 's/|/\\|/g')
+    slowest=$(sed -n '/slowest 3 durations/,/^$/p' "$log" | grep -E '^[0-9.]+s' | awk '{print $1, $3}' | tr '\n' ';' | sed -e 's/;$//' -e 's/|/\\|/g')
     stop_burners
     rm -f "$log"
-    rows+=("| $run | $result | $wall | $load | ${summary:-see the run} |")
+    rows+=("| $run | $result | $wall | $load | ${summary:-see the run} | ${slowest:--} |")
     echo "run $run/$runs: $result in ${wall} s (load ${load}) ${summary}"
 done
 
@@ -62,8 +73,8 @@ done
     echo
     echo "Each run: \`.venv/bin/ruff check . && .venv/bin/pytest ${pytest_args[*]}\` with $burners busy-loop processes beside it."
     echo
-    echo "| run | result | wall s | load at end | pytest summary |"
-    echo "|---|---|---|---|---|"
+    echo "| run | result | wall s | load at end | pytest summary | slowest tests |"
+    echo "|---|---|---|---|---|---|"
     printf '%s\n' "${rows[@]}"
     echo
     echo "$passed of $runs runs passed."

@@ -18,6 +18,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from exp_helpers import check_run_folder, cli, write_spec  # noqa: E402
 
+# A guard against a hang, not a timing target: the micro grid takes about a minute on a busy 2-core machine.
+HANG_S = 600 if not os.environ.get("DEVLEARN_CLUSTER_SPEC") else 3600
 SPEC = 'name = "cluster"\nprofile = "micro.toml"\nseeds = [0]\ncurricula = ["developmental", "direct"]\n'
 
 
@@ -51,8 +53,12 @@ def cluster(tmp_path_factory):
         given = os.environ.get("DEVLEARN_CLUSTER_SPEC")
         spec = given or str(write_spec(root / "spec", SPEC))
         out = root / "out"
-        proc = subprocess.run(cli("experiment", "run", spec, "--out", str(out), "--address", c.address),
-                              capture_output=True, text=True, timeout=1800)
+        try:
+            proc = subprocess.run(cli("experiment", "run", spec, "--out", str(out), "--address", c.address),
+                                  capture_output=True, text=True, timeout=HANG_S)
+        except subprocess.TimeoutExpired as e:  # fail with what it printed, not hang the suite
+            err = e.stderr.decode(errors="replace") if isinstance(e.stderr, bytes) else e.stderr or ""
+            proc = subprocess.CompletedProcess(e.cmd, None, "", f"no exit after {HANG_S} s; stderr:\n{err}")
         yield {"proc": proc, "out": out, "listeners": listeners, "address": c.address}
     finally:
         c.shutdown()
