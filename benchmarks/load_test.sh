@@ -1,30 +1,32 @@
 #!/usr/bin/env bash
 # The README's test command on a busy machine: N runs of `ruff check . && pytest`, each with K
-# CPU-bound processes spinning beside it. Reports pass/fail and wall time per run and writes
-# docs/results/load-test.md (commit, machine, date). Takes ~30 min at the defaults. A run that
-# exceeds TIMEOUT minutes (default 30, twice CI's limit) is stopped and counted as a failure, with
+# CPU-bound processes spinning beside it. Reports pass/fail and wall time per run and publishes
+# the table through benchmarks/results.py (stamped with commit, machine and date). Takes an hour
+# or more at the defaults on 2 cores. A run that exceeds TIMEOUT minutes (default 30, twice CI's limit) is stopped and counted as a failure, with
 # the test it was in; each row names the slowest tests of its run.
 #
-#   benchmarks/load_test.sh [-n RUNS] [-k BURNERS] [-t TIMEOUT_MIN] [-- PYTEST_ARGS...]
+#   benchmarks/load_test.sh [-n RUNS] [-k BURNERS] [-t TIMEOUT_MIN] [-o NAME] [-- PYTEST_ARGS...]
+#   (the table goes to docs/results/NAME.md, default load-test)
 #   benchmarks/load_test.sh -n 1 -k 1 -- tests/learn     # a quick proof that it works
 set -u
 cd "$(dirname "$0")/.."
 runs=3
 burners=4
 timeout_min=30
+name=load-test
 while [ $# -gt 0 ]; do
     case "$1" in
         -n) runs="$2"; shift 2 ;;
         -k) burners="$2"; shift 2 ;;
         -t) timeout_min="$2"; shift 2 ;;
+        -o) name="$2"; shift 2 ;;
         --) shift; break ;;
-        *) echo "load_test.sh: unknown option $1 (use -n RUNS -k BURNERS -t TIMEOUT_MIN -- PYTEST_ARGS)" >&2; exit 2 ;;
+        *) echo "load_test.sh: unknown option $1 (use -n RUNS -k BURNERS -t TIMEOUT_MIN -o NAME -- PYTEST_ARGS)" >&2; exit 2 ;;
     esac
 done
 case "$runs$burners$timeout_min" in *[!0-9]*|"") echo "load_test.sh: -n, -k and -t take whole numbers" >&2; exit 2 ;; esac
+case "$name" in ""|*[!a-z0-9-]*) echo "load_test.sh: -o $name: a name of lower-case letters, digits and -" >&2; exit 2 ;; esac
 pytest_args=("$@")
-out=docs/results/load-test.md
-mkdir -p docs/results
 
 burner_pids=()
 stop_burners() {
@@ -56,8 +58,8 @@ for run in $(seq 1 "$runs"); do
     fi
     wall=$(python3 -c "import sys; print(f'{float(sys.argv[2]) - float(sys.argv[1]):.0f}')" "$start" "$(date +%s.%N)")
     load=$(cut -d' ' -f1 /proc/loadavg)
-    summary=$(grep -E '^(FAILED|ERROR)|[0-9]+ (passed|failed)' "$log" | tail -6 | tr '\n' ';' | sed -e 's/;$//' -e 's/|/\\|/g')
-    slowest=$(sed -n '/slowest 3 durations/,/^$/p' "$log" | grep -E '^[0-9.]+s' | awk '{print $1, $3}' | tr '\n' ';' | sed -e 's/;$//' -e 's/|/\\|/g')
+    summary=$(grep -E '^(FAILED|ERROR)|[0-9]+ (passed|failed)' "$log" | tail -6 | tr '\n' ';' | sed -e 's/=//g' -e 's/^ *//' -e 's/ *$//' -e 's/;$//' -e 's/|/\\|/g')
+    slowest=$(sed -n '/slowest 3 durations/,/^$/p' "$log" | grep -E '^[0-9.]+s' | awk '{sub(/\[.*/, "", $3); print $1, $3}' | tr '\n' ';' | sed -e 's/;$//' -e 's/|/\\|/g')
     stop_burners
     rm -f "$log"
     rows+=("| $run | $result | $wall | $load | ${summary:-see the run} | ${slowest:--} |")
@@ -65,12 +67,6 @@ for run in $(seq 1 "$runs"); do
 done
 
 {
-    echo "# Load test: the README's test command beside CPU-bound processes"
-    echo
-    echo "Written by \`benchmarks/load_test.sh -n $runs -k $burners${pytest_args:+ -- ${pytest_args[*]}}\`."
-    echo "Commit $(git rev-parse --short HEAD)$(git diff --quiet || echo ' (with local changes)'),"
-    echo "$(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')), $(date -u '+%Y-%m-%d %H:%M UTC')."
-    echo
     echo "Each run: \`.venv/bin/ruff check . && .venv/bin/pytest ${pytest_args[*]}\` with $burners busy-loop processes beside it."
     echo
     echo "| run | result | wall s | load at end | pytest summary | slowest tests |"
@@ -78,6 +74,10 @@ done
     printf '%s\n' "${rows[@]}"
     echo
     echo "$passed of $runs runs passed."
-} >"$out"
+} | .venv/bin/python -c 'import sys; from benchmarks.results import publish
+print(publish(sys.argv[1], sys.argv[2], sys.stdin.read(), argv=sys.argv[3:]))' \
+    "$name" "Load test: $(echo "${pytest_args[*]:-the README test command}") beside $burners CPU-bound processes" \
+    benchmarks/load_test.sh -n "$runs" -k "$burners" -t "$timeout_min" -o "$name" ${pytest_args[@]:+--} "${pytest_args[@]}" >/dev/null
+out=docs/results/$name.md
 echo "wrote $out"
 [ "$passed" -eq "$runs" ]

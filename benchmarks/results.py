@@ -41,7 +41,7 @@ def publish(name: str, title: str, body: str, argv: Sequence[str] | None = None)
         script = script.resolve().relative_to(ROOT)
     except ValueError:
         pass
-    command = shlex.join(["python", str(script), *argv[1:]])
+    command = shlex.join([*([] if script.suffix == ".sh" else ["python"]), str(script), *argv[1:]])
     SECTIONS.mkdir(parents=True, exist_ok=True)
     path = SECTIONS / f"{name}.md"
     path.write_text(f"## {title}\n\n_Written by `{command}`; {stamp()}._\n\n{body.strip()}\n")
