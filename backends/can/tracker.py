@@ -1,7 +1,8 @@
 """What the bus last said about each ODrive node, kept by a ``can.Notifier`` listener.
 
-The Notifier thread writes; the driver, its supervisor and the doctor read. Each record is an
-immutable tuple replaced whole, and a condition wakes anyone waiting for a fresh one.
+The Notifier thread writes (on a scheduling clock there is none: the driver drains the bus
+itself); the driver, its supervisor and the doctor read. Each record is an immutable tuple replaced
+whole, and a condition wakes anyone waiting for a fresh one.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ log = logging.getLogger("backends.can")
 
 @dataclass(frozen=True)
 class Stamped:
-    """A decoded message, when it arrived (``time.monotonic``) and its sequence number per node and kind."""
+    """A decoded message, when it arrived (the tracker's clock) and its sequence number per node and kind."""
 
     value: odrive.Heartbeat | odrive.EncoderEstimates
     stamp: float
@@ -62,6 +63,17 @@ class NodeTracker(can.Listener):
             self.bus_error = exc
             self._cond.notify_all()
         time.sleep(self.ERROR_BACKOFF_S)
+
+    def drain(self, bus: can.BusABC) -> None:
+        """Take in every frame ``bus`` holds now, without waiting: the Notifier's work, done by the
+        caller's thread (on a scheduling clock). A receive error is kept as ``bus_error``."""
+        try:
+            while (msg := bus.recv(timeout=0)) is not None:
+                self.on_message_received(msg)
+        except can.CanError as e:
+            with self._cond:
+                self.bus_error = e
+                self._cond.notify_all()
 
     def _store(self, table: dict[int, Stamped], node: int, value) -> None:
         with self._cond:

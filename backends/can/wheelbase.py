@@ -11,7 +11,7 @@ own lifecycle hooks::
 same lock as the supervisor.
 
 Safety, on the host side (the ODrive's own watchdog is assumed configured on each node): a
-supervisor thread runs every ``supervisor_period_s`` and
+supervisor runs every ``supervisor_period_s`` and
 1. applies the HAL deadman: zero velocity when no command came for ``deadman_s``;
 2. repeats the setpoint every ``keepalive_s`` (zero once stopped), so each node's watchdog stays fed
    whatever the caller's command rate, while the deadman alone decides how long a velocity lasts;
@@ -20,7 +20,11 @@ supervisor thread runs every ``supervisor_period_s`` and
    wheels commanded to zero, the fault latched and raised as DeviceFaultError on the next command
    or odometry read. Only ``close()`` and a new ``connect()`` (which clears errors) clear it.
 
-Needs a wall clock (``robot_hal.WallClock``): the bus runs in real time.
+Time: on a wall clock (``robot_hal.WallClock``) the supervisor is a thread and a ``can.Notifier``
+feeds the tracker, as on the real robot. On a scheduling clock (``timeline.SchedulingClock``: the
+emulated robot's host-driven one) nothing waits on the wall: the clock runs the supervisor at its
+due times, and the bus is drained in the caller's thread whenever the driver looks at the nodes, so
+heartbeat ages, the keep-alive and the deadman are exact in emulated time however busy the host is.
 """
 
 from __future__ import annotations
@@ -28,8 +32,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
-import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import can
 
@@ -49,6 +52,7 @@ from . import odrive
 from .config import CanConfig, open_bus
 from .doctor import NodeStatus, node_status
 from .odrive import AxisState, ControlMode, InputMode
+from .timeline import SchedulingClock
 from .tracker import NodeTracker
 
 log = logging.getLogger("backends.can")
@@ -76,6 +80,8 @@ class OdriveWheelBase(WheelBase):
         self._notifier: can.Notifier | None = None
         self._tracker: NodeTracker | None = None
         self._supervisor: threading.Thread | None = None
+        self._scheduled = isinstance(clock, SchedulingClock)
+        self._cancel_supervisor: Callable[[], None] | None = None
         self._halt = threading.Event()
         self._offsets: dict[str, float] = {}
         self._enabled = False
@@ -89,11 +95,13 @@ class OdriveWheelBase(WheelBase):
         """Open the bus, find every node's heartbeat, clear errors, set velocity control. No torque."""
         if self._bus is not None:
             return
-        bus = open_bus(self.config)
+        # Drained without waiting (scheduling clock), a receive ends at the first frame an acceptance
+        # filter drops: the tracker's own filter then does the work.
+        bus = open_bus(self.config, only_motors=not self._scheduled)
         tracker = NodeTracker(self.config.node_ids, now=self.clock.now)
         try:
             # A short receive timeout bounds how long close() waits for the Notifier thread.
-            notifier = can.Notifier(bus, [tracker], timeout=0.05)
+            notifier = None if self._scheduled else can.Notifier(bus, [tracker], timeout=0.05)
         except Exception as e:
             bus.shutdown()
             raise HalConnectionError(f"{self.config.where}: cannot listen ({e})") from e
@@ -105,6 +113,10 @@ class OdriveWheelBase(WheelBase):
             self._release_bus()
             raise
         self._halt.clear()
+        if self._scheduled:
+            self._cancel_supervisor = self.clock.every(self.config.supervisor_period_s,
+                                                       lambda t: self._supervise_safely())
+            return
         self._supervisor = threading.Thread(target=self._supervise_loop, daemon=True,
                                             name=f"odrive supervisor {bus.channel_info}")
         self._supervisor.start()
@@ -112,6 +124,7 @@ class OdriveWheelBase(WheelBase):
     def enable(self) -> None:
         """Closed loop control on every node, confirmed by their heartbeats; velocity zero."""
         tracker = self._require_bus("enable")
+        self._catch_up()
         self._raise_fault()
         if self._enabled:
             return
@@ -130,7 +143,7 @@ class OdriveWheelBase(WheelBase):
             return hb is not None and hb.seq > seq[n] and hb.value.axis_state == AxisState.CLOSED_LOOP_CONTROL
 
         t = self.config.state_timeout_s
-        if not tracker.wait_for(lambda: all(armed(n) for n in self.config.node_ids), t):
+        if not self._wait_for(lambda: all(armed(n) for n in self.config.node_ids), t):
             self._idle_all_quietly()
             self._raise_bus_error()
             node = next(n for n in self.config.node_ids if not armed(n))
@@ -150,6 +163,7 @@ class OdriveWheelBase(WheelBase):
             self._moving = False
             if self._bus is None:
                 return
+            self._catch_up()
             first: HalError | None = None
             for n in self.config.node_ids:
                 for msg in (odrive.set_input_vel(n, 0.0), odrive.set_axis_state(n, AxisState.IDLE)):
@@ -163,6 +177,9 @@ class OdriveWheelBase(WheelBase):
     def close(self) -> None:
         """Stop the supervisor, idle the nodes, shut down the Notifier and then the bus; idempotent."""
         self._halt.set()
+        if self._cancel_supervisor is not None:
+            self._cancel_supervisor()
+            self._cancel_supervisor = None
         if self._supervisor is not None:
             if self._supervisor is not threading.current_thread():
                 self._supervisor.join(timeout=1.0)
@@ -183,6 +200,7 @@ class OdriveWheelBase(WheelBase):
     def node_status(self) -> list[NodeStatus]:
         """What each node last reported (for ``devlearn doctor`` on a connected robot)."""
         tracker = self._require_bus("node_status")
+        self._catch_up()
         now = self.clock.now()
         return [node_status(tracker, self.config, n, now) for n in self.config.node_ids]
 
@@ -202,6 +220,7 @@ class OdriveWheelBase(WheelBase):
                 if moving:
                     raise HalConnectionError(f"{self.config.where}: bus not open (connect() first)")
                 return
+            self._catch_up()
             if moving and self._fault:
                 self._zero_all_quietly()
                 self._raise_fault()
@@ -211,6 +230,7 @@ class OdriveWheelBase(WheelBase):
 
     def _read_odometry(self) -> WheelOdometry:
         tracker = self._require_bus("odometry")
+        self._catch_up()
         self._raise_fault()
         positions, velocities, stamps = {}, {}, []
         for wheel, motor in self.config.motors.items():
@@ -225,7 +245,7 @@ class OdriveWheelBase(WheelBase):
     def _await_nodes(self) -> None:
         tracker, cfg, t = self._tracker, self.config, self.config.connect_timeout_s
         nodes = cfg.node_ids
-        tracker.wait_for(lambda: all(tracker.heartbeat(n) for n in nodes), t)
+        self._wait_for(lambda: all(tracker.heartbeat(n) for n in nodes), t)
         self._raise_bus_error()
         missing = [cfg.node_name(n) for n in nodes if tracker.heartbeat(n) is None]
         if missing:
@@ -244,14 +264,14 @@ class OdriveWheelBase(WheelBase):
             hb = tracker.heartbeat(n)
             return hb.seq > seq[n] and hb.value.axis_error == 0
 
-        if not tracker.wait_for(lambda: all(clean(n) for n in nodes), t):
+        if not self._wait_for(lambda: all(clean(n) for n in nodes), t):
             self._raise_bus_error()
             node = next(n for n in nodes if not clean(n))
             if tracker.heartbeat(node).seq <= seq[node]:
                 raise HalConnectionError(f"{cfg.where}: {cfg.node_name(node)} stopped sending heartbeats")
             error = odrive.describe_axis_error(tracker.heartbeat(node).value.axis_error)
             raise DeviceFaultError(cfg.node_name(node), f"axis error {error} persists after Clear_Errors")
-        if not tracker.wait_for(lambda: all(tracker.encoder(n) for n in nodes), t):
+        if not self._wait_for(lambda: all(tracker.encoder(n) for n in nodes), t):
             self._raise_bus_error()
             missing = [cfg.node_name(n) for n in nodes if tracker.encoder(n) is None]
             raise HalConnectionError(f"{cfg.where}: no encoder estimates from {', '.join(missing)} within "
@@ -261,15 +281,21 @@ class OdriveWheelBase(WheelBase):
     # -- supervisor -------------------------------------------------------------------------------
     def _supervise_loop(self) -> None:
         while not self._halt.wait(self.config.supervisor_period_s):
-            try:
-                self._supervise()
-            except Exception as e:  # noqa: BLE001 - the supervisor must outlive one bad cycle
-                log.exception("CAN supervisor cycle failed")
-                with self._lock:
-                    self._fault = self._fault or (self.config.where, f"supervisor: {type(e).__name__}: {e}")
+            self._supervise_safely()
+
+    def _supervise_safely(self) -> None:
+        try:
+            self._supervise()
+        except Exception as e:  # noqa: BLE001 - the supervisor must outlive one bad cycle
+            log.exception("CAN supervisor cycle failed")
+            with self._lock:
+                self._fault = self._fault or (self.config.where, f"supervisor: {type(e).__name__}: {e}")
 
     def _supervise(self) -> None:
         with self._lock:
+            if self._bus is None:  # closed between the timer's due time and now
+                return
+            self._catch_up()
             if self._fault is None:
                 self._fault = self._health(self.clock.now())
                 if self._fault:
@@ -279,7 +305,7 @@ class OdriveWheelBase(WheelBase):
             self._service()  # the HAL deadman: zero once commands stop for deadman_s
             # Repeat the setpoint (zero once stopped) so each node's watchdog stays fed whatever the
             # caller's command rate, while the deadman alone decides how long a velocity lasts.
-            if time.monotonic() - self._last_sent >= self.config.keepalive_s:
+            if self.clock.now() - self._last_sent >= self.config.keepalive_s:
                 try:
                     for n, v in self._setpoint.items():
                         self._send(odrive.set_input_vel(n, v))
@@ -295,7 +321,8 @@ class OdriveWheelBase(WheelBase):
             hb, enc = tracker.heartbeat(n), tracker.encoder(n)
             if now - hb.stamp > limit:
                 age = now - hb.stamp
-                return cfg.node_name(n), f"silent: no heartbeat for {age:.3f} s (timeout {limit:.3f} s)"
+                return cfg.node_name(n), (f"silent: no heartbeat for {age:.3f} s (timeout {limit:.3f} s): "
+                                          "check its power, the CAN wiring and its termination")
             if hb.value.axis_error:
                 return cfg.node_name(n), f"axis error {odrive.describe_axis_error(hb.value.axis_error)}"
             if self._enabled and hb.value.axis_state != AxisState.CLOSED_LOOP_CONTROL:
@@ -315,7 +342,29 @@ class OdriveWheelBase(WheelBase):
         node, cmd = odrive.split_id(msg.arbitration_id)
         if cmd == odrive.Cmd.SET_INPUT_VEL:
             self._setpoint[node] = odrive.decode_input_vel(msg.data)[0]
-            self._last_sent = time.monotonic()
+            self._last_sent = self.clock.now()
+
+    def _catch_up(self) -> None:
+        """On a scheduling clock: run what is due by now (the nodes' ticks, supervisor cycles) and
+        take in every frame the nodes sent. On the wall the Notifier and the supervisor do it."""
+        if self._scheduled and self._bus is not None:
+            self.clock.now()
+            self._tracker.drain(self._bus)
+
+    def _wait_for(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        """Until ``predicate()`` holds or ``timeout`` s pass on the clock (a scheduling clock is slept
+        in supervisor periods: time moves only so)."""
+        tracker = self._tracker
+        if not self._scheduled:
+            return tracker.wait_for(predicate, timeout)
+        end = self.clock.now() + timeout
+        while True:
+            self._catch_up()
+            if predicate() or tracker.bus_error is not None:
+                return predicate()
+            if self.clock.now() >= end:
+                return False
+            self.clock.sleep(self.config.supervisor_period_s)
 
     def _zero_all_quietly(self) -> None:
         for n in self.config.node_ids:

@@ -5,7 +5,14 @@ calling process and, from one thread for all nodes, answers CAN Simple frames li
 velocity control: a heartbeat (axis error, axis state) and encoder estimates sent cyclically, an
 idle / closed-loop state machine, the velocity ramping toward the input velocity, the position
 integrating it, and the node's watchdog zeroing the input velocity when Set_Input_Vel stops coming.
-Faults are injectable: a node falling silent (unplugged) or reporting an axis error.
+Faults are injectable: a node falling silent (unplugged, also scheduled: ``silent_at``) or reporting an
+axis error.
+
+Time: on the wall by default (the thread waits for frames at most ``tick`` seconds, then steps).
+Given a ``clock`` that schedules (``backends.can.timeline.SchedulingClock``, the emulated robot's
+host-driven clock), there is no thread: the clock calls the same step every ``tick`` of its time,
+the frames the host sent since are handled then, and the cyclic messages go out at their due ticks;
+nothing then depends on how fast the host runs.
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ import can
 
 from backends.can import odrive
 from backends.can.odrive import AxisState, Cmd, ControlMode, InputMode
+from backends.can.timeline import SchedulingClock
 
 log = logging.getLogger("backends.odrive_emulator")
 
@@ -40,7 +48,7 @@ class NodeSnapshot:
     pos: float
     silent: bool
     watchdog_expiries: int
-    # (time.monotonic(), vel) of every Set_Input_Vel received, oldest first (bounded).
+    # (time, vel) of every Set_Input_Vel received, oldest first (bounded); the emulator's clock.
     input_log: tuple[tuple[float, float], ...]
 
 
@@ -75,12 +83,14 @@ class OdriveEmulator:
     axis watchdog; ``tick`` the physics step. Periods are in seconds (ODrive defaults: 0.1 and 0.01;
     ``encoder_period=None`` emulates a node whose cyclic encoder message is switched off).
     ``interface`` may name another python-can interface (e.g. "socketcan" on a vcan0) to serve the
-    nodes to other processes.
+    nodes to other processes (wall clock only). ``clock``: a scheduling clock to run on instead of
+    the wall (see the module's docstring).
     """
 
     def __init__(self, channel: str, node_ids: tuple[int, ...] | list[int], *, heartbeat_period: float = 0.1,
                  encoder_period: float | None = 0.01, ramp_rate: float = 50.0,
-                 watchdog_timeout: float | None = 0.5, tick: float = 0.002, interface: str = "virtual"):
+                 watchdog_timeout: float | None = 0.5, tick: float = 0.002, interface: str = "virtual",
+                 clock: SchedulingClock | None = None):
         self.channel = channel
         self.interface = interface
         self.heartbeat_period = heartbeat_period
@@ -88,6 +98,9 @@ class OdriveEmulator:
         self.ramp_rate = ramp_rate
         self.watchdog_timeout = watchdog_timeout
         self.tick = tick
+        self.clock = clock
+        # node id -> the time (on the emulator's clock) it falls silent: a cable pulled mid-run.
+        self.silent_at: dict[int, float] = {}
         for n in node_ids:
             if not 0 <= n <= odrive.MAX_NODE_ID:
                 raise ValueError(f"ODrive node id {n} outside 0..{odrive.MAX_NODE_ID}")
@@ -95,26 +108,38 @@ class OdriveEmulator:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._cancel_ticks = None
+        self._last = 0.0
         self._bus: can.BusABC | None = None
         self.error: BaseException | None = None
 
     # -- lifecycle --------------------------------------------------------------------------------
     def start(self) -> OdriveEmulator:
-        if self._thread is not None:
+        if self._bus is not None:
             return self
         self._bus = can.Bus(interface=self.interface, channel=self.channel)
         self._stop.clear()
-        now = time.monotonic()
+        now = time.monotonic() if self.clock is None else self.clock.now()
+        self._last = now
         with self._lock:
             for node in self._nodes.values():
                 node.next_heartbeat = node.next_encoder = node.watchdog_fed = now
-        self._thread = threading.Thread(target=self._run, name=f"odrive-emulator {self.channel}", daemon=True)
-        self._thread.start()
+        if self.clock is not None:
+            self._cancel_ticks = self.clock.every(self.tick, self._tick)
+        else:
+            self._thread = threading.Thread(target=self._run, name=f"odrive-emulator {self.channel}",
+                                            daemon=True)
+            self._thread.start()
         return self
 
     def stop(self) -> None:
-        """Stop the thread and close the bus; idempotent."""
+        """Stop the thread (or the clock's ticks) and close the bus; idempotent."""
         self._stop.set()
+        if self._cancel_ticks is not None:
+            cancel, self._cancel_ticks = self._cancel_ticks, None
+            cancel()
+            if self.error is None:  # what the host sent before stopping us (its torque-off) is heard
+                self._tick(self.clock.now())
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
@@ -147,27 +172,46 @@ class OdriveEmulator:
 
     # -- the device -------------------------------------------------------------------------------
     def _run(self) -> None:
-        last = time.monotonic()
+        """Wall clock: wait for a frame at most one tick, then step."""
         try:
             while not self._stop.is_set():
                 msg = self._bus.recv(timeout=self.tick)
-                now = time.monotonic()
-                with self._lock:
-                    self._step(now - last, now)
-                    last = now
-                    if msg is not None:
-                        try:
-                            self._handle(msg, now)
-                        except ValueError as e:  # a malformed frame: an ODrive ignores it, so do we
-                            log.warning("ODrive emulator: %s", e)
-                    out = self._due_messages(now)
-                for frame in out:
-                    self._bus.send(frame)
+                self._cycle(time.monotonic(), [] if msg is None else [msg])
         except Exception as e:  # noqa: BLE001 - surfaced through .error for the test to see
             self.error = e
             log.exception("ODrive emulator on %s stopped", self.channel)
 
+    def _tick(self, now: float) -> None:
+        """Scheduling clock: every frame the host sent since the last tick, then one step."""
+        try:
+            frames = []
+            while (msg := self._bus.recv(timeout=0)) is not None:
+                frames.append(msg)
+            self._cycle(now, frames)
+        except Exception as e:  # noqa: BLE001 - surfaced through .error; the clock must not see it
+            self.error = e
+            log.exception("ODrive emulator on %s stopped", self.channel)
+            self.stop()
+
+    def _cycle(self, now: float, frames: list[can.Message]) -> None:
+        with self._lock:
+            self._step(now - self._last, now)
+            self._last = now
+            for msg in frames:
+                try:
+                    self._handle(msg, now)
+                except ValueError as e:  # a malformed frame: an ODrive ignores it, so do we
+                    log.warning("ODrive emulator: %s", e)
+            out = self._due_messages(now)
+        for frame in out:
+            self._bus.send(frame)
+
     def _step(self, dt: float, now: float) -> None:
+        for node_id, at in list(self.silent_at.items()):
+            if now >= at and node_id in self._nodes:
+                del self.silent_at[node_id]
+                self._nodes[node_id].silent = True
+                log.info("ODrive emulator: node %d silent (scheduled at %.2f s)", node_id, at)
         for node in self._nodes.values():
             closed = node.axis_state == AxisState.CLOSED_LOOP_CONTROL
             if closed and self.watchdog_timeout is not None and not node.watchdog_expired \

@@ -1,9 +1,12 @@
-"""Fixtures: emulated ODrive nodes on a private virtual CAN channel, and the real driver on it."""
+"""Fixtures: emulated ODrive nodes on a private virtual CAN channel, and the real driver on it.
+
+Both run on one host-driven clock (``HostClock``, as in the emulated robot): time passes only when a
+test sleeps on it, so a loaded machine makes these tests slower, never failed. ``wall_base`` and
+``robot_hal.WallClock`` keep the real robot's threaded timing under test too."""
 
 from __future__ import annotations
 
 import threading
-import time
 import uuid
 from types import SimpleNamespace
 
@@ -11,6 +14,7 @@ import pytest
 
 import robot_hal
 from backends.can import CanConfig, OdriveWheelBase
+from backends.dxl_emulator.clock import HostClock
 from backends.odrive_emulator import OdriveEmulator
 from robot_hal.configfile import build
 
@@ -34,18 +38,19 @@ def wheel_specs() -> list[robot_hal.JointSpec]:
     return [robot_hal.JointSpec(n, -10.0, 10.0, max_step=12.0, max_velocity=4.0) for n in robot_hal.WHEELS]
 
 
-def make_base(config: CanConfig, deadman_s: float = 0.2) -> OdriveWheelBase:
-    clock, lifecycle, counters = robot_hal.WallClock(), robot_hal.Lifecycle(), robot_hal.SafetyCounters()
+def make_base(config: CanConfig, clock, deadman_s: float = 0.2) -> OdriveWheelBase:
+    lifecycle, counters = robot_hal.Lifecycle(), robot_hal.SafetyCounters()
     return OdriveWheelBase(config, wheel_specs(), clock, lifecycle, counters, deadman_s=deadman_s)
 
 
-def wait_until(predicate, timeout: float, period: float = 0.005) -> float | None:
-    """Seconds until ``predicate()`` held, or None after ``timeout``."""
-    start = time.monotonic()
-    while time.monotonic() - start < timeout:
+def wait_until(predicate, timeout: float, period: float = 0.005, clock=None) -> float | None:
+    """Seconds on ``clock`` (default: the wall) until ``predicate()`` held, or None after ``timeout``."""
+    clock = clock or robot_hal.WallClock()
+    start = clock.now()
+    while clock.now() - start < timeout:
         if predicate():
-            return time.monotonic() - start
-        time.sleep(period)
+            return clock.now() - start
+        clock.sleep(period)
     return None
 
 
@@ -60,10 +65,20 @@ def no_leaked_threads():
 
 
 @pytest.fixture
-def h():
-    """Helpers and constants for the test modules (importlib import mode: they cannot import conftest)."""
-    return SimpleNamespace(LEFT=LEFT, RIGHT=RIGHT, GEAR=GEAR, HEARTBEAT_PERIOD=HEARTBEAT_PERIOD,
-                           can_table=can_table, make_base=make_base, wait_until=wait_until)
+def clock() -> HostClock:
+    return HostClock()
+
+
+@pytest.fixture
+def h(clock):
+    """Helpers and constants for the test modules (importlib import mode: they cannot import conftest).
+    ``make_base`` and ``wait_until`` are on the test's host clock; ``make_wall_base`` on the wall."""
+    return SimpleNamespace(
+        LEFT=LEFT, RIGHT=RIGHT, GEAR=GEAR, HEARTBEAT_PERIOD=HEARTBEAT_PERIOD, can_table=can_table, clock=clock,
+        make_base=lambda config, deadman_s=0.2: make_base(config, clock, deadman_s),
+        make_wall_base=lambda config: make_base(config, robot_hal.WallClock()), make_base_on=make_base,
+        wait_until=lambda predicate, timeout, period=0.005: wait_until(predicate, timeout, period, clock),
+        wait_until_on=wait_until)
 
 
 @pytest.fixture
@@ -72,9 +87,9 @@ def channel() -> str:
 
 
 @pytest.fixture
-def emulator(channel):
+def emulator(channel, clock):
     emu = OdriveEmulator(channel, (LEFT, RIGHT), heartbeat_period=HEARTBEAT_PERIOD, encoder_period=0.01,
-                         ramp_rate=100.0, watchdog_timeout=0.5)
+                         ramp_rate=100.0, watchdog_timeout=0.5, clock=clock)
     with emu:
         yield emu
     assert emu.error is None, f"emulator thread failed: {emu.error!r}"
@@ -86,9 +101,9 @@ def config(channel) -> CanConfig:
 
 
 @pytest.fixture
-def base(emulator, config):
+def base(emulator, config, clock):
     """A connected wheel base (lifecycle set as the robot would after its own connect)."""
-    b = make_base(config)
+    b = make_base(config, clock)
     b.connect()
     b.lifecycle.state = "connected"
     yield b

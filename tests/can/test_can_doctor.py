@@ -1,4 +1,4 @@
-"""probe_nodes: what `devlearn doctor` prints about the CAN nodes, read only."""
+"""probe_nodes: what `devlearn doctor` prints about the CAN nodes, read only (on the wall clock)."""
 
 from __future__ import annotations
 
@@ -40,8 +40,10 @@ def test_probe_reports_configured_missing_and_stray_nodes(channel, h):
     assert not any(a.startswith(f"node {h.LEFT}") for a in advice)
 
 
-def test_probe_of_a_healthy_bus_has_no_hints(channel, emulator, config, h):
-    statuses = probe_nodes(config, listen_s=0.12)
+def test_probe_of_a_healthy_bus_has_no_hints(channel, config, h):
+    # The doctor listens on the wall, so the nodes run on it too.
+    with OdriveEmulator(channel, (h.LEFT, h.RIGHT), heartbeat_period=h.HEARTBEAT_PERIOD):
+        statuses = probe_nodes(config, listen_s=0.12)
     assert [s.ok for s in statuses] == [True, True]
     assert hints(statuses, config) == []
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import robot_hal
 from backends.can import CanConfig, OdriveWheelBase
@@ -59,8 +60,8 @@ class WheelsOnCanRobot(robot_hal.Robot):
 
     backend = "test-can"
 
-    def __init__(self, can_config: CanConfig):
-        super().__init__(robot_hal.WallClock(), "can-test")
+    def __init__(self, can_config: CanConfig, clock: robot_hal.Clock):
+        super().__init__(clock, "can-test")
         spec = robot_hal.JointSpec
         joint = [self.clock, self.lifecycle, self.counters]
         self.head = _Head([spec("pan", -1, 1, 0.6, 3), spec("tilt", -1, 0.4, 0.6, 3)], *joint)
@@ -86,10 +87,14 @@ class WheelsOnCanRobot(robot_hal.Robot):
         self.base.close()
 
 
-def test_conformance_checker_passes_with_can_wheels(channel, h):
+@pytest.mark.parametrize("timing", ["host", "wall"])
+def test_conformance_checker_passes_with_can_wheels(channel, h, timing):
+    """On the host clock (the emulated robot's) and on the wall (the real robot's threads)."""
     config = build(CanConfig, h.can_table(channel), source="test.toml", key="can")
-    with OdriveEmulator(channel, (h.LEFT, h.RIGHT), heartbeat_period=h.HEARTBEAT_PERIOD) as emu:
-        robot = WheelsOnCanRobot(config)
+    clock = h.clock if timing == "host" else robot_hal.WallClock()
+    with OdriveEmulator(channel, (h.LEFT, h.RIGHT), heartbeat_period=h.HEARTBEAT_PERIOD,
+                        clock=clock if timing == "host" else None) as emu:
+        robot = WheelsOnCanRobot(config, clock)
         with robot:
             report = robot_hal.check_robot(robot)
             assert report.ok, [f"{c.name}: {c.detail}" for c in report.failures]
@@ -97,5 +102,6 @@ def test_conformance_checker_passes_with_can_wheels(channel, h):
             result = robot.base.drive({"m1": 0.5, "m2": 0.5})
             assert result.reached
         assert robot.state == "closed"
+        clock.sleep(0.01)  # the nodes take the last frames in on their next tick
         for n in (h.LEFT, h.RIGHT):
             assert emu.node(n).axis_state == AxisState.IDLE and emu.node(n).input_vel == 0.0
