@@ -17,11 +17,12 @@ from robot_hal.configfile import bounds, build
 @dataclass(frozen=True)
 class FaultEvent:
     # What strikes (backends/dxl_emulator/bus.py ScheduledFault): "overload", "supply_sag" (value:
-    # the supply's volts, every servo), "overheat" (value: deg C).
-    kind: Literal["overload", "supply_sag", "overheat"]
+    # the supply's volts, every servo), "overheat" (value: deg C); "can_silent": the ODrive node
+    # `id` neither sends nor hears from then on, a CAN cable pulled (wheels = "odrive").
+    kind: Literal["overload", "supply_sag", "overheat", "can_silent"]
     # Emulated seconds after the emulator was built.
     after_s: float = field(metadata=bounds(ge=0.0))
-    # The servo's id; -1: every servo on the bus.
+    # The servo's id (can_silent: the node's); -1: every servo on the bus (every node).
     id: int = field(default=-1, metadata=bounds(ge=-1, le=252))
     value: float = field(default=0.0, metadata=bounds(ge=-20.0, le=150.0))
 
@@ -46,8 +47,9 @@ class EmulatorConfig:
     world: Literal["twin", "none"] = "twin"
     # "host": emulated time advances only with the host's requests (what it sleeps, each transaction's
     # wire time), never with the wall, so a busy host makes a run slower, never different or failed.
+    # ODrive wheels on CAN run on it too (their nodes and the driver's supervisor).
     # "wall": the wall clock times time_scale (real time at 1), replies slept until due: the bus
-    # benchmark, and ODrive wheels on CAN (whose emulator runs on the wall).
+    # benchmark (ODrive wheels: time_scale 1 only, their driver's threads wait on the wall).
     clock: Literal["host", "wall"] = "host"
     # Model the bus's wire time from the baud rate; with clock = "wall", sleep so replies arrive when
     # they would (with "host" the wire time advances the clock instead).

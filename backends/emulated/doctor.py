@@ -1,14 +1,16 @@
-"""``devlearn doctor --backend emulated``: the serial doctor against the emulated servo chain, started
-for the examination and stopped after it."""
+"""``devlearn doctor --backend emulated``: the serial doctor against the emulated servo chain (and the
+ODrive nodes, with ``wheels = "odrive"``), started for the examination and stopped after it."""
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 from backends.serial import servo_calibration
 from backends.serial.doctor import DoctorReport
 from backends.serial.doctor import diagnose as diagnose_bus
 
+from . import can_nodes
 from .config import load_config
 from .robot import DEFAULT_CONFIG, emulated_bus
 
@@ -20,6 +22,9 @@ def diagnose(config_path: Path | str | None = None, *, port: str | None = None, 
     path = Path(config_path) if config_path is not None else DEFAULT_CONFIG
     if port is not None:
         return diagnose_bus(path, port=port, **options)
-    description, serial, emulator, _ = load_config(path)
-    with emulated_bus(description, serial, emulator, servo_calibration(description, serial)) as emu:
+    description, serial, emulator, data = load_config(path)
+    with contextlib.ExitStack() as stack:
+        emu = stack.enter_context(emulated_bus(description, serial, emulator, servo_calibration(description, serial)))
+        if serial.wheels == "odrive":  # the doctor listens to them on the wall
+            stack.enter_context(can_nodes.emulated_nodes(data.get("can"), None, (), str(path)))
         return diagnose_bus(path, port=emu.port, emulated=True, **options)

@@ -25,6 +25,7 @@ from backends.serial.robot import wheels_for
 from robot_hal import Clock, ConfigError, RobotDescription
 from robot_hal.configfile import build
 
+from . import can_nodes
 from .config import EmulatorConfig, load_config
 
 log = logging.getLogger("backends.emulated")
@@ -73,6 +74,8 @@ def emulated_bus(
         bus.unplug_at[f.unplug_id] = bus.clock() + f.unplug_after_s
     ids = {s.dxl_id for s in specs}
     for event in f.events:
+        if event.kind == "can_silent":  # the ODrive nodes' (can_nodes)
+            continue
         if event.id >= 0 and event.id not in ids:
             raise ConfigError(f"emulator.faults.events: {event.kind}: no servo {event.id} on the bus")
         bus.schedule(ScheduledFault(bus.clock() + event.after_s, event.id, event.kind, event.value))
@@ -104,9 +107,12 @@ class EmulatedRobot(SerialRobot):
         source: str = "<config>",
     ):
         emulator = emulator or EmulatorConfig()
-        if config.wheels == "odrive" and (emulator.clock != "wall" or emulator.time_scale != 1.0):
-            raise ConfigError(f"{source}: emulator.clock: ODrive wheels on CAN run on the wall clock; "
-                              'set clock = "wall" and time_scale = 1 with wheels = "odrive"')
+        if config.wheels == "odrive" and emulator.clock == "wall" and emulator.time_scale != 1.0:
+            raise ConfigError(f"{source}: emulator.time_scale: ODrive wheels on the wall clock run in real time; "
+                              'set time_scale = 1, or clock = "host"')
+        if config.wheels != "odrive" and any(e.kind == "can_silent" for e in emulator.faults.events):
+            raise ConfigError(f'{source}: emulator.faults.events: can_silent needs wheels = "odrive" (ODrive '
+                              "nodes on CAN)")
         # The emulated robot runs on the emulator's timeline (unless a test gives it another clock).
         clock = clock or emulator_clock(emulator)
         calibration = servo_calibration(description, config, calibrating)
@@ -136,6 +142,9 @@ class EmulatedRobot(SerialRobot):
             playground=self._playground(description, prompt),
             calibration=calibration,
         )
+        # wheels = "odrive": the nodes on CAN, on the same timeline as the servos.
+        self.can_nodes = can_nodes.emulated_nodes(can_table, clock, emulator.faults.events, source) \
+            if config.wheels == "odrive" else None
         if isinstance(clock, HostClock):
             clock.settle = self._settle
 
@@ -222,6 +231,8 @@ class EmulatedRobot(SerialRobot):
     def _connect(self) -> None:
         try:
             self.emulator.start()
+            if self.can_nodes is not None:
+                self.can_nodes.start()
             self.bus.port_name = self.emulator.port
             if self.twin is not None:
                 self.twin.attach(self.emulator)
@@ -250,4 +261,8 @@ class EmulatedRobot(SerialRobot):
                 if self.twin is not None:
                     self.twin.detach()
             finally:
-                self.emulator.stop()
+                try:
+                    if self.can_nodes is not None:
+                        self.can_nodes.stop()
+                finally:
+                    self.emulator.stop()

@@ -262,7 +262,12 @@ class SerialRobot(Robot):
     def check_health(self) -> None:
         """One sync read of every servo's input voltage and temperature (addresses 144-146); a servo
         whose alert bit is set, or a reading beyond the config's limits, raises DeviceFaultError
-        (the run stops, torque goes off on the way out). Near a limit: a warning, once per servo."""
+        (the run stops, torque goes off on the way out). Near a limit: a warning, once per servo.
+        Wheels on a bus of their own (ODrive on CAN) are supervised there: a fault latched by their
+        supervisor (a silent node, an axis error) is raised here too, whether the wheels are in use or not."""
+        fault = getattr(self.base, "fault", None)
+        if fault is not None:
+            raise fault
         cfg = self.config
         ids = {s.id: n for n, s in cfg.servos.items()}
         replies = self.bus.sync_read(ids, ct.BY_NAME["present_input_voltage"].address, 3)

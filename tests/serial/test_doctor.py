@@ -140,8 +140,6 @@ def test_port_problems_are_actionable():
 def odrive_config(tmp_path, channel: str):
     """config/emulated.toml with the wheels moved to ODrive nodes 0 and 1 on a virtual CAN channel."""
     text = DEFAULT_CONFIG.read_text().replace('wheels = "dynamixel"', 'wheels = "odrive"')
-    # The ODrive emulator runs on the wall clock, so the servo emulator must too.
-    text = re.sub(r"(?m)^time_scale = .*$", "time_scale = 1.0", text).replace('clock = "host"', 'clock = "wall"')
     text = "\n".join(line for line in text.splitlines() if not line.startswith(("m1 = {", "m2 = {")))
     text += (f'\n[can]\ninterface = "virtual"\nchannel = "{channel}"\nbitrate = 250000\n'
              "[can.motors.m1]\nnode_id = 0\ndirection = 1\n[can.motors.m2]\nnode_id = 1\ndirection = -1\n")
@@ -178,6 +176,13 @@ def test_doctor_includes_can_nodes_through_backends_can(tmp_path, monkeypatch):
     def probe_nodes(config, listen_s=None):
         return [FakeNode(0, "m1", True), FakeNode(1, "m2", False, heartbeat_seen=False, heartbeat_age_s=None)]
 
+    class NoNodes:  # the emulated ODrive nodes need the real backends.can
+        def __enter__(self): return self
+        def __exit__(self, *exc): ...
+
+    from backends.emulated import can_nodes
+
+    monkeypatch.setattr(can_nodes, "emulated_nodes", lambda *args: NoNodes())
     fake = types.ModuleType("backends.can")
     fake.CanConfig, fake.probe_nodes = FakeCanConfig, probe_nodes
     def hints(statuses, config):
@@ -193,16 +198,12 @@ def test_doctor_includes_can_nodes_through_backends_can(tmp_path, monkeypatch):
 
 
 def test_doctor_against_both_emulators(tmp_path, capsys):
-    """Servo emulator and ODrive emulator together (needs backends.can, merged from the CAN branch)."""
-    pytest.importorskip("backends.can")
-    from backends.odrive_emulator import OdriveEmulator
-
-    channel = f"doctor-{id(tmp_path)}"
-    path = odrive_config(tmp_path, channel)
-    with OdriveEmulator(channel, [0, 1]):
-        assert main(["doctor", "--backend", "emulated", "--config", str(path)]) == 0
+    """wheels = "odrive": the emulated backend's doctor emulates the ODrive nodes beside the servos."""
+    path = odrive_config(tmp_path, f"doctor-{id(tmp_path)}")
+    assert main(["doctor", "--backend", "emulated", "--config", str(path)]) == 0
     out = capsys.readouterr().out
     assert "ODrive nodes on CAN" in out and "6/6 servos answer" in out
+    assert re.findall(r"(\d)\s+│ (m\d)\s+│ idle", out) == [("0", "m1"), ("1", "m2")]
 
 
 def test_emulator_in_its_own_process_serves_doctor_and_robot(tmp_path):

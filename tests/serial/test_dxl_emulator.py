@@ -339,3 +339,25 @@ def test_start_stop_is_clean_and_idempotent():
         emu.stop()
         emu.stop()
     assert threading.active_count() == before
+
+
+def test_host_clock_runs_periodic_work_in_time_order_at_its_due_times():
+    """What the ODrive emulator and the CAN supervisor rely on: timers run inside sleep() with the
+    clock at their due time, and inside now() when a transaction's wire time made them due."""
+    from backends.dxl_emulator.clock import HostClock
+
+    clock = HostClock()
+    calls = []
+    slow = clock.every(0.25, lambda t: calls.append(("slow", t, clock.now())))
+    clock.every(0.1, lambda t: calls.append(("fast", t, clock.time())))
+    clock.sleep(0.5)
+    assert [(name, round(t, 9)) for name, t, _ in calls] == [
+        ("fast", 0.1), ("fast", 0.2), ("slow", 0.25), ("fast", 0.3), ("fast", 0.4), ("slow", 0.5), ("fast", 0.5)]
+    # (a tie goes to the timer set first)
+    assert all(seen == t for _, t, seen in calls)  # the clock read the due time, and no timer ran twice
+    assert clock.time() == 0.5
+    calls.clear()
+    slow()  # cancelled
+    clock.advance(0.15)  # a transaction's wire time: nothing runs in the emulator's thread
+    assert calls == []
+    assert clock.now() == pytest.approx(0.65) and [round(t, 9) for _, t, _ in calls] == [0.6]

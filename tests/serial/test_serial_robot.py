@@ -297,13 +297,21 @@ def test_odrive_wheels_come_from_backends_can(monkeypatch):
         def _read_odometry(self):
             return WheelOdometry({"m1": 0.0, "m2": 0.0}, {"m1": 0.0, "m2": 0.0}, self.clock.now())
 
+    class NoNodes:
+        """The emulated ODrive nodes need the real backends.can; the fake wheel base needs none."""
+
+        def start(self): ...
+        def stop(self): ...
+
+    from backends.emulated import can_nodes
+
     fake = types.ModuleType("backends.can")
     fake.CanConfig, fake.OdriveWheelBase = FakeCanConfig, FakeOdriveWheelBase
     monkeypatch.setitem(sys.modules, "backends.can", fake)
+    monkeypatch.setattr(can_nodes, "emulated_nodes", lambda *args: NoNodes())
     description, config, emulator, _ = load_config(DEFAULT_CONFIG)
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
     config = dataclasses.replace(config, wheels="odrive", servos=servos)
-    emulator = dataclasses.replace(emulator, clock="wall", time_scale=1.0)
     with pytest.raises(ConfigError, match="can: missing table"):
         EmulatedRobot(description, config, emulator)
     robot = EmulatedRobot(description, config, emulator, can_table={"channel": "vcan9"})
@@ -360,26 +368,50 @@ def test_connect_writes_the_eeprom_setup_with_torque_off():
         robot.close()
 
 
-def test_odrive_wheels_on_the_can_emulator_pass_check_robot():
-    """Servos on the emulated Dynamixel bus, wheels on emulated ODrives (needs backends.can)."""
-    can_backend = pytest.importorskip("backends.can")
-    from backends.odrive_emulator import OdriveEmulator
+def odrive_robot(clock: str = "host", time_scale: float = 1.0, events=()) -> EmulatedRobot:
+    """Servos on the emulated Dynamixel bus, wheels on the ODrive nodes the robot emulates on CAN."""
+    from backends.emulated.config import FaultEvent
 
     description, config, emulator, _ = load_config(DEFAULT_CONFIG)
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
-    # The ODrive emulator runs on the wall clock: no time scale.
-    emulator = dataclasses.replace(emulator, clock="wall", time_scale=1.0)
+    faults = dataclasses.replace(emulator.faults, events=tuple(FaultEvent(**e) for e in events))
+    emulator = dataclasses.replace(emulator, clock=clock, time_scale=time_scale, faults=faults)
     config = dataclasses.replace(config, wheels="odrive", servos=servos)
-    channel = f"serial-odrive-{id(config)}"
-    can_table = {"interface": "virtual", "channel": channel, "bitrate": 250000,
+    can_table = {"interface": "virtual", "channel": f"serial-odrive-{id(config)}", "bitrate": 250000,
                  "motors": {"m1": {"node_id": 0, "direction": 1}, "m2": {"node_id": 1, "direction": -1}}}
-    with OdriveEmulator(channel, [0, 1]) as emu:
-        robot = EmulatedRobot(description, config, emulator, can_table=can_table)
-        assert isinstance(robot.base, can_backend.OdriveWheelBase)
+    return EmulatedRobot(description, config, emulator, can_table=can_table)
+
+
+@pytest.mark.parametrize("clock", ["host", "wall"])
+def test_odrive_wheels_on_the_emulated_can_nodes_pass_check_robot(clock):
+    from backends.can import OdriveWheelBase
+
+    robot = odrive_robot(clock)
+    assert isinstance(robot.base, OdriveWheelBase)
+    with robot:
+        report = check_robot(robot)
+        assert report.ok, report.failures
+    assert {robot.can_nodes.node(n).axis_state for n in (0, 1)} == {1}  # idle again, heard before the nodes stopped
+
+
+def test_a_can_node_silent_mid_run_is_a_health_fault_naming_it():
+    """A scheduled can_silent: the wheels are not in use, yet the next health poll stops the run."""
+    robot = odrive_robot(events=[{"kind": "can_silent", "after_s": 0.5, "id": 1}])
+    with pytest.raises(DeviceFaultError, match=r"^ODrive node 1 \(m2\): silent: no heartbeat .* check its power"):
         with robot:
-            report = check_robot(robot)
-            assert report.ok, report.failures
-        assert {emu.node(n).axis_state for n in (0, 1)} == {1}  # idle again
+            for _ in range(100):
+                robot.arm.move({"elbow": -0.2}, timeout=1.0)
+                robot.arm.move({"elbow": -0.4}, timeout=1.0)
+    assert robot.clock.now() < 0.5 + 0.3 + robot.config.health_period_s + 1.0
+    assert {s["torque_enable"] for s in robot.emulator.snapshot().values()} == {0}
+    assert robot.can_nodes.node(0).axis_state == 1 and robot.can_nodes.node(1).silent
+
+
+def test_odrive_wheels_on_the_scaled_wall_clock_are_refused():
+    with pytest.raises(ConfigError, match="time_scale: ODrive wheels on the wall clock"):
+        odrive_robot("wall", time_scale=10.0)
+    with pytest.raises(ConfigError, match="no ODrive node 5"):
+        odrive_robot(events=[{"kind": "can_silent", "after_s": 1.0, "id": 5}])
 
 
 def test_a_cycle_that_raised_sends_no_goals():
