@@ -62,7 +62,8 @@ class EmulatorConfig:
     # the twin alike (backends/dxl_emulator/clock.py): timeouts, the deadman and the watchdog keep their meaning.
     time_scale: float = field(default=1.0, metadata=bounds(gt=0.0, le=100.0))
     # When set, every servo's final state (torque, goals, present values) is written here as JSON when
-    # the emulator stops, after the backend's torque-off: evidence for run-level safety tests.
+    # the emulator stops, after the backend's torque-off: evidence for run-level safety tests. With
+    # wheels = "odrive" each node's too, as "odrive <node id>" (axis state, input and present velocity).
     # A relative path is from the config file.
     final_state: Path | None = None
     faults: EmulatorFaultConfig = EmulatorFaultConfig()

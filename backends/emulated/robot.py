@@ -252,17 +252,19 @@ class EmulatedRobot(SerialRobot):
 
     def _stop_emulator(self) -> None:
         try:
+            if self.can_nodes is not None:
+                self.can_nodes.stop()  # having heard what the driver sent last (its idle)
             path = self.emulator_config.final_state
             if path is not None and self.emulator.port:
                 state = {str(i): s for i, s in self.emulator.snapshot().items()}
+                for n in self.can_nodes.node_ids if self.can_nodes is not None else ():
+                    node = self.can_nodes.node(n)
+                    state[f"odrive {n}"] = {"axis_state": int(node.axis_state), "input_vel": node.input_vel,
+                                            "vel": node.vel, "silent": node.silent}
                 Path(path).write_text(json.dumps(state, indent=1))
         finally:
             try:
                 if self.twin is not None:
                     self.twin.detach()
             finally:
-                try:
-                    if self.can_nodes is not None:
-                        self.can_nodes.stop()
-                finally:
-                    self.emulator.stop()
+                self.emulator.stop()

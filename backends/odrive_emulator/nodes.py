@@ -154,6 +154,10 @@ class OdriveEmulator:
         self.stop()
 
     # -- test handles -----------------------------------------------------------------------------
+    @property
+    def node_ids(self) -> tuple[int, ...]:
+        return tuple(self._nodes)
+
     def node(self, node_id: int) -> NodeSnapshot:
         with self._lock:
             return self._nodes[node_id].snapshot()
