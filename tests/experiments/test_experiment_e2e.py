@@ -7,6 +7,7 @@ import json
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -28,12 +29,23 @@ GOOD = "wrist_fixed=0.3"
 FIRST, SECOND = f"developmental-s0-{GOOD}", f"direct-s0-{GOOD}"
 
 
-def wait_for(predicate, proc, what: str, timeout: float = 600) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert proc.poll() is None, f"the driver exited before {what}: {proc.stderr.read()}"
-        assert time.monotonic() < deadline, f"no {what} in {timeout} s"
-        time.sleep(0.2)
+def interrupt_on(proc, line: str, timeout: float = 600) -> list[str]:
+    """Read the driver's progress lines until ``line`` appears, then Ctrl-C it at once; returns the
+    lines read. A pipe read wakes the moment the driver prints, so the interrupt lands while the
+    second run is still going however busy the machine is (a poll of the folder, every 0.2 s,
+    once missed that window on a loaded machine)."""
+    guard = threading.Timer(timeout, proc.kill)  # a hang fails the test instead of holding the suite
+    guard.start()
+    seen: list[str] = []
+    try:
+        for text in proc.stderr:
+            seen.append(text)
+            if line in text:
+                proc.send_signal(signal.SIGINT)
+                return seen
+    finally:
+        guard.cancel()
+    raise AssertionError(f"the driver exited before printing {line!r}: {''.join(seen)}")
 
 
 def wait_for_no_runs_of(run_id: str, timeout: float = 30) -> list[str]:
@@ -64,10 +76,10 @@ def experiment(tmp_path_factory):
                                   stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     first = subprocess.Popen(cli("experiment", "run", str(spec), "--out", str(out), "--workers", "1"),
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    wait_for(lambda: (out / "runs" / FIRST / "report.json").exists(), first, "first run")
-    wait_for(lambda: (out / "runs" / SECOND / "checkpoint.json").exists(), first, "checkpoint of the second run")
-    first.send_signal(signal.SIGINT)  # Ctrl-C
-    _, first_err = first.communicate(timeout=120)
+    # The first run finishes; the second (direct) is interrupted after its first checkpoint.
+    seen = interrupt_on(first, f"{SECOND}: stage 1 done, checkpoint saved")
+    _, rest = first.communicate(timeout=120)
+    first_err = "".join(seen) + rest
     orphans = wait_for_no_runs_of(SECOND)
     finished_before = (out / "runs" / FIRST / "report.json").read_bytes()
     checkpoint_before = json.loads((out / "runs" / SECOND / "checkpoint.json").read_text())["stage"]
