@@ -17,8 +17,9 @@ from robot_hal.configfile import bounds, build
 @dataclass(frozen=True)
 class FaultEvent:
     # What strikes (backends/dxl_emulator/bus.py ScheduledFault): "overload", "supply_sag" (value:
-    # the supply's volts, every servo), "overheat" (value: deg C).
-    kind: Literal["overload", "supply_sag", "overheat"]
+    # the supply's volts, every servo), "overheat" (value: deg C); "frozen_camera": both cameras
+    # return their last frame from then on (backends/emulated/cameras.py; no id).
+    kind: Literal["overload", "supply_sag", "overheat", "frozen_camera"]
     # Emulated seconds after the emulator was built.
     after_s: float = field(metadata=bounds(ge=0.0))
     # The servo's id; -1: every servo on the bus.

@@ -25,11 +25,14 @@ from backends.serial.robot import wheels_for
 from robot_hal import Clock, ConfigError, RobotDescription
 from robot_hal.configfile import build
 
+from .cameras import FreezingCameraSource
 from .config import EmulatorConfig, load_config
 
 log = logging.getLogger("backends.emulated")
 
 DEFAULT_CONFIG = shipped("emulated.toml")
+# Faults of [[emulator.faults.events]] that strike the cameras, not the servo bus.
+CAMERA_FAULTS = ("frozen_camera",)
 
 
 def emulated_bus(
@@ -73,6 +76,10 @@ def emulated_bus(
         bus.unplug_at[f.unplug_id] = bus.clock() + f.unplug_after_s
     ids = {s.dxl_id for s in specs}
     for event in f.events:
+        if event.kind in CAMERA_FAULTS:
+            if event.id >= 0:
+                raise ConfigError(f"emulator.faults.events: {event.kind}: a camera fault names no servo (id)")
+            continue  # EmulatedRobot puts it on the cameras
         if event.id >= 0 and event.id not in ids:
             raise ConfigError(f"emulator.faults.events: {event.kind}: no servo {event.id} on the bus")
         bus.schedule(ScheduledFault(bus.clock() + event.after_s, event.id, event.kind, event.value))
@@ -125,6 +132,9 @@ class EmulatedRobot(SerialRobot):
             self.twin = DigitalTwin(description, sim, calibration, seed=seed, realtime=realtime)
             cameras = cameras or TwinCameraSource(self.twin, description.camera.model(), clock)
         cams, model = camera_source(description, config, clock, cameras, raw=raw_cameras)
+        for event in emulator.faults.events:
+            if event.kind == "frozen_camera":
+                cams = FreezingCameraSource(cams, self.emulator.clock() + event.after_s, self.emulator.clock)
         super().__init__(
             description,
             config,

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 
 from robot_hal import CommandError, DeviceFaultError, HalConnectionError, SafetyCounters
 
-from .tables import BY_NAME, ERR_ALERT, ERROR_NAMES, hardware_error_meaning
+from .tables import BY_NAME, ERR_ALERT, ERROR_NAMES, hardware_error_advice, hardware_error_meaning
 
 if TYPE_CHECKING:
     import dynamixel_sdk as sdk
@@ -239,7 +239,8 @@ class ServoBus:
         except HalConnectionError as e:
             return DeviceFaultError(self.describe(dxl_id), f"hardware alert (status unreadable: {e})")
         return DeviceFaultError(
-            self.describe(dxl_id), f"hardware error status 0x{bits:02x}: {hardware_error_meaning(bits)}"
+            self.describe(dxl_id),
+            f"hardware error status 0x{bits:02x}: {hardware_error_meaning(bits)}: {hardware_error_advice(bits)}",
         )
 
     def ping(self, dxl_id: int) -> tuple[int, int]:

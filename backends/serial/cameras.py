@@ -47,6 +47,10 @@ class CameraSource(ABC):
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release the devices."""
 
+    def describe(self, eyes: tuple[str, ...]) -> str:
+        """The cameras of ``eyes`` ("left", "right") as a user would look for them."""
+        return " and ".join(eyes) + (" camera" if len(eyes) == 1 else " cameras")
+
     @abstractmethod
     def grab(self, head: Mapping[str, float] | None = None) -> StereoImages:
         """One capture of both eyes, as close together in time as the source allows. ``head``: pan and
@@ -77,6 +81,11 @@ class OpenCVStereoSource(CameraSource):
         self.side_by_side = side_by_side
         self.flush = flush
         self._caps: list = []
+
+    def describe(self, eyes: tuple[str, ...]) -> str:
+        if self.side_by_side:
+            return f"{' and '.join(eyes)} half of camera {self.devices[0]!r}"
+        return " and ".join(f"{eye} camera {self.devices[0 if eye == 'left' else 1]!r}" for eye in eyes)
 
     def open(self) -> None:
         import cv2

@@ -7,6 +7,8 @@ import math
 import zlib
 from collections.abc import Callable, Mapping, Sequence
 
+import numpy as np
+
 from robot_hal import (
     Arm,
     Clock,
@@ -54,7 +56,8 @@ class SerialHead(StereoHead):
         self.chain = chain
         self.cameras = cameras
         self._model = camera_model
-        self._same: tuple[int, dict[str, float], int] | None = None  # (frame crc, head then, captures)
+        # Per eye: (crc of its frame, the head when that frame first came, how many captures had it).
+        self._same: dict[str, tuple[int, dict[str, float], int]] = {}
 
     @property
     def camera_model(self) -> StereoCameraModel:
@@ -78,25 +81,32 @@ class SerialHead(StereoHead):
         after = self.chain.state() if abs(before.stamp - images.stamp) > 1e-3 else before
         best = min((before, after), key=lambda s: abs(s.stamp - images.stamp))
         head = {n: best.positions[n] for n in self.names}
-        self._watch_frozen(images.left, head)
+        self._watch_frozen({"left": images.left, "right": images.right}, head)
         return StereoFrame(images.left, images.right, images.stamp_left, images.stamp_right, head)
 
-    def _watch_frozen(self, left, head: dict[str, float]) -> None:
+    def _watch_frozen(self, frames: dict[str, np.ndarray], head: dict[str, float]) -> None:
         """A live camera whose frame stays bit for bit the same while the head turns is frozen (a
-        driver that keeps returning its last buffer): a device fault, not a scene that did not change."""
+        driver that keeps returning its last buffer): a device fault, not a scene that did not change.
+        Each eye is watched on its own: one of two devices may freeze while the other runs."""
         if not self.cameras.live:
             return
-        crc = zlib.crc32(left.tobytes())
-        if self._same is None or self._same[0] != crc:
-            self._same = (crc, dict(head), 1)
-            return
-        _, start, count = self._same
-        count += 1
-        self._same = (crc, start, count)
-        turned = max(abs(head[n] - start[n]) for n in head)
-        if count >= FROZEN_CAPTURES and turned > FROZEN_TURN_RAD:
-            raise DeviceFaultError("camera", f"the same frame {count} times while the head turned {turned:.2f} rad: "
-                                             "frozen (check its cable, or another program holding it)")
+        frozen = []
+        for eye, image in frames.items():
+            crc = zlib.crc32(image.tobytes())
+            same = self._same.get(eye)
+            if same is None or same[0] != crc:
+                self._same[eye] = (crc, dict(head), 1)
+                continue
+            start, count = same[1], same[2] + 1
+            self._same[eye] = (crc, start, count)
+            turned = max(abs(head[n] - start[n]) for n in head)
+            if count >= FROZEN_CAPTURES and turned > FROZEN_TURN_RAD:
+                frozen.append((eye, count, turned))
+        if frozen:
+            _, count, turned = frozen[0]
+            raise DeviceFaultError(self.cameras.describe(tuple(e for e, _, _ in frozen)),
+                                   f"the same frame {count} times while the head turned {turned:.2f} rad: frozen "
+                                   "(check the cable, and that no other program holds the camera)")
 
 
 class SerialArm(Arm):

@@ -246,8 +246,7 @@ def _check_servos(report: DoctorReport, config: SerialConfig, handler, scan_baud
         )
         if bits:
             report.hints.append(
-                f"servo {servo.id} ({joint}): {ct.hardware_error_meaning(bits)}; fix the cause, "
-                "then reboot the servo (power cycle, or the reboot instruction) to clear it"
+                f"servo {servo.id} ({joint}): {ct.hardware_error_meaning(bits)}: {ct.hardware_error_advice(bits)}"
             )
     if corrupt:
         report.hints.append(

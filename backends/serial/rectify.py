@@ -70,6 +70,10 @@ class RectifyingSource(CameraSource):
         super().__init__(raw.width, raw.height, raw.clock)
         self.raw = raw
         self.rectifier = rectifier
+        self.live = raw.live
+
+    def describe(self, eyes: tuple[str, ...]) -> str:
+        return self.raw.describe(eyes)
 
     def open(self) -> None:
         self.raw.open()

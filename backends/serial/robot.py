@@ -278,7 +278,7 @@ class SerialRobot(Robot):
                                               f"{cfg.max_voltage}] V during the run: check the supply")
             if celsius > cfg.max_temperature:
                 raise DeviceFaultError(where, f"temperature {celsius} C above {cfg.max_temperature} C during "
-                                              "the run: let it cool down")
+                                              "the run: let it cool down and check what loads it")
             near = (min(volts - cfg.min_voltage, cfg.max_voltage - volts) <= cfg.warn_margin
                     or celsius >= cfg.max_temperature - cfg.warn_margin)
             if near and where not in self._warned:

@@ -111,6 +111,15 @@ HARDWARE_ERROR_MEANINGS = {
     HW_ELECTRICAL_SHOCK: "electrical shock",
     HW_OVERLOAD: "overload",
 }
+# What to check for each bit. A set bit stays set (and, for the bits of the servo's Shutdown setting,
+# torque stays off) until the servo is rebooted.
+HARDWARE_ERROR_ADVICE = {
+    HW_INPUT_VOLTAGE: "check the supply and its cable",
+    HW_OVERHEATING: "let it cool down and check what loads it",
+    HW_ENCODER: "check the motor",
+    HW_ELECTRICAL_SHOCK: "check the wiring for a short",
+    HW_OVERLOAD: "free the joint (blocked, or carrying too much)",
+}
 
 BAUD_RATES = {
     0: 9_600,
@@ -183,3 +192,9 @@ def hardware_error_meaning(bits: int) -> str:
     if unknown:
         names.append(f"unknown bits 0x{unknown:02x}")
     return ", ".join(names) or "no error"
+
+
+def hardware_error_advice(bits: int) -> str:
+    """What to check for the set bits of Hardware Error Status, and how to clear a shutdown."""
+    checks = [text for bit, text in HARDWARE_ERROR_ADVICE.items() if bits & bit]
+    return "; ".join(checks + ["then reboot the servo (power cycle, or the reboot instruction) to clear it"])

@@ -22,6 +22,9 @@ class TwinCameraSource(CameraSource):
         self.model = model
         self._renderer: StereoRenderer | None = None
 
+    def describe(self, eyes: tuple[str, ...]) -> str:
+        return super().describe(eyes) + " (the digital twin's render)"
+
     def open(self) -> None:
         if not self.twin.world.connected:
             raise HalConnectionError("twin cameras: the digital twin is not attached to the emulator")

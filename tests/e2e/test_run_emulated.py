@@ -1,6 +1,7 @@
 """The whole curriculum through the real serial drivers against the emulated servos and the digital
 twin (``--backend emulated``, config/emulated.toml), at run level: the run folder, 1 % corrupted
-status packets retried and counted, a servo unplugged mid-run, SIGTERM mid-run. Each run is a
+status packets retried and counted, a servo unplugged mid-run, faults mid-run (supply sag,
+overload, over-temperature, a frozen camera), SIGTERM mid-run. Each run is a
 ``devlearn`` process; the emulator writes its servos' final state (after the backend's torque-off)
 to a file the tests read."""
 
@@ -111,9 +112,18 @@ def test_corrupted_status_packets_are_retried_and_counted_in_the_report(faulty_r
     assert_safe(faulty_run["final"])
 
 
-def test_a_servo_unplugged_mid_run_ends_it_with_one_line_and_the_checkpoint_intact(tmp_path):
+def assert_checkpoint_kept(run: Path, err: str) -> None:
+    """The stages that finished before the fault are the run's checkpoint, whole."""
     from devlearn.checkpoint import CheckpointStore
 
+    written = [int(k) for k in re.findall(r"checkpoint written after stage (\d)", err)]
+    assert written, "no stage finished before the fault"
+    fingerprint = json.loads((run / "config.json").read_text())["fingerprint"]
+    ckpt = CheckpointStore(run).load(fingerprint)
+    assert ckpt.stage == max(written) - 1 and len(ckpt.results) == max(written)
+
+
+def test_a_servo_unplugged_mid_run_ends_it_with_one_line_and_the_checkpoint_intact(tmp_path):
     # 110 emulated seconds: after fixation and saccade, while the arm learns (hand-eye or near-body).
     config, final = emulated_config(tmp_path, unplug_id="2", unplug_after_s="110.0")
     proc = start(config, tmp_path / "run")
@@ -124,33 +134,43 @@ def test_a_servo_unplugged_mid_run_ends_it_with_one_line_and_the_checkpoint_inta
     assert "Traceback" not in err
     state = assert_safe_except(final, "2")
     assert state["2"]["torque_enable"] == 1  # unplugged: it never heard the torque-off
-    written = [int(k) for k in re.findall(r"checkpoint written after stage (\d)", err)]
-    assert written, "no stage finished before the unplug"
-    run = tmp_path / "run"
-    fingerprint = json.loads((run / "config.json").read_text())["fingerprint"]
-    ckpt = CheckpointStore(run).load(fingerprint)
-    assert ckpt.stage == max(written) - 1 and len(ckpt.results) == max(written)
+    assert_checkpoint_kept(tmp_path / "run", err)
 
 
-def test_a_supply_sag_mid_run_ends_it_with_one_line_torque_off_and_the_checkpoint_kept(tmp_path):
-    """The supply sags to 8 V while the arm learns: the servos' alert bit (input voltage) stops the
-    run with one line; every servo goes limp on the way out; the finished stages stay checkpointed."""
-    from devlearn.checkpoint import CheckpointStore
+# Faults scheduled in [[emulator.faults.events]], at emulated seconds of the tiny profile (seed 0):
+# fixation and saccade are checkpointed by 17 s, then the shoulder and elbow babble until 22 s. The
+# servo faults strike while the arm moves, the frozen camera while the head makes saccades. And the
+# one line a user gets: what happened, to which servo or camera, what to check.
+FAULTS = {
+    "supply_sag": ({"kind": "supply_sag", "after_s": 18.0, "value": 8.0},
+                   r"servo \d \(\w+\): hardware error status 0x01: input voltage error: check the supply"),
+    "overload": ({"kind": "overload", "after_s": 18.0, "id": 1},
+                 r"servo 1 \(shoulder\): hardware error status 0x20: overload: free the joint .*reboot the servo"),
+    "overheat": ({"kind": "overheat", "after_s": 18.0, "id": 2, "value": 75.0},
+                 r"servo 2 \(elbow\): temperature 75 C above 70 C during the run: let it cool down"),
+    "frozen_camera": ({"kind": "frozen_camera", "after_s": 5.0},
+                      r"left and right cameras \(the digital twin's render\): the same frame 5 times while the "
+                      r"head turned \d+\.\d\d rad: frozen \(check the cable"),
+}
 
+
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_a_fault_mid_run_ends_it_with_one_line_torque_off_and_the_checkpoint_kept(fault, tmp_path):
+    """A supply sag (every servo's alert bit), an overload, an over-temperature (the health poll
+    against [serial] max_temperature), a frozen camera: the run stops with one line (exit 1), every
+    servo goes limp and the wheels stop on the way out, the finished stages stay checkpointed."""
+    event, message = FAULTS[fault]
     config, final = emulated_config(tmp_path)
-    config.write_text(config.read_text() + '\n[[emulator.faults.events]]\nkind = "supply_sag"\nafter_s = 110.0\n'
-                                           "value = 8.0\n")
+    table = "".join(f"{k} = {json.dumps(v)}\n" for k, v in event.items())
+    config.write_text(config.read_text() + f"\n[[emulator.faults.events]]\n{table}")
     proc = start(config, tmp_path / "run")
     _, err = proc.communicate(timeout=RUN_S)
     assert proc.returncode == 1, err[-3000:]
     last = err.strip().splitlines()[-1]
-    assert "input voltage" in last and "Traceback" not in err, last
+    assert re.fullmatch(r"devlearn: DeviceFaultError: " + message + ".*", last), last
+    assert "Traceback" not in err
     assert_safe(final)
-    written = [int(k) for k in re.findall(r"checkpoint written after stage (\d)", err)]
-    assert written, "no stage finished before the sag"
-    run = tmp_path / "run"
-    fingerprint = json.loads((run / "config.json").read_text())["fingerprint"]
-    assert CheckpointStore(run).load(fingerprint).stage == max(written) - 1
+    assert_checkpoint_kept(tmp_path / "run", err)
 
 
 def assert_safe_except(final: Path, lost: str) -> dict:

@@ -111,25 +111,43 @@ def test_capture_pairs_the_head_state_read_closest_to_the_frame():
 
 
 def test_a_frozen_camera_is_a_device_fault():
-    """A live camera that keeps returning its last buffer while the head turns: one line, no
-    misleading 'could not fixate' minutes later. A still scene with a still head is not frozen."""
+    """A live camera that keeps returning its last buffer while the head turns: one line naming it,
+    no misleading 'could not fixate' minutes later. A still scene with a still head is not frozen;
+    one eye freezing while the other runs is found too."""
     import dataclasses
 
     from backends.emulated import DEFAULT_CONFIG, load_config
     from robot_hal import DeviceFaultError
 
     class FrozenCamera(CameraSource):
+        """Both eyes stuck, or (``right_only``) the right one stuck and the left seeing the head turn."""
+
+        def __init__(self, width, height, clock, right_only=False):
+            super().__init__(width, height, clock)
+            self.right_only = right_only
+            self.grabs = 0
+
         def grab(self, head=None):
-            img = np.full((self.height, self.width, 3), 90, np.uint8)
-            return StereoImages(img, img.copy(), self.clock.now(), self.clock.now())
+            self.grabs += 1
+            stuck = np.full((self.height, self.width, 3), 90, np.uint8)
+            left = np.full_like(stuck, self.grabs % 200) if self.right_only else stuck
+            return StereoImages(left, stuck, self.clock.now(), self.clock.now())
 
     description, config, emulator, _ = load_config(DEFAULT_CONFIG)
-    robot = EmulatedRobot(description, config, dataclasses.replace(emulator, world="none"))
-    robot.head.cameras = FrozenCamera(160, 120, robot.clock)
-    with robot:
-        for _ in range(8):
-            robot.head.capture()  # the head still: the same frame is no fault
-        with pytest.raises(DeviceFaultError, match=r"camera: the same frame \d+ times while the head turned"):
-            for k in range(10):
-                robot.head.move({"pan": 0.1 * (k + 1)}, timeout=1.0)
-                robot.head.capture()
+    for right_only, name in ((False, "left and right cameras"), (True, "right camera")):
+        robot = EmulatedRobot(description, config, dataclasses.replace(emulator, world="none"))
+        robot.head.cameras = FrozenCamera(160, 120, robot.clock, right_only)
+        with robot:
+            for _ in range(8):
+                robot.head.capture()  # the head still: the same frame is no fault
+            with pytest.raises(DeviceFaultError, match=rf"^{name}: the same frame \d+ times while the head turned"):
+                for k in range(10):
+                    robot.head.move({"pan": 0.1 * (k + 1)}, timeout=1.0)
+                    robot.head.capture()
+
+
+def test_cameras_are_named_as_a_user_finds_them():
+    clock = WallClock()
+    assert OpenCVStereoSource(0, 2, 160, 120, clock).describe(("right",)) == "right camera 2"
+    assert OpenCVStereoSource("/dev/video4", None, 160, 120, clock, side_by_side=True).describe(
+        ("left", "right")) == "left and right half of camera '/dev/video4'"
