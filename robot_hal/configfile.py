@@ -64,13 +64,23 @@ def read_toml(path: Path | str) -> dict:
         raise ConfigError(f"{path}: not valid TOML (nested too deeply)") from None
 
 
+def _no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict:
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r}")  # json.loads would keep the last one silently
+        out[key] = value
+    return out
+
+
 def read_json(path: Path | str) -> Any:
     """Parse a JSON file (one we wrote: config.json, a checkpoint manifest, a calibration); an
-    unreadable or malformed file raises ConfigError naming it. The caller checks the shape."""
+    unreadable or malformed file, or an object that repeats a key, raises ConfigError naming it.
+    The caller checks the shape."""
     text = read_text(path)
     try:
-        return json.loads(text)
-    except ValueError as e:  # JSONDecodeError, or an integer of > 4300 digits
+        return json.loads(text, object_pairs_hook=_no_duplicate_keys)
+    except ValueError as e:  # JSONDecodeError, a repeated key, or an integer of > 4300 digits
         raise ConfigError(f"{path}: not valid JSON ({str(e)[:80]})") from None
     except RecursionError:
         raise ConfigError(f"{path}: not valid JSON (nested too deeply)") from None

@@ -3,7 +3,8 @@
 A calibration file (JSON or TOML) maps joint name -> ``{id, sign, zero_ticks, min_ticks, max_ticks}``;
 any joint or key it leaves out gets the default: sign +1, 2048 ticks = 0 rad, position limits
 just outside the joint's limits from ``[robot]`` (so the servo's own limit is a backstop, not the
-first line). ``calibration/`` writes these files.
+first line); the two tick limits come together or not at all. ``calibration/`` writes these files.
+A file of any other shape is one ConfigError naming the file and the key.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from robot_hal import ConfigError, JointSpec
-from robot_hal.configfile import bounds, build, read_toml
+from robot_hal.configfile import bounds, build, read_json, read_toml
 
 TICKS_PER_REV = 4096
 RAD_PER_TICK = 2 * math.pi / TICKS_PER_REV
@@ -29,19 +30,18 @@ class ServoCalibration:
     id: int = field(metadata=bounds(ge=0, le=252))
     # +1 when positive ticks turn the joint in its positive direction, -1 when mounted reversed.
     sign: int = 1
-    # Ticks read when the joint is at 0 rad.
-    zero_ticks: int = 2048
+    # Ticks read when the joint is at 0 rad: within one turn, where position mode can put it.
+    zero_ticks: int = field(default=2048, metadata=bounds(ge=0, le=4095))
     # Servo position limits written to EEPROM (ticks), a backstop behind the HAL's joint limits.
     min_ticks: int = field(default=0, metadata=bounds(ge=0, le=4095))
     max_ticks: int = field(default=4095, metadata=bounds(ge=0, le=4095))
 
     def __post_init__(self) -> None:
+        # No joint name here: configfile.build puts it (and the file) in front.
         if self.sign not in (1, -1):
-            raise ValueError(f"{self.name}: sign must be 1 or -1, got {self.sign}")
+            raise ValueError(f"sign must be 1 or -1, got {self.sign}")
         if self.min_ticks >= self.max_ticks:
-            raise ValueError(
-                f"{self.name}: min_ticks {self.min_ticks} must be below max_ticks {self.max_ticks}"
-            )
+            raise ValueError(f"min_ticks {self.min_ticks} must be below max_ticks {self.max_ticks}")
 
     def to_radians(self, ticks: float) -> float:
         return self.sign * (ticks - self.zero_ticks) * RAD_PER_TICK
@@ -68,15 +68,18 @@ class ServoCalibration:
         return replace(self, min_ticks=lo, max_ticks=hi)
 
 
-def _read_file(path: Path) -> dict:
-    if path.suffix.lower() == ".json":
-        try:
-            return json.loads(path.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"{path}: no such calibration file") from None
-        except json.JSONDecodeError as e:
-            raise ConfigError(f"{path}: not valid JSON ({e})") from None
-    return read_toml(path)
+# The keys of one joint's entry in a calibration file (its name is the entry's key).
+FILE_KEYS = ("id", "sign", "zero_ticks", "min_ticks", "max_ticks")
+TICK_LIMITS = ("min_ticks", "max_ticks")
+
+
+def _read_file(path: Path) -> object:
+    return read_json(path) if path.suffix.lower() == ".json" else read_toml(path)
+
+
+def _shown(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def load_calibration(
@@ -92,20 +95,35 @@ def load_calibration(
     """
     data = _read_file(path) if path is not None else {}
     source = str(path) if path is not None else "<default calibration>"
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: (top level): expected an object of joint name -> calibration, got "
+                          f"{_shown(data)}")
     unknown = sorted(set(data) - set(ids))
     if unknown:
         raise ConfigError(f"{source}: {unknown[0]}: unknown joint (expected one of {', '.join(ids)})")
     out = {}
     for name, dxl_id in ids.items():
-        entry = dict(data.get(name, {}))
-        if entry.get("id", dxl_id) != dxl_id:
+        entry = data.get(name, {})
+        if not isinstance(entry, Mapping):
+            raise ConfigError(f"{source}: {name}: expected an object of {', '.join(FILE_KEYS)}, got {_shown(entry)}")
+        extra = sorted(set(entry) - set(FILE_KEYS))
+        if extra:
+            raise ConfigError(f"{source}: {name}.{extra[0]}: unknown key (expected one of: {', '.join(FILE_KEYS)})")
+        limits = [k for k in TICK_LIMITS if k in entry]
+        if len(limits) == 1:
+            other = next(k for k in TICK_LIMITS if k not in entry)
+            raise ConfigError(f"{source}: {name}.{other}: missing beside {limits[0]} (give both tick limits, or "
+                              "neither and they follow the joint's limits in [robot])")
+        cal = build(ServoCalibration, {"id": dxl_id, **entry, "name": name}, source=source, key=name)
+        if cal.id != dxl_id:
             raise ConfigError(
-                f"{source}: {name}.id: calibration is for servo {entry['id']}, the robot config says {dxl_id}"
+                f"{source}: {name}.id: calibration is for servo {cal.id}, the robot config says {dxl_id}"
             )
-        entry.update(name=name, id=dxl_id)
-        cal = build(ServoCalibration, entry, source=source, key=name)
-        if name in position_joints and not {"min_ticks", "max_ticks"} & set(entry):
-            cal = cal.limits_for(specs[name])
+        if name in position_joints and not limits:
+            try:
+                cal = cal.limits_for(specs[name])
+            except ConfigError as e:
+                raise ConfigError(f"{source}: {e}") from None
         out[name] = cal
     return out
 

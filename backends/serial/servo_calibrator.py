@@ -141,6 +141,10 @@ def fit_joint(record: JointRecord, dxl_id: int, spec: JointSpec, previous: Servo
               ) -> tuple[ServoCalibration, list[str]]:
     """The calibration a record implies, and what the operator should hear about it."""
     name, warnings = record.name, []
+    if not 0 <= record.zero <= TICKS_PER_REV - 1:
+        # Position mode cannot reach it, and the calibration file would be refused (zero_ticks).
+        raise ConfigError(f"servo calibration: {name}: the zero pose reads {record.zero} ticks, beyond one turn "
+                          f"(0..{TICKS_PER_REV - 1}); turn the horn so that it reads near 2048 and calibrate again")
     sign = 1 if record.positive > record.zero else -1
     low, high = record.low + STOP_MARGIN_TICKS, record.high - STOP_MARGIN_TICKS
     if low >= high:

@@ -174,6 +174,13 @@ def test_a_range_across_the_seam_is_warned_and_cut():
     assert any("less than its limits" in w for w in warnings)
 
 
+def test_a_zero_pose_beyond_one_turn_is_refused_not_written():
+    """The reader refuses such a zero_ticks (position mode cannot reach it): the writer never makes one."""
+    record = JointRecord("shoulder", 4100, 4100 + 300, 4100 - 900, 4100 + 900, 50)
+    with pytest.raises(ConfigError, match=r"shoulder: the zero pose reads 4100 ticks, beyond one turn"):
+        fit_joint(record, 1, SPEC, None)
+
+
 def test_direction_opposite_to_previous_calibration_is_warned():
     record = JointRecord("shoulder", 2048, 2048 - 400, 2048 - 900, 2048 + 900, 50)
     previous = ServoCalibration("shoulder", 1, 1, 2048)

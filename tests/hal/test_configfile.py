@@ -106,6 +106,9 @@ def test_read_json_checks_encoding_and_nesting(tmp_path):
         configfile.read_json(path)
     with pytest.raises(ConfigError, match="is a folder"):
         configfile.read_json(tmp_path)
+    path.write_text('{"a": {"b": 1, "b": 2}}')  # json.loads alone keeps the last b
+    with pytest.raises(ConfigError, match="duplicate key 'b'"):
+        configfile.read_json(path)
 
 
 @pytest.mark.parametrize("text", ["count = 10000000000\n", "[inner]\nrate = 1e300\n",

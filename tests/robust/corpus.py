@@ -60,6 +60,7 @@ def set_path(data: dict, dotted: str, value) -> dict:
 BAD_NUMBERS = {"1e300": 1e300, "-1e300": -1e300, "nan": math.nan, "inf": math.inf, "10**30": 10 ** 30,
                "text": "seven", "bool": True, "array": [1], "table": {"a": 1}}
 HUGE_INT_TEXT = "1" * 5000  # more digits than Python converts
+NESTED_JSON = b"[" * 100000 + b"]" * 100000
 
 
 # -- profiles ----------------------------------------------------------------------------------------
@@ -185,6 +186,101 @@ def robot_cases() -> dict[str, Setup]:
             return ["check", "--config", str(tmp / "raw.toml")]
         cases[f"robot-check-file-{name}"] = setup
     return cases
+
+
+# -- servo calibration files (<robot>-servos.json, backends/serial/calibration.py) ---------------------
+EMULATED_TOML = ROOT / "config" / "emulated.toml"
+CALIBRATION = "devlearn-emulated-servos.json"  # the name `devlearn calibrate servos` gives it
+CAL_JOINTS = ("pan", "tilt", "shoulder", "elbow", "wrist", "gripper", "m1", "m2")
+CAL_KEYS = ("id", "sign", "zero_ticks", "min_ticks", "max_ticks")
+# Values no key of an entry accepts (-1 is a sign, so not for sign).
+CAL_VALUES = {"nan": math.nan, "inf": math.inf, "text": "seven", "fraction": 2048.5, "whole_float": 2048.0,
+              "bool": True, "null": None, "array": [1], "object": {"a": 1}, "10**30": 10 ** 30, "-1": -1,
+              "4096": 4096}
+# Shape mutations of the written file: (how, the key the line must name).
+CAL_RULES: dict[str, tuple[Callable[[dict], object], str]] = {
+    "unknown_joint": (lambda d: d.update(knee=d["pan"]), "knee"),
+    "unknown_key": (lambda d: d["wrist"].update(offset=3), "wrist.offset"),
+    "name_key": (lambda d: d["tilt"].update(name="pan"), "tilt.name"),
+    "entry_number": (lambda d: d.update(elbow=5), "elbow"),
+    "entry_array": (lambda d: d.update(elbow=[1, 2]), "elbow"),
+    "entry_text": (lambda d: d.update(elbow="2048"), "elbow"),
+    "entry_null": (lambda d: d.update(elbow=None), "elbow"),
+    "min_without_max": (lambda d: d["shoulder"].pop("max_ticks"), "shoulder.max_ticks"),
+    "max_without_min": (lambda d: d["gripper"].pop("min_ticks"), "gripper.min_ticks"),
+    "min_above_max": (lambda d: d["elbow"].update(min_ticks=3000, max_ticks=1000), "elbow"),
+    "another_servos_id": (lambda d: d["pan"].update(id=d["tilt"]["id"]), "pan.id"),
+    "sign_zero": (lambda d: d["m1"].update(sign=0), "m1"),
+}
+CAL_FILES = {  # the whole file: (bytes, what the line must name beside the file)
+    "a_list": (b"[1, 2]", "(top level)"),
+    "a_list_of_objects": (b'[{"pan": {"sign": 1}}]', "(top level)"),
+    "a_number": (b"3", "(top level)"),
+    "null": (b"null", "(top level)"),
+    "a_string": (b'"pan"', "(top level)"),
+    "duplicate_joint": (b'{"pan": {"sign": 1}, "pan": {"sign": -1}}', "duplicate key 'pan'"),
+    "duplicate_key": (b'{"pan": {"sign": 1, "sign": -1}}', "duplicate key 'sign'"),
+    "not_json": (b'{"pan": ', "not valid JSON"),
+    "empty": (b"", "not valid JSON"),
+    "latin1": (b'{"pan": {"sign": 1}} \xe9', "not UTF-8"),
+    "nested": (NESTED_JSON, "nested too deeply"),
+    "huge_integer": (b'{"pan": {"zero_ticks": ' + HUGE_INT_TEXT.encode() + b"}}", "not valid JSON"),
+}
+
+
+def _calibration_case(write: Callable[[Path], None], entry: str) -> Setup:
+    """The emulated robot's config naming a calibration file beside it, which ``write`` makes."""
+    def setup(tmp: Path) -> list[str]:
+        config = tmp / "robot.toml"
+        text = EMULATED_TOML.read_text()
+        config.write_text(text.replace("[serial]\n", f'[serial]\ncalibration = "{CALIBRATION}"\n', 1))
+        write(tmp / CALIBRATION)
+        if entry == "check":
+            return ["check", "--backend", "emulated", "--config", str(config)]
+        return ["--backend", "emulated", "--config", str(config), "--profile", str(TINY), "--out", str(tmp / "out"),
+                "--rerun", "off"]
+    return setup
+
+
+def _written_calibration(edit: Callable[[dict], object]) -> Callable[[Path], None]:
+    """What the calibration tool writes for the emulated robot (its defaults), then ``edit``."""
+    def write(path: Path) -> None:
+        from backends.emulated import load_config
+        from backends.serial import save_calibration, servo_calibration
+
+        description, serial, _, _ = load_config(EMULATED_TOML)
+        save_calibration(path, servo_calibration(description, serial))
+        data = json.loads(path.read_text())
+        edit(data)  # in place
+        path.write_text(json.dumps(data))  # NaN and Infinity as Python writes them
+    return write
+
+
+def calibration_cases() -> dict[str, tuple[Setup, str]]:
+    """Each case with the key its one line must name (beside the file)."""
+    cases: dict[str, tuple[Setup, str]] = {}
+    for key in CAL_KEYS:
+        for name, value in CAL_VALUES.items():
+            if key == "sign" and name == "-1":
+                continue
+            # Spread joints and entry points over the table.
+            joint = CAL_JOINTS[len(cases) % len(CAL_JOINTS)]
+            entry = "check" if len(cases) % 2 else "run"
+            edit = _set_in(joint, key, value)
+            cases[f"calibration-{entry}-{joint}.{key}={name}"] = (
+                _calibration_case(_written_calibration(edit), entry), f"{joint}.{key}" if key != "sign" else joint)
+    for name, (edit, key) in CAL_RULES.items():
+        cases[f"calibration-rule-{name}"] = (_calibration_case(_written_calibration(edit), "check"), key)
+    for name, (data, key) in CAL_FILES.items():
+        cases[f"calibration-file-{name}"] = (_calibration_case(lambda path, data=data: path.write_bytes(data), "run"),
+                                             key)
+    return cases
+
+
+def _set_in(joint: str, key: str, value):
+    def edit(d):
+        d[joint][key] = value
+    return edit
 
 
 # -- options ------------------------------------------------------------------------------------------
@@ -334,7 +430,6 @@ def _save_npz(**arrays):
     return write
 
 
-NESTED_JSON = b"[" * 100000 + b"]" * 100000
 FOLDER_MUTATIONS: dict[str, Callable[[Path], None]] = {
     "config-not-json": _write("config.json", b"{oops"),
     "config-latin1": _write("config.json", b'{"backend": "caf\xe9"}'),
@@ -431,4 +526,5 @@ def _robot_file_changed(tmp: Path) -> list[str]:
 
 
 def all_cases() -> dict[str, Setup]:
-    return {**profile_cases(), **robot_cases(), **option_cases(), **folder_cases()}
+    calibration = {name: setup for name, (setup, _) in calibration_cases().items()}
+    return {**profile_cases(), **robot_cases(), **option_cases(), **folder_cases(), **calibration}

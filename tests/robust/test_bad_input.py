@@ -8,9 +8,11 @@ import pytest
 
 from devlearn.cli import main
 
-from .corpus import all_cases
+from .corpus import CALIBRATION, all_cases, calibration_cases
 
 CASES = all_cases()
+# The line of a calibration file's case names the file and the key.
+MUST_NAME = {name: (CALIBRATION, key) for name, (_, key) in calibration_cases().items()}
 
 
 def snapshot(folder: Path) -> dict[str, tuple[str, int]]:
@@ -36,4 +38,6 @@ def test_bad_input_is_one_line_and_nothing_is_lost(name, tmp_path, capsys, monke
     lines = err.strip().splitlines()
     assert rc not in (0, None), f"accepted: {argv}"
     assert "Traceback" not in err and len(lines) == 1, err
+    for word in MUST_NAME.get(name, ()):
+        assert word in lines[0], (word, lines[0])
     assert snapshot(tmp_path) == before, "the command changed files"

@@ -49,3 +49,14 @@ def test_near_a_limit_is_a_warning_and_the_run_goes_on(caplog):
         polls = robot.health_polls
     assert polls >= 2  # about once a second (health_period_s), within the reads the run makes anyway
     assert "10.3 V" in caplog.text and "near the limits" in caplog.text
+
+
+def test_a_camera_fault_names_no_servo(tmp_path):
+    from backends.emulated import DEFAULT_CONFIG
+    from robot_hal import ConfigError
+
+    config = tmp_path / "emulated.toml"
+    config.write_text(DEFAULT_CONFIG.read_text() + '\n[[emulator.faults.events]]\nkind = "frozen_camera"\n'
+                                                   "after_s = 1.0\nid = 3\n")
+    with pytest.raises(ConfigError, match="frozen_camera: a camera fault names no servo"):
+        EmulatedRobot.from_config(config)
