@@ -25,6 +25,10 @@ PROFILE = str(Path(__file__).with_name("tiny_emulated.toml"))
 RUN_S = 900
 STAGES = ["visual_resolution", "eye_joint", "shoulder_elbow", "wrist_gripper", "wheel"]
 WHEEL_IDS = ("7", "8")
+# Emulated seconds into the tiny profile (seed 0; emulated time does not depend on the host): fixation
+# is checkpointed at 1 s, saccades are learned until 17 s, then the shoulder and elbow until 22 s.
+SACCADES_AT_S = 5.0
+FAULT_AT_S = 18.0
 
 
 def cli(*args: str) -> list[str]:
@@ -124,8 +128,8 @@ def assert_checkpoint_kept(run: Path, err: str) -> None:
 
 
 def test_a_servo_unplugged_mid_run_ends_it_with_one_line_and_the_checkpoint_intact(tmp_path):
-    # 110 emulated seconds: after fixation and saccade, while the arm learns (hand-eye or near-body).
-    config, final = emulated_config(tmp_path, unplug_id="2", unplug_after_s="110.0")
+    # While the shoulder and elbow learn, fixation and saccade checkpointed (see FAULT_AT_S).
+    config, final = emulated_config(tmp_path, unplug_id="2", unplug_after_s=str(FAULT_AT_S))
     proc = start(config, tmp_path / "run")
     _, err = proc.communicate(timeout=RUN_S)
     assert proc.returncode == 1, err[-3000:]
@@ -137,18 +141,17 @@ def test_a_servo_unplugged_mid_run_ends_it_with_one_line_and_the_checkpoint_inta
     assert_checkpoint_kept(tmp_path / "run", err)
 
 
-# Faults scheduled in [[emulator.faults.events]], at emulated seconds of the tiny profile (seed 0):
-# fixation and saccade are checkpointed by 17 s, then the shoulder and elbow babble until 22 s. The
-# servo faults strike while the arm moves, the frozen camera while the head makes saccades. And the
-# one line a user gets: what happened, to which servo or camera, what to check.
+# Faults scheduled in [[emulator.faults.events]], and the one line a user gets: what happened, to
+# which servo or camera, what to check. The servo faults strike while the arm moves, the frozen
+# camera while the head makes saccades, each as early as a finished stage allows (a run costs CPU).
 FAULTS = {
-    "supply_sag": ({"kind": "supply_sag", "after_s": 18.0, "value": 8.0},
+    "supply_sag": ({"kind": "supply_sag", "after_s": FAULT_AT_S, "value": 8.0},
                    r"servo \d \(\w+\): hardware error status 0x01: input voltage error: check the supply"),
-    "overload": ({"kind": "overload", "after_s": 18.0, "id": 1},
+    "overload": ({"kind": "overload", "after_s": FAULT_AT_S, "id": 1},
                  r"servo 1 \(shoulder\): hardware error status 0x20: overload: free the joint .*reboot the servo"),
-    "overheat": ({"kind": "overheat", "after_s": 18.0, "id": 2, "value": 75.0},
+    "overheat": ({"kind": "overheat", "after_s": FAULT_AT_S, "id": 2, "value": 75.0},
                  r"servo 2 \(elbow\): temperature 75 C above 70 C during the run: let it cool down"),
-    "frozen_camera": ({"kind": "frozen_camera", "after_s": 5.0},
+    "frozen_camera": ({"kind": "frozen_camera", "after_s": SACCADES_AT_S},
                       r"left and right cameras \(the digital twin's render\): the same frame 5 times while the "
                       r"head turned \d+\.\d\d rad: frozen \(check the cable"),
 }
