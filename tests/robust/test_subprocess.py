@@ -9,7 +9,7 @@ import pytest
 from .corpus import all_cases
 
 SAMPLE = ["profile-file-latin1", "profile-file-nested_tables", "robot-run-rule-max_velocity_1e12",
-          "run-seed=-1", "folder-resume-npz-not-a-zip", "out-foreign-R1.npz"]
+          "run-seed=-1", "folder-resume-npz-not-a-zip", "out-foreign-R1.npz", "calibration-file-duplicate_joint"]
 
 
 @pytest.mark.parametrize("name", SAMPLE)
