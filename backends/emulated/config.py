@@ -18,8 +18,9 @@ from robot_hal.configfile import bounds, build
 class FaultEvent:
     # What strikes (backends/dxl_emulator/bus.py ScheduledFault): "overload", "supply_sag" (value:
     # the supply's volts, every servo), "overheat" (value: deg C); "can_silent": the ODrive node
-    # `id` neither sends nor hears from then on, a CAN cable pulled (wheels = "odrive").
-    kind: Literal["overload", "supply_sag", "overheat", "can_silent"]
+    # `id` neither sends nor hears from then on, a CAN cable pulled (wheels = "odrive");
+    # "frozen_camera": both cameras return their last frame from then on (backends/emulated/cameras.py; no id).
+    kind: Literal["overload", "supply_sag", "overheat", "can_silent", "frozen_camera"]
     # Emulated seconds after the emulator was built.
     after_s: float = field(metadata=bounds(ge=0.0))
     # The servo's id (can_silent: the node's); -1: every servo on the bus (every node).
