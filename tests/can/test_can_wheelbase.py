@@ -3,6 +3,7 @@ host-driven clock (conftest): every duration below is emulated time, exact whate
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -151,51 +152,48 @@ def test_deadman_stops_wheels_after_commands_stop(emulator, config, h, deadman_s
         b.close()
 
 
+@contextlib.contextmanager
+def enabled_base(base):
+    """``base`` connected and enabled as its Robot would, closed on the way out."""
+    base.connect()
+    base.lifecycle.state = "connected"
+    try:
+        base.enable()
+        base.lifecycle.state = "enabled"
+        yield base
+    finally:
+        base.close()
+
+
 def test_keepalive_feeds_a_tight_node_watchdog(channel, config, h):
     """Node watchdog 0.1 s, shorter than the deadman: the host repeats its setpoint, so neither idling
     while enabled nor a caller commanding every 0.15 s trips it; the deadman still ends motion."""
     with OdriveEmulator(channel, (h.LEFT, h.RIGHT), heartbeat_period=h.HEARTBEAT_PERIOD,
-                        watchdog_timeout=0.1, clock=h.clock) as emu:
-        b = h.make_base(config)
-        b.connect()
-        b.lifecycle.state = "connected"
-        try:
-            b.enable()
-            b.lifecycle.state = "enabled"
-            h.clock.sleep(0.3)  # enabled, no commands from the caller
-            for _ in range(3):
-                b.set_velocity({"m1": 1.0, "m2": 1.0})
-                h.clock.sleep(0.15)
-            assert b.odometry().velocities["m1"] == pytest.approx(1.0, rel=0.02)
-            assert emu.node(h.LEFT).watchdog_expiries == 0 and emu.node(h.RIGHT).watchdog_expiries == 0
-            assert emu.node(h.LEFT).axis_state == AxisState.CLOSED_LOOP_CONTROL
-            h.clock.sleep(0.25)
-            assert b.counters.deadman_stops == 1 and emu.node(h.LEFT).input_vel == 0.0
-        finally:
-            b.close()
+                        watchdog_timeout=0.1, clock=h.clock) as emu, enabled_base(h.make_base(config)) as b:
+        h.clock.sleep(0.3)  # enabled, no commands from the caller
+        for _ in range(3):
+            b.set_velocity({"m1": 1.0, "m2": 1.0})
+            h.clock.sleep(0.15)
+        assert b.odometry().velocities["m1"] == pytest.approx(1.0, rel=0.02)
+        assert emu.node(h.LEFT).watchdog_expiries == 0 and emu.node(h.RIGHT).watchdog_expiries == 0
+        assert emu.node(h.LEFT).axis_state == AxisState.CLOSED_LOOP_CONTROL
+        h.clock.sleep(0.25)
+        assert b.counters.deadman_stops == 1 and emu.node(h.LEFT).input_vel == 0.0
 
 
 def test_a_busy_host_changes_nothing_on_the_host_clock(channel, config, h):
     """Wall time the host spends computing is no emulated time: a node watchdog of 0.1 s, heartbeat
     timeout 0.2 s and the deadman all hold across 0.3 s of wall time between two commands."""
     with OdriveEmulator(channel, (h.LEFT, h.RIGHT), heartbeat_period=h.HEARTBEAT_PERIOD,
-                        watchdog_timeout=0.1, clock=h.clock) as emu:
-        b = h.make_base(config)
-        b.connect()
-        b.lifecycle.state = "connected"
-        try:
-            b.enable()
-            b.lifecycle.state = "enabled"
-            b.set_velocity({"m1": 1.0, "m2": 1.0})
-            h.clock.sleep(0.1)
-            time.sleep(0.3)  # the host is busy (wall time): the robot's time stands still
-            b.set_velocity({"m1": 1.0, "m2": 1.0})
-            h.clock.sleep(0.1)
-            assert b.fault is None and b.counters.deadman_stops == 0
-            assert emu.node(h.LEFT).watchdog_expiries == 0
-            assert b.odometry().velocities["m1"] == pytest.approx(1.0, rel=0.02)
-        finally:
-            b.close()
+                        watchdog_timeout=0.1, clock=h.clock) as emu, enabled_base(h.make_base(config)) as b:
+        b.set_velocity({"m1": 1.0, "m2": 1.0})
+        h.clock.sleep(0.1)
+        time.sleep(0.3)  # the host is busy (wall time): the robot's time stands still
+        b.set_velocity({"m1": 1.0, "m2": 1.0})
+        h.clock.sleep(0.1)
+        assert b.fault is None and b.counters.deadman_stops == 0
+        assert emu.node(h.LEFT).watchdog_expiries == 0
+        assert b.odometry().velocities["m1"] == pytest.approx(1.0, rel=0.02)
 
 
 def test_the_same_commands_give_the_same_run(config, h):
@@ -204,15 +202,10 @@ def test_the_same_commands_give_the_same_run(config, h):
         clock, channel = HostClock(), f"devlearn-test-{uuid.uuid4().hex[:8]}"
         cfg = build(CanConfig, h.can_table(channel), source="test.toml", key="can")
         with OdriveEmulator(channel, (h.LEFT, h.RIGHT), heartbeat_period=h.HEARTBEAT_PERIOD, clock=clock) as emu:
-            b = h.make_base_on(cfg, clock)
-            b.connect()
-            b.lifecycle.state = "connected"
-            b.enable()
-            b.lifecycle.state = "enabled"
-            result = b.drive({"m1": 1.0, "m2": -0.5}, timeout=3.0)
-            clock.sleep(0.3)  # past the deadman
-            odo = b.odometry()
-            b.close()
+            with enabled_base(h.make_base_on(cfg, clock)) as b:
+                result = b.drive({"m1": 1.0, "m2": -0.5}, timeout=3.0)
+                clock.sleep(0.3)  # past the deadman
+                odo = b.odometry()
             return emu.node(h.LEFT).input_log, emu.node(h.RIGHT).input_log, result.positions, odo
 
     first = run()
