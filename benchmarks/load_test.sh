@@ -6,7 +6,8 @@
 # the test it was in; each row names the slowest tests of its run.
 #
 #   benchmarks/load_test.sh [-n RUNS] [-k BURNERS] [-t TIMEOUT_MIN] [-o NAME] [-- PYTEST_ARGS...]
-#   (the table goes to docs/results/NAME.md, default load-test)
+#   [-e LOAD]  (the table goes to docs/results/NAME.md, default load-test; -e says what other
+#   CPU-bound load ran beside the tests, e.g. -k 0 -e "4 devlearn sim runs of an experiment")
 #   benchmarks/load_test.sh -n 1 -k 1 -- tests/learn     # a quick proof that it works
 set -u
 cd "$(dirname "$0")/.."
@@ -14,14 +15,16 @@ runs=3
 burners=4
 timeout_min=30
 name=load-test
+beside=""
 while [ $# -gt 0 ]; do
     case "$1" in
         -n) runs="$2"; shift 2 ;;
         -k) burners="$2"; shift 2 ;;
         -t) timeout_min="$2"; shift 2 ;;
         -o) name="$2"; shift 2 ;;
+        -e) beside="$2"; shift 2 ;;
         --) shift; break ;;
-        *) echo "load_test.sh: unknown option $1 (use -n RUNS -k BURNERS -t TIMEOUT_MIN -o NAME -- PYTEST_ARGS)" >&2; exit 2 ;;
+        *) echo "load_test.sh: unknown option $1 (use -n RUNS -k BURNERS -t TIMEOUT_MIN -o NAME -e LOAD -- PYTEST_ARGS)" >&2; exit 2 ;;
     esac
 done
 case "$runs$burners$timeout_min" in *[!0-9]*|"") echo "load_test.sh: -n, -k and -t take whole numbers" >&2; exit 2 ;; esac
@@ -67,7 +70,7 @@ for run in $(seq 1 "$runs"); do
 done
 
 {
-    echo "Each run: \`.venv/bin/ruff check . && .venv/bin/pytest ${pytest_args[*]}\` with $burners busy-loop processes beside it."
+    echo "Each run: \`.venv/bin/ruff check . && .venv/bin/pytest ${pytest_args[*]}\` with $burners busy-loop processes beside it${beside:+, and $beside}."
     echo
     echo "| run | result | wall s | load at end | pytest summary | slowest tests |"
     echo "|---|---|---|---|---|---|"
@@ -76,8 +79,9 @@ done
     echo "$passed of $runs runs passed."
 } | .venv/bin/python -c 'import sys; from benchmarks.results import publish
 print(publish(sys.argv[1], sys.argv[2], sys.stdin.read(), argv=sys.argv[3:]))' \
-    "$name" "Load test: $(echo "${pytest_args[*]:-the README test command}") beside $burners CPU-bound processes" \
-    benchmarks/load_test.sh -n "$runs" -k "$burners" -t "$timeout_min" -o "$name" ${pytest_args[@]:+--} "${pytest_args[@]}" >/dev/null
+    "$name" "Load test: $(echo "${pytest_args[*]:-the README test command}") beside ${beside:-$burners CPU-bound processes}" \
+    benchmarks/load_test.sh -n "$runs" -k "$burners" -t "$timeout_min" -o "$name" ${beside:+-e "$beside"} \
+    ${pytest_args[@]:+--} "${pytest_args[@]}" >/dev/null
 out=docs/results/$name.md
 echo "wrote $out"
 [ "$passed" -eq "$runs" ]
