@@ -64,7 +64,7 @@ for run in $(seq 1 "$runs"); do
     summary=$(grep -E '^(FAILED|ERROR)|[0-9]+ (passed|failed)' "$log" | tail -6 | tr '\n' ';' | sed -e 's/=//g' -e 's/^ *//' -e 's/ *$//' -e 's/;$//' -e 's/|/\\|/g')
     slowest=$(sed -n '/slowest 3 durations/,/^$/p' "$log" | grep -E '^[0-9.]+s' | awk '{sub(/\[.*/, "", $3); print $1, $3}' | tr '\n' ';' | sed -e 's/;$//' -e 's/|/\\|/g')
     stop_burners
-    rm -f "$log"
+    if [ "$result" = pass ]; then rm -f "$log"; else echo "run $run: the failing run's output is in $log"; fi
     rows+=("| $run | $result | $wall | $load | ${summary:-see the run} | ${slowest:--} |")
     echo "run $run/$runs: $result in ${wall} s (load ${load}) ${summary}"
 done

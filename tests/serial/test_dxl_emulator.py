@@ -15,6 +15,14 @@ from backends.serial import tables as ct
 XM, XL = 1020, 1060
 
 
+@pytest.fixture(autouse=True)
+def sdk_reply_window(monkeypatch):
+    """The SDK waits 2 x 16 ms of wall time for a status packet; the emulator's thread cannot promise
+    that on a loaded machine (a round trip failed with 4 CPU-bound processes beside it). These tests
+    check bytes and protocol, not timing, so the SDK gets a 2 x 250 ms window."""
+    monkeypatch.setattr(sdk.port_handler, "LATENCY_TIMER", 250)
+
+
 def test_crc_and_ping_vector_from_the_manual():
     assert p.encode(1, ct.PING) == bytes.fromhex("FF FF FD 00 01 03 00 01 19 4E")
     assert p.crc16(bytes.fromhex("FF FF FD 00 01 03 00 01")) == 0x4E19
