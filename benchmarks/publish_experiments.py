@@ -81,7 +81,9 @@ def summary(folder: Path, result: dict, dest: Path) -> str:
         f"{e.get('nodes')} node(s), {e.get('cpus')} CPUs, {e.get('slots', '-')} runs at once. "
         f"Report: [{rel}/results.md]({rel}/results.md), stamped {result['stamp']['commit']}, "
         f"{result['stamp']['date']}.",
-        "", table(["metric", *heads], rows), "", table(["claim", "ours", "n", "holds"], claims), "",
+        "", table(["metric", *heads], rows), "",
+        "Wall times are of runs sharing the CPUs with each other and with other work: not a speed figure.", "",
+        table(["claim", "ours", "n", "holds"], claims), "",
         " ".join(f"![{Path(f).stem}]({rel}/{f})" for f in result["figures"] if Path(f).stem in ("fig9", "fig4")), ""])
 
 
