@@ -62,7 +62,7 @@ def through_ray(profile: str, n: int, out: Path, workers: int) -> tuple[float, l
 def same_results(out: Path, n: int) -> bool:
     def strip(o):
         if isinstance(o, dict):
-            return {k: strip(v) for k, v in o.items() if k != "wall_s"}
+            return {k: strip(v) for k, v in o.items() if k not in ("wall_s", "cpu_s")}
         return [strip(v) for v in o] if isinstance(o, list) else o
 
     for seed in range(n):

@@ -7,9 +7,9 @@ of C CPUs, estimated from the measured per-run cost.
     devlearn experiment report runs/default-5 && devlearn experiment report runs/paper-4
     python benchmarks/publish_experiments.py runs/default-5 runs/paper-4 --estimate paper --cpus 64
 
-The estimate: each finished run's wall time times (CPUs / runs at once) is its cost on one CPU (an
-upper bound: anything else the machine ran made the runs slower); the full spec's runs, each at its
-curriculum's mean cost, are scheduled longest first onto C CPUs; the makespan is divided by the
+The estimate: each finished run's CPU seconds (report.json ``cpu_s``; for reports older than it, the
+wall time times the machine's CPUs / runs at once, an upper bound) is its cost on one CPU; the full
+spec's runs, each at its curriculum's mean cost, are scheduled longest first onto C CPUs; the makespan is divided by the
 efficiency local Ray measured against one run after another (docs/results/experiments-speedup.md).
 """
 
@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import heapq
 import json
+import os
 import re
 import shutil
 import statistics
@@ -94,15 +95,17 @@ def measured_efficiency() -> float:
     return float(m.group(1)) / 2  # measured with 2 workers on 2 CPUs
 
 
-def one_cpu_costs(folder: Path) -> dict[str, list[float]]:
+def one_cpu_costs(folder: Path, machine_cpus: int) -> dict[str, list[float]]:
     meta = json.loads((folder / "experiment.json").read_text())
-    share = min(1.0, meta["engine"]["cpus"] / meta["engine"]["slots"])
+    share = min(1.0, machine_cpus / meta["engine"]["slots"])
     attempts = json.loads((folder / "attempts.json").read_text())
     curricula = {j["id"]: j["curriculum"] for j in meta["runs"]}
     costs: dict[str, list[float]] = {}
     for run_id, a in attempts.items():
-        if a["result"] == "finished" and a["wall_s"]:
-            costs.setdefault(curricula[run_id], []).append(a["wall_s"] * share)
+        report = folder / "runs" / run_id / "report.json"
+        if a["result"] == "finished" and report.is_file():
+            cpu_s = json.loads(report.read_text()).get("cpu_s")  # reports before cpu_s: the wall bound
+            costs.setdefault(curricula[run_id], []).append(cpu_s if cpu_s else a["wall_s"] * share)
     return costs
 
 
@@ -114,13 +117,16 @@ def makespan(durations: list[float], cpus: int) -> float:
     return max(loads)
 
 
-def estimate(folder: Path, spec_name: str, cpus: int) -> str:
-    costs = one_cpu_costs(folder)
+def estimate(folder: Path, spec_name: str, cpus: int, machine_cpus: int) -> str:
+    costs = one_cpu_costs(folder, machine_cpus)
+    if not costs:
+        raise SystemExit(f"{folder}: no finished run to take a cost from")
     runs = load_spec(spec_name).runs
-    missing = {r.curriculum for r in runs} - set(costs)
-    if missing:
-        raise SystemExit(f"{folder}: no finished {sorted(missing)} run to take a cost from")
     mean = {c: statistics.mean(v) for c, v in costs.items()}
+    # A curriculum with no finished run costs as the dearest measured one (an upper bound: a direct
+    # run skips the hand-eye stage).
+    missing = sorted({r.curriculum for r in runs} - set(mean))
+    mean.update({c: max(mean.values()) for c in missing})
     total = sum(mean[r.curriculum] for r in runs)
     efficiency = measured_efficiency()
     span = makespan([mean[r.curriculum] for r in runs], cpus) / efficiency
@@ -128,7 +134,11 @@ def estimate(folder: Path, spec_name: str, cpus: int) -> str:
             for c, v in sorted(costs.items())]
     return "\n".join([
         f"### Estimate: `{spec_name}` ({len(runs)} runs) on a {cpus}-CPU Ray cluster", "",
-        f"Per-run cost on one CPU, from {folder.name}'s runs (wall time x CPUs / runs at once; an upper bound):", "",
+        f"Per-run cost on one CPU, from {folder.name}'s runs (their CPU seconds, or for reports without "
+        f"them wall time x {machine_cpus} CPUs / "
+        f"{json.loads((folder / 'experiment.json').read_text())['engine']['slots']} runs at once, an upper bound"
+        + (f"; no {', '.join(missing)} run finished, so each costs as the dearest measured" if missing else "")
+        + "):", "",
         table(["curriculum", "runs", "mean min", "range min"], rows), "",
         f"{total / 3600:.1f} CPU-hours in all; on one CPU {total / 3600:.1f} h. Scheduled longest first onto "
         f"{cpus} CPUs and divided by the efficiency local Ray measured ({efficiency:.3f}, from the speed-up "
@@ -141,7 +151,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("folders", nargs="+", type=Path, help="experiment folders, each with results.json")
     ap.add_argument("--estimate", metavar="SPEC", help="estimate this spec's wall time on a cluster, from the "
                                                        "last folder whose profile it uses")
-    ap.add_argument("--cpus", type=int, default=64)
+    ap.add_argument("--cpus", type=int, default=64, help="the cluster's CPUs (default 64)")
+    ap.add_argument("--machine-cpus", type=int, default=os.cpu_count() or 1,
+                    help="CPUs of the machine the experiments ran on (default: this one's)")
     args = ap.parse_args(argv)
     parts = []
     for folder in args.folders:
@@ -155,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
                   if json.loads((f / "results.json").read_text())["groups"][0]["profile"] == profile]
         if not source:
             raise SystemExit(f"--estimate {args.estimate}: none of the folders ran its profile {profile!r}")
-        parts.append(estimate(source[-1], args.estimate, args.cpus))
+        parts.append(estimate(source[-1], args.estimate, args.cpus, args.machine_cpus))
     path = publish("experiments-paper", "Experiments: the paper's claims over many runs", "\n".join(parts))
     print(f"wrote {path} and {TARGET}")
     return 0

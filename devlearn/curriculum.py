@@ -192,7 +192,11 @@ class Curriculum:
                           "test_samples": int(len(Xte)), "per_sample_error": per_sample.tolist()}
         return {"devlearn": provenance(),
                 "backend": self.spec.backend, "profile": self.cfg.profile, "curriculum": self.spec.curriculum,
-                "seed": self.spec.seed, "wall_s": wall_s, "resumed_at_stage": resumed_at, "stages": stages,
+                "seed": self.spec.seed, "wall_s": wall_s,
+                # This process's CPU seconds (a resumed run's: since the resume): what a run costs,
+                # where wall time also counts whatever else the machine ran.
+                "cpu_s": time.process_time(),
+                "resumed_at_stage": resumed_at, "stages": stages,
                 "networks": nets, "comparison": comparison, "evaluation": evaluation,
                 "safety": self.counters(),
                 # A backend may say more about its devices (the serial robot: bus retries, emulator, twin).

@@ -86,6 +86,7 @@ def run_metrics(run: Run) -> dict[str, float | None]:
     for name, ev in r["evaluation"].items():
         m[f"grasp_{name}"] = ev["success_rate"]
     m["wall_s"] = r["wall_s"]
+    m["cpu_s"] = r.get("cpu_s")
     return m
 
 

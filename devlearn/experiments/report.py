@@ -17,7 +17,7 @@ TABLE = ["near_body_test_error", "near_body_test_below_0.1", "near_body_final_G"
          f"hand_eye_epochs_below_{HAND_EYE_LEARNED}", "fig9_developmental_final", "fig9_direct_final",
          "fig9_gap_final", "mobile_test_error", "grasp_near_body", "grasp_mobile", "epochs_fixation",
          "epochs_saccade", "epochs_hand_eye", "epochs_near_body", "epochs_mobile", "tries_hand_eye",
-         "tries_near_body", "tries_mobile", "reach_tries", "wall_s"]
+         "tries_near_body", "tries_mobile", "reach_tries", "wall_s", "cpu_s"]
 
 
 def stamp() -> dict:
@@ -28,7 +28,8 @@ def stamp() -> dict:
 def _cell(s: dict, metric: str) -> str:
     if s["mean"] is None:
         return "-"
-    digits = 0 if metric.startswith(("epochs", "tries", "reach", "hand_eye_epochs")) else 1 if metric == "wall_s" else 4
+    digits = (0 if metric.startswith(("epochs", "tries", "reach", "hand_eye_epochs"))
+              else 1 if metric in ("wall_s", "cpu_s") else 4)
     if metric.startswith("grasp") or metric.endswith("below_0.1"):
         return f"{s['mean']:.0%} ± {s['std']:.0%} [{s['n']}]"
     return f"{s['mean']:.{digits}f} ± {s['std']:.{digits}f} [{s['n']}]"

@@ -68,6 +68,7 @@ def test_report_has_five_stages_in_order_and_the_evaluation(run_dir):
     # Fixation and saccade saturate even on the tiny profile.
     assert report["stages"][0]["saturated"] and report["stages"][1]["saturated"]
     assert set(report["networks"]) == {"R1", "R2"}
+    assert 0 < report["cpu_s"] < 3600
     for net in report["networks"].values():
         assert net["test_samples"] >= 1 and 0 <= net["test_error"] < 1
     assert set(report["evaluation"]) == {"near_body", "mobile"}

@@ -140,7 +140,7 @@ def test_report_writes_the_six_figures_and_results_json(experiment):
 
 def _without_wall_times(obj):
     if isinstance(obj, dict):
-        return {k: _without_wall_times(v) for k, v in obj.items() if k != "wall_s"}
+        return {k: _without_wall_times(v) for k, v in obj.items() if k not in ("wall_s", "cpu_s")}
     if isinstance(obj, list):
         return [_without_wall_times(v) for v in obj]
     return obj
