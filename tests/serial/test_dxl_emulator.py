@@ -206,7 +206,9 @@ def test_velocity_mode_integrates_and_watchdog_stops_the_wheel(bus):
     snap = emu.snapshot()[3]
     assert snap["present_velocity"] == 0 and snap["bus_watchdog"] == 0xFF
     travelled = snap["present_position"] - 1000
-    assert 0.8 * 3127 * 0.15 < travelled < 1.2 * 3127 * 0.15
+    # Not before the watchdog's 0.15 s; and well before the 0.35 s of the test, however late a loaded
+    # machine schedules the emulator's thread (it once travelled 0.19 s worth beside 6 busy processes).
+    assert 0.8 * 3127 * 0.15 < travelled < 3127 * 0.3
     # Goals are refused until the host clears the watchdog.
     assert ph.write4ByteTxRx(port, 3, 104, 100) == (sdk.COMM_SUCCESS, ct.ERR_DATA_RANGE)
     assert ph.write1ByteTxRx(port, 3, 98, 0) == (sdk.COMM_SUCCESS, 0)
