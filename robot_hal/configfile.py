@@ -134,7 +134,8 @@ def _join(key: str, sub: str) -> str:
     return f"{key}.{sub}" if key else sub
 
 
-def _describe(value: Any) -> str:
+def describe(value: Any) -> str:
+    """A value as an error line shows it: its repr, cut to 40 characters."""
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
 
@@ -154,16 +155,16 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
                 return _convert(m, value, source, key)
             except ConfigError:
                 continue
-        raise _fail(source, key, f"expected one of {members}, got {_describe(value)}")
+        raise _fail(source, key, f"expected one of {members}, got {describe(value)}")
     if origin is Literal:
         allowed = get_args(tp)
         if value not in allowed:
-            raise _fail(source, key, f"expected one of {', '.join(map(repr, allowed))}, got {_describe(value)}")
+            raise _fail(source, key, f"expected one of {', '.join(map(repr, allowed))}, got {describe(value)}")
         return value
     if origin is tuple:
         args = get_args(tp)
         if not isinstance(value, list | tuple):
-            raise _fail(source, key, f"expected an array, got {_describe(value)}")
+            raise _fail(source, key, f"expected an array, got {describe(value)}")
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_convert(args[0], v, source, f"{key}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
@@ -172,7 +173,7 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
     if origin in (dict, Mapping, typing.Mapping):
         kt, vt = get_args(tp)
         if not isinstance(value, Mapping):
-            raise _fail(source, key, f"expected a table, got {_describe(value)}")
+            raise _fail(source, key, f"expected a table, got {describe(value)}")
         out = {}
         for k, v in value.items():
             if dataclasses.is_dataclass(vt) and isinstance(v, Mapping) and "name" not in v and \
@@ -182,27 +183,27 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
         return types.MappingProxyType(out)
     if tp is bool:
         if not isinstance(value, bool):
-            raise _fail(source, key, f"expected true or false, got {_describe(value)}")
+            raise _fail(source, key, f"expected true or false, got {describe(value)}")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise _fail(source, key, f"expected an integer, got {_describe(value)}")
+            raise _fail(source, key, f"expected an integer, got {describe(value)}")
         if abs(value) > MAX_MAGNITUDE:
-            raise _fail(source, key, f"expected an integer within +-{MAX_MAGNITUDE:g}, got {_describe(value)}")
+            raise _fail(source, key, f"expected an integer within +-{MAX_MAGNITUDE:g}, got {describe(value)}")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise _fail(source, key, f"expected a number, got {_describe(value)}")
+            raise _fail(source, key, f"expected a number, got {describe(value)}")
         if abs(value) > MAX_MAGNITUDE or not math.isfinite(value):  # also ints too big for a float
-            raise _fail(source, key, f"expected a finite number within +-{MAX_MAGNITUDE:g}, got {_describe(value)}")
+            raise _fail(source, key, f"expected a finite number within +-{MAX_MAGNITUDE:g}, got {describe(value)}")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
-            raise _fail(source, key, f"expected a string, got {_describe(value)}")
+            raise _fail(source, key, f"expected a string, got {describe(value)}")
         return value
     if tp is Path:
         if not isinstance(value, str | Path):
-            raise _fail(source, key, f"expected a path string, got {_describe(value)}")
+            raise _fail(source, key, f"expected a path string, got {describe(value)}")
         return Path(value)
     if tp is Any:
         return value
@@ -213,7 +214,7 @@ def _convert_dataclass(cls: type, value: Any, source: str, key: str) -> Any:
     if isinstance(value, cls):
         return value
     if not isinstance(value, Mapping):
-        raise _fail(source, key, f"expected a table, got {_describe(value)}")
+        raise _fail(source, key, f"expected a table, got {describe(value)}")
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     unknown = sorted(set(value) - set(fields))
     if unknown:

@@ -12,11 +12,11 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 from robot_hal import ConfigError, JointSpec
-from robot_hal.configfile import bounds, build, read_json, read_toml
+from robot_hal.configfile import bounds, build, describe, read_json, read_toml
 
 TICKS_PER_REV = 4096
 RAD_PER_TICK = 2 * math.pi / TICKS_PER_REV
@@ -69,17 +69,12 @@ class ServoCalibration:
 
 
 # The keys of one joint's entry in a calibration file (its name is the entry's key).
-FILE_KEYS = ("id", "sign", "zero_ticks", "min_ticks", "max_ticks")
+FILE_KEYS = tuple(f.name for f in fields(ServoCalibration) if f.name != "name")
 TICK_LIMITS = ("min_ticks", "max_ticks")
 
 
 def _read_file(path: Path) -> object:
     return read_json(path) if path.suffix.lower() == ".json" else read_toml(path)
-
-
-def _shown(value: object) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def load_calibration(
@@ -97,7 +92,7 @@ def load_calibration(
     source = str(path) if path is not None else "<default calibration>"
     if not isinstance(data, Mapping):
         raise ConfigError(f"{source}: (top level): expected an object of joint name -> calibration, got "
-                          f"{_shown(data)}")
+                          f"{describe(data)}")
     unknown = sorted(set(data) - set(ids))
     if unknown:
         raise ConfigError(f"{source}: {unknown[0]}: unknown joint (expected one of {', '.join(ids)})")
@@ -105,7 +100,7 @@ def load_calibration(
     for name, dxl_id in ids.items():
         entry = data.get(name, {})
         if not isinstance(entry, Mapping):
-            raise ConfigError(f"{source}: {name}: expected an object of {', '.join(FILE_KEYS)}, got {_shown(entry)}")
+            raise ConfigError(f"{source}: {name}: expected an object of {', '.join(FILE_KEYS)}, got {describe(entry)}")
         extra = sorted(set(entry) - set(FILE_KEYS))
         if extra:
             raise ConfigError(f"{source}: {name}.{extra[0]}: unknown key (expected one of: {', '.join(FILE_KEYS)})")
