@@ -70,9 +70,11 @@ class FixationConfig:
     # Resolutions the visual-resolution constraint is lifted through, lowest first; the last must be native.
     levels: tuple[tuple[int, int], ...] = ((40, 30), (80, 60), (160, 120))
     # Before any look: how much repeated looks are expected to jitter (image widths), and how many
-    # looks' worth of weight that expectation has against the jitter actually measured.
-    prior_jitter: float = field(default=0.1, metadata=bounds(gt=0))
-    prior_looks: float = field(default=5.0, metadata=bounds(gt=0))
+    # looks' worth of weight that expectation has against the jitter actually measured. A colour
+    # blob's centroid in a noisy camera jitters by 0.0002-0.0006 image widths (measured in the sim,
+    # 40x30 to 160x120), so the prior is a few times that and soon outweighed.
+    prior_jitter: float = field(default=0.002, metadata=bounds(gt=0))
+    prior_looks: float = field(default=1.0, metadata=bounds(gt=0))
 
     def __post_init__(self) -> None:
         for (w0, h0), (w1, h1) in zip(self.levels, self.levels[1:], strict=False):
@@ -99,6 +101,25 @@ class SaccadeConfig:
     settle_rad: float = field(default=0.002, metadata=bounds(gt=0))
     # An eye move not settled by then (s) is looked through anyway: the next saccade corrects it.
     settle_timeout_s: float = field(default=2.0, metadata=bounds(gt=0))
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """The Kalman filter that carries the toy's retinal position through each fixation's eye moves
+    (devlearn.tracking). Off, every look stands alone (as before the filter was in the loop)."""
+
+    enabled: bool = True
+    # A move's predicted retinal shift is trusted to this fraction of its size, plus a floor (native
+    # px): the saccade model is learned, and a move may end short of its goal.
+    shift_error: float = field(default=0.2, metadata=bounds(ge=0, le=2))
+    shift_floor_px: float = field(default=0.5, metadata=bounds(gt=0))
+    # A detection further from the prediction than this (standard deviations) is rejected.
+    gate_sigma: float = field(default=4.0, metadata=bounds(gt=0))
+    # Looks in a row in which neither eye finds the toy that the prediction may bridge.
+    max_coast: int = field(default=2, metadata=bounds(ge=0))
+    # One look's offset is at least this uncertain (native px), whatever stage 1 measured: the
+    # measured jitter leaves out biases that repeated looks share.
+    measurement_floor_px: float = field(default=0.1, metadata=bounds(gt=0))
 
 
 @dataclass(frozen=True)
@@ -210,6 +231,7 @@ class LearnerConfig:
     vision: VisionConfig = VisionConfig()
     fixation: FixationConfig = FixationConfig()
     saccade: SaccadeConfig = SaccadeConfig()
+    tracking: TrackingConfig = TrackingConfig()
     hand_eye: BabbleConfig = BabbleConfig()
     near_body: BabbleConfig = BabbleConfig()
     r1: RbfConfig = RbfConfig()

@@ -199,6 +199,9 @@ class Curriculum:
                 "resumed_at_stage": resumed_at, "stages": stages,
                 "networks": nets, "comparison": comparison, "evaluation": evaluation,
                 "safety": self.counters(),
+                # The fixation filter over the whole run (devlearn.tracking), and one look's error.
+                "tracking": {**learner.eyes.stats.as_dict(),
+                             "look_std_px": learner.eyes.measurement_rad * learner.eyes.native_fx},
                 # A backend may say more about its devices (the serial robot: bus retries, emulator, twin).
                 **({"devices": self.robot.diagnostics()} if hasattr(self.robot, "diagnostics") else {})}
 

@@ -33,7 +33,7 @@ def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progre
     """Success rates over fresh placements: near-body (toys in reach) and mobile (beyond reach)."""
     results = {}
     for name, game, n in (("near_body", "simple", near_body_trials), ("mobile", "complex", mobile_trials)):
-        attempts = []
+        attempts, looked = [], learner.eyes.stats.as_dict()
         for k in range(n):
             learner.sink.begin_try()
             attempts.append(_trial(learner, game))
@@ -45,6 +45,6 @@ def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progre
             if not a["success"]:
                 reasons[a["reason"]] = reasons.get(a["reason"], 0) + 1
         results[name] = {"trials": n, "successes": successes, "success_rate": successes / n if n else 0.0,
-                         "failures": reasons}
+                         "failures": reasons, "eyes": learner.eyes.stats.since(looked)}
         learner.sink.log_event(f"evaluation {name}: {successes}/{n} toys picked up")
     return results

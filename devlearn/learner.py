@@ -14,6 +14,7 @@ from .constraints import ConstrainedRobot
 from .perception import Eyes, SaccadeModel
 from .rbf import RBFNetwork
 from .telemetry import Sink
+from .tracking import TrackStats
 from .vision import VisualSpace
 
 
@@ -80,7 +81,7 @@ class Learner:
         self.body = ConstrainedRobot(robot, cfg.fixation.levels[0])
         self.saccade_model = SaccadeModel(cfg.saccade.prior)
         native = robot.head.camera_model.left
-        self.eyes = Eyes(self.body.head, native.fx, cfg.vision, cfg.saccade, sink, self.saccade_model)
+        self.eyes = Eyes(self.body.head, native.fx, cfg.vision, cfg.saccade, cfg.tracking, sink, self.saccade_model)
         v = cfg.vision
         self.visual = VisualSpace(v.pan_range, v.tilt_range, v.disparity_range)
         self.joints = JointSpace(robot.arm.specs)
@@ -125,6 +126,7 @@ class Learner:
     def state_dict(self) -> dict:
         """JSON-able learner state (networks and pools are saved as arrays beside it)."""
         return {"lifted": list(self.body.lifted), "saccade": self.saccade_model.state_dict(),
+                "look_std_rad": self.eyes.measurement_rad, "tracking": self.eyes.stats.as_dict(),
                 "reach_goal": None if self.reach_goal is None else self.reach_goal.tolist(),
                 "grasps": self.grasps, "rng": self.rng.bit_generator.state}
 
@@ -134,5 +136,8 @@ class Learner:
         self.saccade_model.load_state_dict(state["saccade"])
         self.reach_goal = None if state["reach_goal"] is None else np.asarray(state["reach_goal"])
         self.grasps = list(state["grasps"])
+        if "look_std_rad" in state:  # older checkpoints lack the tracker's state
+            self.eyes.measurement_rad = float(state["look_std_rad"])
+            self.eyes.stats = TrackStats(**state["tracking"])
         if "rng" in state:  # checkpoints of older versions lack it (a resume then draws anew)
             self.rng.bit_generator.state = state["rng"]

@@ -16,8 +16,9 @@ import numpy as np
 
 from robot_hal import StereoFrame
 
-from .config import SaccadeConfig, VisionConfig
+from .config import SaccadeConfig, TrackingConfig, VisionConfig
 from .telemetry import Sink
+from .tracking import ToyTrack, TrackStats
 from .vision import BallDetector, Detection
 
 
@@ -48,6 +49,21 @@ class SaccadeModel:
         """The (pan, tilt) move that brings a target at ``offset`` to the centre."""
         return self.features(offset, offset, tilt) @ self.theta
 
+    def displacement(self, move: np.ndarray, offset: np.ndarray, tilt: float) -> np.ndarray:
+        """The inverse question: how far (``offset_before - offset_after``, rad) the eye move ``move``
+        shifts a target seen at ``offset``. Newton's method on the model from ``d = offset`` (the
+        displacement of the saccade the model would make there), with a numerical Jacobian."""
+        d = np.asarray(offset, dtype=float).copy()
+        h = 1e-4
+        for _ in range(3):
+            f = self.features(d, offset, tilt) @ self.theta - move
+            J = np.column_stack([(self.features(d + e, offset, tilt) - self.features(d - e, offset, tilt)) @ self.theta
+                                 / (2 * h) for e in np.eye(2) * h])
+            if abs(np.linalg.det(J)) < 1e-12:  # an untrained model says nothing
+                break
+            d = d - np.linalg.solve(J, f)
+        return d
+
     def learn(self, move: np.ndarray, offset_before: np.ndarray, offset_after: np.ndarray, tilt: float) -> None:
         """An eye move ``move`` shifted the target from ``offset_before`` to ``offset_after``."""
         x = self.features(offset_before - offset_after, offset_before, tilt)
@@ -75,6 +91,7 @@ class Look:
     right: Detection | None
     offset: np.ndarray | None  # cyclopean retinal offset (rad), None when neither eye sees the toy
     disparity: float | None  # (u_left - u_right) / fx, None unless both eyes see it
+    eye_offsets: tuple[np.ndarray | None, np.ndarray | None]  # each eye's retinal offset (rad)
 
     @property
     def both(self) -> bool:
@@ -92,25 +109,31 @@ class Fixation:
 class Eyes:
     """Detection, saccades and fixation through the (constrained) head."""
 
-    def __init__(self, head, native_fx: float, vision: VisionConfig, saccade: SaccadeConfig, sink: Sink,
-                 model: SaccadeModel):
+    def __init__(self, head, native_fx: float, vision: VisionConfig, saccade: SaccadeConfig,
+                 tracking: TrackingConfig, sink: Sink, model: SaccadeModel):
         self.head = head
         self.native_fx = native_fx  # offsets are angles; tolerances are native pixels
         self.cfg = saccade
+        self.tracking = tracking
         self.detector = BallDetector(hsv_low=vision.hsv_low, hsv_high=vision.hsv_high)
         self.sink = sink
         self.model = model
+        # One look's offset std (rad): the floor until stage 1 measures the jitter at native resolution.
+        self.measurement_rad = tracking.measurement_floor_px / native_fx
+        self.stats = TrackStats()
 
     def look(self) -> Look:
+        self.stats.looks += 1
         frame = self.head.capture()
         cam = self.head.camera_model
         left, right = self.detector.detect(frame.left), self.detector.detect(frame.right)
         self.sink.log_stereo(frame, [left, right])
-        offsets = [np.arctan([(d.u - c.cx) / c.fx, (d.v - c.cy) / c.fy])
-                   for d, c in ((left, cam.left), (right, cam.right)) if d is not None]
-        offset = np.mean(offsets, axis=0) if offsets else None
+        eyes = tuple(None if d is None else np.arctan([(d.u - c.cx) / c.fx, (d.v - c.cy) / c.fy])
+                     for d, c in ((left, cam.left), (right, cam.right)))
+        seen = [o for o in eyes if o is not None]
+        offset = np.mean(seen, axis=0) if seen else None
         disparity = (left.u - right.u) / cam.left.fx if left is not None and right is not None else None
-        return Look(frame, left, right, offset, disparity)
+        return Look(frame, left, right, offset, disparity, eyes)
 
     def native_px(self, offset: np.ndarray) -> float:
         """Size of an angular offset in native-resolution pixels."""
@@ -130,6 +153,13 @@ class Eyes:
     def fixate(self, look: Look | None = None) -> Fixation:
         """Saccade until the target is centred in both eyes (within ``tolerance_px``), or give up."""
         look = look or self.look()
+        self.stats.fixations += 1
+        fix = self._fixate_tracked(look) if self.tracking.enabled else self._fixate_untracked(look)
+        self.stats.failed += not fix.ok
+        return fix
+
+    def _fixate_untracked(self, look: Look) -> Fixation:
+        """Each look stands alone: saccade from what it shows."""
         for step in range(self.cfg.max_steps + 1):
             if look.offset is None:
                 return Fixation(False, None, float("inf"), step)
@@ -141,8 +171,71 @@ class Eyes:
             look = self.saccade(look)
         return Fixation(False, None, residual, self.cfg.max_steps)
 
+    def _fixate_tracked(self, look: Look) -> Fixation:
+        """Fixation through the filter (devlearn.tracking): each saccade aims at the estimate, moves it
+        by the shift the saccade model expects of the move made, and the look after it corrects it.
+        A look that disagrees with the prediction is looked at again before it is believed (twice:
+        the toy really moved, and the track starts anew from it); a look without the toy coasts on
+        the prediction, up to ``max_coast`` in a row."""
+        cfg, stats = self.tracking, self.stats
+        floor = cfg.measurement_floor_px / self.native_fx
+        track = ToyTrack(max(self.measurement_rad, floor), cfg.shift_error, cfg.shift_floor_px / self.native_fx,
+                         cfg.gate_sigma)
+        if not track.start(list(look.eye_offsets)):
+            return Fixation(False, None, float("inf"), 0)
+        accepted, coasting, coasted = 2 if look.both else 1, 0, False
+        for step in range(self.cfg.max_steps + 1):
+            residual = self.native_px(track.offset)
+            if accepted == 2 and residual <= self.cfg.tolerance_px:
+                stats.recovered += coasted
+                return Fixation(True, self._tracked_position(look.frame.head, track), residual, step)
+            if step == self.cfg.max_steps:
+                break
+            before, aim = look.frame.head, track.offset
+            move = self.model.predict(aim, before["tilt"])
+            self.turn(before["pan"] + move[0], before["tilt"] + move[1])
+            look = self.look()
+            made = np.array([look.frame.head["pan"] - before["pan"], look.frame.head["tilt"] - before["tilt"]])
+            track.predict(-self.model.displacement(made, aim, before["tilt"]))
+            accepted, rejected = self._correct(track, look)
+            if rejected and not accepted:
+                look = self.look()
+                accepted, rejected = self._correct(track, look)
+                if rejected and not accepted:
+                    track.start(list(look.eye_offsets))
+                    accepted = 2 if look.both else 1
+            if look.offset is None:
+                coasting += 1
+                coasted = True
+                stats.coasted += 1
+                if coasting > cfg.max_coast:
+                    stats.lost += 1
+                    return Fixation(False, None, float("inf"), step + 1)
+            else:
+                coasting = 0
+        return Fixation(False, None, residual, self.cfg.max_steps)
+
+    def _correct(self, track: ToyTrack, look: Look) -> tuple[int, int]:
+        accepted, rejected = track.update(list(look.eye_offsets))
+        self.stats.rejected += rejected
+        cam = self.head.camera_model
+        points = [(c.cx + c.fx * np.tan(o[0]), c.cy + c.fy * np.tan(o[1]))
+                  for o, c in zip(track.offsets(), (cam.left, cam.right), strict=True)]
+        self.sink.log_track(look.frame, points, track.std_rad * cam.left.fx)
+        return accepted, rejected
+
     def visual_position(self, look: Look) -> np.ndarray:
         """P = eye joints + the move the residual offset still needs, and the disparity."""
         pan, tilt = look.frame.head["pan"], look.frame.head["tilt"]
         correction = self.model.predict(look.offset, tilt)
         return np.array([pan + correction[0], tilt + correction[1], look.disparity])
+
+    def _tracked_position(self, head: dict[str, float], track: ToyTrack) -> np.ndarray:
+        """P from the filter's estimate: its residual offset and the disparity of its two eyes'
+        offsets, ``(u_left - u_right) / fx`` with ``u = cx + fx tan(offset)``."""
+        cam = self.head.camera_model
+        (ox_l, _), (ox_r, _) = track.offsets()
+        u_l = cam.left.cx + cam.left.fx * np.tan(ox_l)
+        u_r = cam.right.cx + cam.right.fx * np.tan(ox_r)
+        correction = self.model.predict(track.offset, head["tilt"])
+        return np.array([head["pan"] + correction[0], head["tilt"] + correction[1], (u_l - u_r) / cam.left.fx])

@@ -320,7 +320,7 @@ class RerunSink(Sink):
     # ----- records ------------------------------------------------------------------------------
     def log_stereo(self, frame: StereoFrame, detections: Sequence[Any] = ()) -> None:
         """Both images at their capture time, each with the detections found in it and the head pose
-        read with it; ``detections`` is ``(left, right)``, each a Detection/TrackState/None or a list."""
+        read with it; ``detections`` is ``(left, right)``, each a Detection, None or a list of them."""
         keep = self._stereo_count % self.image_every == 0
         self._stereo_count += 1
         if not keep:
@@ -333,15 +333,19 @@ class RerunSink(Sink):
             self._log_pinhole(eye, img.shape[1], img.shape[0])
             self.rec.log(f"camera/{eye}/image", self._image(img))
             items = dets if isinstance(dets, (list, tuple)) else [dets]
-            balls = [d for d in items if d is not None and not hasattr(d, "status")]
+            balls = [d for d in items if d is not None]
             self.rec.log(f"camera/{eye}/ball", rr.Boxes2D.from_fields(
                 centers=[[d.u, d.v] for d in balls], half_sizes=[[d.radius, d.radius] for d in balls]))
-            states = [d for d in items if d is not None and hasattr(d, "status")]
-            if states:  # only a tracking caller has them: the others would log an empty entity every frame
-                tracks = [t for t in states if t.valid]
-                self.rec.log(f"camera/{eye}/track", rr.Points2D(
-                    [[t.u, t.v] for t in tracks], radii=1.0, colors=[0, 220, 255]))
         self._log_truth()
+        self.rec.set_time("sim_time", duration=self._sim_s)
+
+    def log_track(self, frame: StereoFrame, points: Sequence[tuple[float, float]], sigma_px: float) -> None:
+        """The filter's estimate on each eye's image, as a circle of one standard deviation (at least
+        a pixel); logged with every look the filter took, whether its image was kept or not."""
+        self.rec.set_time("sim_time", duration=float(frame.stamp_left))
+        for eye, (u, v) in zip(("left", "right"), points, strict=True):
+            self.rec.log(f"camera/{eye}/track", rr.Points2D([[u, v]], radii=max(1.0, sigma_px),
+                                                            colors=[0, 220, 255]))
         self.rec.set_time("sim_time", duration=self._sim_s)
 
     def _image(self, rgb: np.ndarray) -> Any:

@@ -72,19 +72,22 @@ class FixationStage:
                 return
         raise LearningError("fixation: no toy placement in the reach region is visible from the home pose")
 
-    def G(self) -> float:  # noqa: N802
-        """Posterior std of the retinal position (both eyes, u and v), in image widths.
-
-        The jitter is estimated from the looks so far, starting from an expected jitter weighted as
-        ``prior_looks`` looks (a conjugate variance estimate); the position estimate's variance is
-        that jitter over the number of looks."""
+    def jitter(self) -> np.ndarray:
+        """Variance of one look's position (px^2 at this level: u and v of each eye), estimated from
+        the looks so far, starting from an expected jitter weighted as ``prior_looks`` looks (a
+        conjugate variance estimate)."""
         f = self.learner.cfg.fixation
         width = f.levels[self.level][0]
         z = np.array(self.looks).reshape(-1, 4)  # u_l, v_l, u_r, v_r per look
         n = len(z)
         spread = ((z - z.mean(axis=0)) ** 2).sum(axis=0) if n else np.zeros(4)
-        jitter = (f.prior_looks * (f.prior_jitter * width) ** 2 + spread) / (f.prior_looks + max(n - 1, 0))
-        return float(np.sqrt((jitter / max(n, 1)).mean()) / width)
+        return (f.prior_looks * (f.prior_jitter * width) ** 2 + spread) / (f.prior_looks + max(n - 1, 0))
+
+    def G(self) -> float:  # noqa: N802
+        """Posterior std of the retinal position (both eyes, u and v), in image widths: the jitter
+        over the number of looks."""
+        width = self.learner.cfg.fixation.levels[self.level][0]
+        return float(np.sqrt((self.jitter() / max(len(self.looks), 1)).mean()) / width)
 
     def run_epoch(self, i: int) -> float:
         """One look. G(i) is the mean uncertainty over all resolution levels, so the stage can only
@@ -98,6 +101,8 @@ class FixationStage:
             self.looks.append([look.left.u, look.left.v, look.right.u, look.right.v])
         self.level_G[self.level] = self.G()
         last = self.level == len(self.learner.cfg.fixation.levels) - 1
+        if last:  # the tracker takes one look's error to be what native resolution shows
+            self.learner.eyes.measurement_rad = float(np.sqrt(self.jitter().mean())) / self.learner.eyes.native_fx
         if self.saturation.update(self.level_epoch, self.level_G[self.level]) and not last:
             self.level += 1
             self._start_level()

@@ -52,6 +52,10 @@ class Sink:
     def log_stereo(self, frame: StereoFrame, detections: Sequence[Any] = ()) -> None:
         pass
 
+    def log_track(self, frame: StereoFrame, points: Sequence[tuple[float, float]], sigma_px: float) -> None:
+        """The fixation filter's estimate after ``frame``: each eye's (u, v) in that frame's pixels,
+        and its standard deviation (px)."""
+
     def log_joints(self, group: str, positions: dict[str, float]) -> None:
         pass
 
@@ -133,6 +137,9 @@ class MemorySink(Sink):
 
     def log_stereo(self, frame: StereoFrame, detections: Sequence[Any] = ()) -> None:
         self._add("stereo", frame, tuple(detections))
+
+    def log_track(self, frame: StereoFrame, points: Sequence[tuple[float, float]], sigma_px: float) -> None:
+        self._add("track", frame, tuple(points), sigma_px)
 
     def log_joints(self, group: str, positions: dict[str, float]) -> None:
         self._add("joints", group, dict(positions))

@@ -66,6 +66,16 @@ class SimConfig:
                                                     metadata=bounds(ge=0.0, le=1.0))
     # Smallest gap between scattered toys (m), so they do not start touching.
     toy_gap: float = field(default=0.01, metadata=bounds(ge=0.0, le=0.5))
+    # What a real camera adds (backends/sim/camera_noise.py), on by default so that what the learner
+    # measures about its looks is real: the lens's blur (Gaussian std, px; without it a rendered edge
+    # is one pixel sharp and no noise moves it), per-pixel sensor noise (std, 8-bit levels; a webcam
+    # has 1-5), per-frame exposure and per-channel white-balance gains (std, auto-exposure hunting),
+    # and the exposure time over which a turning head blurs the image (s). All 0: ideal images.
+    camera_optical_blur: float = field(default=0.7, metadata=bounds(ge=0.0, le=5.0))
+    camera_sensor_noise: float = field(default=3.0, metadata=bounds(ge=0.0, le=50.0))
+    camera_exposure_jitter: float = field(default=0.03, metadata=bounds(ge=0.0, le=0.3))
+    camera_white_balance_jitter: float = field(default=0.015, metadata=bounds(ge=0.0, le=0.3))
+    camera_exposure_s: float = field(default=0.01, metadata=bounds(ge=0.0, le=0.1))
     # Camera clipping planes (m): near below the closest the gripper gets to the lenses, far beyond the room.
     camera_near: float = field(default=0.02, metadata=bounds(gt=0.0, le=1.0))
     camera_far: float = field(default=6.0, metadata=bounds(gt=0.1, le=100.0))

@@ -22,6 +22,7 @@ from robot_hal import (
 )
 from robot_hal.devices import Lifecycle
 
+from .camera_noise import NoisyStereo
 from .cameras import StereoRenderer
 from .world import FINGER_JOINTS, WHEEL_JOINTS, World
 
@@ -81,6 +82,7 @@ class SimHead(_TorqueLimit, StereoHead):
         self.world = world
         self._model = model
         self._renderer = StereoRenderer(world, model, world.config.camera_near, world.config.camera_far)
+        self.sensors = NoisyStereo(world, model)  # a checkpoint keeps its RNG (SimRobot.world_state)
 
     @property
     def camera_model(self) -> StereoCameraModel:
@@ -98,7 +100,7 @@ class SimHead(_TorqueLimit, StereoHead):
     def _capture(self) -> tuple[np.ndarray, np.ndarray, float, float]:
         # Both eyes see the same physics instant, so both carry the same stamp.
         stamp = self.clock.now()
-        left, right = self._renderer.render()
+        left, right = self.sensors.apply(*self._renderer.render())
         return left, right, stamp, stamp
 
     def torque_off(self) -> None:

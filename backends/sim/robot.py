@@ -79,9 +79,11 @@ class SimRobot(Robot):
 
     # -- the world state a checkpoint keeps ---------------------------------------------------------
     def world_state(self) -> dict:
-        """The caretaker's RNG, simulated time and the wheel angles (odometry) at this moment."""
+        """The caretaker's and the cameras' RNGs, simulated time and the wheel angles (odometry) at
+        this moment."""
         wheels = self.world.joint_states(tuple(WHEEL_JOINTS.values())) if self.world.connected else []
-        return {"rng": self.world.rng.bit_generator.state, "steps": self.world.steps,
+        return {"rng": self.world.rng.bit_generator.state, "camera_rng": self.head.sensors.rng.bit_generator.state,
+                "steps": self.world.steps,
                 "clock_debt": self.clock._debt, "wheels": [angle for angle, _ in wheels]}
 
     def restart_world(self, state: dict) -> None:
@@ -91,6 +93,8 @@ class SimRobot(Robot):
         if len(state["wheels"]) != len(WHEEL_JOINTS):
             raise ValueError(f"world state: {len(state['wheels'])} wheel angles, expected {len(WHEEL_JOINTS)}")
         self.world.rng.bit_generator.state = state["rng"]
+        if "camera_rng" in state:  # checkpoints of older versions, whose images had no noise, lack it
+            self.head.sensors.rng.bit_generator.state = state["camera_rng"]
         self.world.steps = int(state["steps"])
         self.clock._debt = float(state["clock_debt"])
         if not self.world.connected:

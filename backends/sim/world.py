@@ -39,6 +39,7 @@ class World:
         self.description = description
         self.config = config
         self.gui = gui
+        self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.client: int | None = None
         self.robot = -1

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from backends.serial.cameras import CameraSource, StereoImages
+from backends.sim.camera_noise import NoisyStereo
 from backends.sim.cameras import StereoRenderer
 from robot_hal import Clock, HalConnectionError, StereoCameraModel
 
@@ -12,7 +13,7 @@ from .twin import DigitalTwin
 
 
 class TwinCameraSource(CameraSource):
-    """Both eyes rendered (TinyRenderer, the sim's cameras) at the instant of the grab, from where the
+    """Both eyes rendered (TinyRenderer and the sim's sensor noise) at the instant of the grab, from where the
     emulated head really is. The ``head`` state the backend read just before is not used to pose the
     view: like a real camera, the twin sees the truth, and the backend pairs the frame with its read."""
 
@@ -21,6 +22,7 @@ class TwinCameraSource(CameraSource):
         self.twin = twin
         self.model = model
         self._renderer: StereoRenderer | None = None
+        self._sensors: NoisyStereo | None = None
 
     def describe(self, eyes: tuple[str, ...]) -> str:
         return super().describe(eyes) + " (the digital twin's render)"
@@ -30,6 +32,7 @@ class TwinCameraSource(CameraSource):
             raise HalConnectionError("twin cameras: the digital twin is not attached to the emulator")
         cfg = self.twin.config
         self._renderer = StereoRenderer(self.twin.world, self.model, cfg.camera_near, cfg.camera_far)
+        self._sensors = NoisyStereo(self.twin.world, self.model)
 
     def close(self) -> None:
         self._renderer = None
@@ -40,5 +43,5 @@ class TwinCameraSource(CameraSource):
         with self.twin.lock:
             self.twin.sync(self.twin.now())
             stamp = self.clock.now()
-            left, right = self._renderer.render()
+            left, right = self._sensors.apply(*self._renderer.render())
         return StereoImages(left, right, stamp, stamp)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--trials", type=int, default=None,
                         help="trials per game (default: the profile's evaluation counts)")
     parser.add_argument("--seed", type=int, default=None, help="seed of the new placements (default: run seed + 1000)")
+    parser.add_argument("--tracking", choices=("on", "off"), default=None,
+                        help="the fixation filter on or off (default: as the run learned; off writes "
+                             "evaluation-s<seed>-tracking-off.json, to compare the same games)")
     parser.add_argument("--gui", action="store_true", help="sim only: open the PyBullet window")
     parser.set_defaults(func=run)
 
@@ -36,7 +40,9 @@ def run(args: argparse.Namespace) -> int:
     seed = (saved["seed"] + 1000) % 2 ** 32 if args.seed is None else args.seed
     if args.trials is not None and not 1 <= args.trials <= MAX_TRIALS:
         raise UsageError(f"--trials {args.trials}: expected 1..{MAX_TRIALS}")
-    out_path = args.run / f"evaluation-s{seed}.json"
+    if args.tracking is not None:
+        cfg = replace(cfg, tracking=replace(cfg.tracking, enabled=args.tracking == "on"))
+    out_path = args.run / f"evaluation-s{seed}{'' if cfg.tracking.enabled else '-tracking-off'}.json"
     if out_path.exists():  # an evaluation is never overwritten: another seed plays other games
         raise UsageError(f"--run {args.run}: {out_path.name} exists already (choose another --seed)")
     robot_path = saved_robot_path(saved, args.run, "--run")
@@ -60,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         finally:
             if progress is not None:
                 progress.close()
-    out = {"seed": seed, "evaluation": result}
+    out = {"seed": seed, "tracking": cfg.tracking.enabled, "evaluation": result}
     write_json_atomic(out_path, out)
     for name, ev in result.items():
         print(f"{name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.1%}, "

@@ -8,7 +8,7 @@ import pytest
 import rerun.chunk as rrc
 
 from devlearn.rerun_sink import RerunSink, RerunSinkError
-from devlearn.vision import Detection, TrackState
+from devlearn.vision import Detection
 from robot_hal import StereoFrame
 
 URDF = """<?xml version="1.0"?>
@@ -42,9 +42,9 @@ def test_recording_round_trip(tmp_path):
         sink.set_time(0.1 * k, k)
         img = np.full((15, 20, 3), 40 * k, np.uint8)
         det = Detection(3.0, 4.0, 1.5, 7.0, (20, 15))
-        track = TrackState("tracking", 0.1 * k, 3.2, 4.1, 0.0, 0.0)
         frame = StereoFrame(img, img, 0.1 * k, 0.1 * k, {"pan": 0.0, "tilt": 0.0})
-        sink.log_stereo(frame, ([det, track], None))
+        sink.log_stereo(frame, ([det], None))
+        sink.log_track(frame, [(3.2, 4.1), (2.2, 4.1)], 0.4)
         sink.log_scalar("train/R1/mae", 0.5 / (k + 1))
         sink.log_event(f"stage shoulder_elbow epoch {k}")
         sink.log_joints("head", {"pan": 0.1 * k, "tilt": -0.6})
@@ -72,6 +72,7 @@ def test_recording_round_trip(tmp_path):
     assert texts[:3] == [f"stage shoulder_elbow epoch {k}" for k in range(3)]
     assert [v[0] for v in _column(chunks, "/events", "TextLog:level")][-1] == "WARN"
     assert _column(chunks, "/camera/left/ball", "Boxes2D:centers")[0] == [pytest.approx([3.0, 4.0])]
+    assert _column(chunks, "/camera/right/track", "Points2D:positions")[0] == [pytest.approx([2.2, 4.1])]
     assert [v[0] for v in _column(chunks, "/grasp/success", "Scalars:scalars")] == [0.0, 0.0, 1.0]
     quats = _column(chunks, "/robot/joint_transforms/head_pan", "Transform3D:quaternion")
     # Rotation about z by 0.2 rad at the last step: quaternion (x, y, z, w) = (0, 0, sin 0.1, cos 0.1).

@@ -1,17 +1,12 @@
 import math
 
-import cv2
 import numpy as np
 import pytest
 
 from devlearn.vision import (
     BallDetector,
     Detection,
-    RetinaTracker,
-    StereoTracker,
-    TrackState,
     VisualSpace,
-    draw_detections,
 )
 
 YELLOW = (240, 220, 30)
@@ -81,66 +76,6 @@ def _det(u, v):
     return Detection(u, v, 3.0, 28.0, (160, 120))
 
 
-def test_tracker_follows_constant_velocity_and_bridges_occlusion():
-    rng = np.random.default_rng(4)
-    trk = RetinaTracker(measurement_px=0.5, accel_px_s2=20.0, max_missed=4)
-    assert trk.update(None, 0.0).status == "none"
-    dt, vu, vv = 0.05, 40.0, -20.0
-    states = []
-    for k in range(40):
-        t = k * dt
-        u, v = 20 + vu * t, 90 + vv * t
-        occluded = 20 <= k < 24  # four frames behind an occluder
-        meas = None if occluded else _det(u + rng.normal(0, 0.5), v + rng.normal(0, 0.5))
-        s = trk.update(meas, t)
-        states.append((s, u, v))
-    for k in range(20, 24):
-        s, u, v = states[k]
-        assert s.status == "predicting" and s.missed == k - 19
-        assert abs(s.u - u) < 2.0 and abs(s.v - v) < 2.0  # coasting keeps the ball close
-    s, u, v = states[-1]
-    assert s.status == "tracking" and s.valid
-    assert s.vu == pytest.approx(vu, abs=5) and s.vv == pytest.approx(vv, abs=5)
-    assert abs(s.u - u) < 1.0
-    # Uncertainty grows while coasting and shrinks again once measured.
-    assert states[23][0].sigma_px > states[19][0].sigma_px > states[-1][0].sigma_px * 0.5
-
-
-def test_tracker_reports_lost_after_too_many_misses_then_restarts():
-    trk = RetinaTracker(max_missed=2)
-    trk.update(_det(10, 10), 0.0)
-    assert [trk.update(None, t).status for t in (0.1, 0.2, 0.3)] == ["predicting", "predicting", "lost"]
-    assert trk.update(None, 0.4).status == "none"
-    s = trk.update(_det(100, 50), 0.5)
-    assert s.status == "tracking" and s.uv == (100, 50)
-    with pytest.raises(ValueError, match="backwards"):
-        trk.update(_det(100, 50), 0.1)
-
-
-def test_gate_rejects_a_far_jump():
-    trk = RetinaTracker(gate_sigma=5.0)
-    for k in range(5):
-        trk.update(_det(50, 50), k * 0.05)
-    assert trk.update(_det(150, 10), 0.25).status == "predicting"
-    assert trk.update(_det(50.5, 50), 0.30).status == "tracking"
-
-
-def test_stereo_tracker_on_synthetic_images_through_occlusion():
-    rng = np.random.default_rng(5)
-    det, st = BallDetector(), StereoTracker(max_missed=3)
-    for k in range(30):
-        t = k / 30
-        u = 40 + 60 * t
-        occl = 10 <= k < 13
-        left = scene(160, 120, u, 60, 6, rng) if not occl else scene(160, 120, 0, 0, 0, rng)
-        right = scene(160, 120, u - 8, 60, 6, rng)
-        s = st.update(det.detect(left), det.detect(right), t)
-        assert s.valid  # continuity: the left eye coasts through the three occluded frames
-        assert abs(s.left.u - u) < 2.5 and abs(s.right.u - (u - 8)) < 1.5
-        if occl:
-            assert s.left.status == "predicting" and s.right.status == "tracking"
-
-
 def test_visual_space_normaliser():
     vs = VisualSpace((-1.2, 1.2), (-1.2, 0.4), (0.05, 0.4))
     np.testing.assert_allclose(vs.normalise([0.0, -0.4, 0.225]), [0.5, 0.5, 0.5])
@@ -149,17 +84,3 @@ def test_visual_space_normaliser():
     assert vs.normalise([2.0, 0, 0.1])[0] > 1  # outside the range is allowed: the ranges only scale
     with pytest.raises(ValueError, match="disparity range"):
         VisualSpace((-1, 1), (-1, 1), (0.3, 0.3))
-
-
-def test_draw_detections_marks_the_image_and_keeps_the_input():
-    rng = np.random.default_rng(6)
-    img = scene(160, 120, 80, 60, 6, rng)
-    before = img.copy()
-    d = BallDetector().detect(img)
-    ts = TrackState("predicting", 0.0, 30.0, 30.0, 0.0, 0.0, 1, 1.0)
-    out = draw_detections(img, [d, None, ts])
-    np.testing.assert_array_equal(img, before)
-    assert out.shape == img.shape and out.dtype == np.uint8
-    assert np.any(out != img)
-    assert tuple(out[30, 30]) == (0, 255, 255)  # the track's cross centre
-    assert cv2.countNonZero(cv2.inRange(out, (250, 0, 0), (255, 5, 5))) > 10  # detection circle in red

@@ -2,7 +2,23 @@
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 import numpy as np
+
+from backends.sim import SimRobot
+from backends.sim.config import load_config
+
+IDEAL_CAMERAS = {"camera_optical_blur": 0.0, "camera_sensor_noise": 0.0, "camera_exposure_jitter": 0.0,
+                 "camera_white_balance_jitter": 0.0, "camera_exposure_s": 0.0}
+
+
+def ideal_robot(config: Path | None = None, seed: int = 0) -> SimRobot:
+    """A sim robot whose cameras deliver the renderer's pixels as drawn: for tests of what the
+    renderer draws where (the camera model, the floor, the board), not of what a camera adds."""
+    description, sim, path = load_config(config)
+    return SimRobot(description, dataclasses.replace(sim, **IDEAL_CAMERAS), seed=seed, source=path)
 
 
 def yellow_mask(image: np.ndarray) -> np.ndarray:

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from backends.sim import SimRobot
 from backends.sim._pybullet import p
 from backends.sim.calibration_board import CalibrationBoard, _quaternion
 from robot_hal import LifecycleError
+
+from .helpers import ideal_robot
 
 
 def test_quaternion_round_trips_every_kind_of_rotation():
@@ -23,7 +24,7 @@ def test_quaternion_round_trips_every_kind_of_rotation():
 
 
 def test_board_appears_where_placed_in_the_left_camera_frame():
-    robot = SimRobot.from_config()
+    robot = ideal_robot()
     with pytest.raises(LifecycleError):
         CalibrationBoard(robot, 9, 6, 0.025)
     robot.connect()

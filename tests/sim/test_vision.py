@@ -9,10 +9,19 @@ import cv2
 import numpy as np
 import pytest
 
-from backends.sim import DEFAULT_CONFIG, SimRobot
+from backends.sim import DEFAULT_CONFIG
 from robot_hal import Region
 
-from .helpers import project, yellow_mask
+from .helpers import ideal_robot, project, yellow_mask
+
+
+@pytest.fixture(scope="module")
+def robot():
+    """Geometry of the render: the cameras add nothing (tests/sim/test_camera_noise.py tests that)."""
+    bot = ideal_robot()
+    with bot:
+        assert bot.go_home()
+        yield bot
 
 
 def _blobs(image: np.ndarray) -> list[tuple[float, float, int]]:
@@ -56,7 +65,7 @@ def test_projection_holds_at_another_resolution(tmp_path):
     assert "width = 96" in text
     config = tmp_path / "small.toml"
     config.write_text(text)
-    robot = SimRobot.from_config(config)
+    robot = ideal_robot(config)
     with robot:
         robot.go_home()
         robot.arm.move({"shoulder": robot.arm.specs["shoulder"].lower})
