@@ -3,7 +3,7 @@ global excitation, computed only from what the robot senses:
 
 1. fixation (visual_resolution): uncertainty of the toy's retinal position, from the measured
    jitter of repeated looks, in image widths, averaged over the resolution levels (a level not yet
-   reached counts at its prior). When a level's own uncertainty saturates the resolution rises to
+   reached counts as a whole image width). When a level's own uncertainty saturates the resolution rises to
    the next, so the constraint lifts level by level and the stage ends at native resolution.
 2. saccade (eye_joint): retinal offset remaining after one predicted saccade, in half image widths.
 3. hand-eye (shoulder_elbow): R1's mean absolute error on the held-out slice of the babbling pool,
@@ -37,8 +37,9 @@ class FixationStage:
         self.looks: list[np.ndarray] = []
         self.total_looks = 0
         self.level_epoch = 0
-        # Uncertainty reached at each level; levels not yet seen count at their prior.
-        self.level_G = [learner.cfg.fixation.prior_jitter] * len(learner.cfg.fixation.levels)
+        # Uncertainty reached at each level. A level not reached yet counts as a whole image width:
+        # nothing is known there, so the stage cannot saturate before the native level.
+        self.level_G = [1.0] * len(learner.cfg.fixation.levels)
 
     @property
     def samples(self) -> int:

@@ -36,16 +36,19 @@ class NoisyCamera:
     POOL_FRAMES = 8
 
     def __init__(self, optical_blur_px: float, sensor_std: float, exposure_std: float, white_balance_std: float,
-                 rng: np.random.Generator):
+                 rng: np.random.Generator, pool_seed: int | list[int] = 0):
         self.optical_blur_px = optical_blur_px
         self.sensor_std, self.exposure_std, self.white_balance_std = sensor_std, exposure_std, white_balance_std
-        self.rng = rng
+        self.rng = rng  # per frame: the gains and where in the pool the noise is taken
+        # The pool is drawn from its own seed, so it is the same whenever it is drawn (a resumed run
+        # draws it at its first capture, later than the run it continues did).
+        self.pool_seed = pool_seed
         self._pool: np.ndarray | None = None
 
     def _noise(self, shape: tuple[int, ...]) -> np.ndarray:
         size = int(np.prod(shape))
         if self._pool is None or self._pool.size < 2 * size:
-            pool = self.rng.standard_normal(self.POOL_FRAMES * size, dtype=np.float32)
+            pool = np.random.default_rng(self.pool_seed).standard_normal(self.POOL_FRAMES * size, dtype=np.float32)
             self._pool = pool * np.float32(self.sensor_std)
         start = int(self.rng.integers(0, self._pool.size - size + 1))
         return self._pool[start:start + size].reshape(shape)
@@ -87,7 +90,7 @@ class NoisyStereo:
         self.world, self.model = world, model
         self.rng = np.random.default_rng([world.seed, 1])
         self.eyes = [NoisyCamera(cfg.camera_optical_blur, cfg.camera_sensor_noise, cfg.camera_exposure_jitter,
-                                 cfg.camera_white_balance_jitter, self.rng) for _ in range(2)]
+                                 cfg.camera_white_balance_jitter, self.rng, [world.seed, 2, eye]) for eye in range(2)]
 
     def apply(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         exposure = self.world.config.camera_exposure_s

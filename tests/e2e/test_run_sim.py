@@ -65,8 +65,12 @@ def test_report_has_five_stages_in_order_and_the_evaluation(run_dir):
         assert stage["G"][0] > report_phi(run_dir), f"{stage['constraint']} started below phi: learned nothing"
     for stage in report["stages"][2:]:  # the collecting stages say how many tries their samples took
         assert stage["tries"] >= stage["samples"] and isinstance(stage.get("outcomes", {}), dict)
-    # Fixation and saccade saturate even on the tiny profile.
+    # Fixation and saccade saturate even on the tiny profile, fixation only once at native resolution:
+    # every constraint is lifted at the end, the visual resolution's included.
     assert report["stages"][0]["saturated"] and report["stages"][1]["saturated"]
+    assert json.loads((run_dir / "checkpoint.json").read_text())["extra"]["lifted"] == STAGES
+    assert report["tracking"]["fixations"] > report["tracking"]["failed"] >= 0
+    assert report["tracking"]["looks"] > report["tracking"]["fixations"]
     assert set(report["networks"]) == {"R1", "R2"}
     assert 0 < report["cpu_s"] < 3600
     for net in report["networks"].values():
