@@ -15,12 +15,10 @@ from devlearn.vision import BallDetector
 from .helpers import ideal_robot
 
 
-@pytest.fixture(scope="module")
-def noisy():
-    bot = SimRobot.from_config(seed=0)
-    with bot:
-        assert bot.go_home()
-        yield bot
+@pytest.fixture
+def noisy(robot):
+    """The module's robot (conftest), with the shipped config's noisy cameras."""
+    return robot
 
 
 def floor_patch(image: np.ndarray) -> np.ndarray:
