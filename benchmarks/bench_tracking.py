@@ -59,7 +59,8 @@ def per_seed(profile: str, seed: int, trials: int, out: Path) -> dict:
 
 def mean_std(values) -> str:
     v = np.asarray(values, dtype=float)
-    return f"{v.mean():.3g} ± {v.std(ddof=1) if len(v) > 1 else 0.0:.2g}"
+    std = v.std(ddof=1) if len(v) > 1 else 0.0
+    return f"{v.mean():.0f} ± {std:.0f}" if abs(v.mean()) >= 100 else f"{v.mean():.3g} ± {std:.2g}"
 
 
 def main() -> int:
