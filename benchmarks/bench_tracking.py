@@ -2,7 +2,7 @@
 
     python benchmarks/bench_tracking.py --profile default --seeds 0 1 2 3 4 --trials 100 --out runs/bench-tracking
 
-Per seed: one learner run (as bench_learner.py makes it, filter on: the default), then
+Per seed: one learner run (as bench_learner.py makes it, with the profile's own filter setting), then
 ``devlearn evaluate`` twice on the same fresh placements (``--seed``), with the filter on and off,
 ``--trials`` per game. Tabulates grasp success, the looks each trial cost, failed fixations, and
 from the filter: rejected detections, coasted looks and fixations recovered after coasting, per 100
@@ -30,7 +30,7 @@ EVAL_SEED = 5000  # placements of the evaluations: seed + this, the same with th
 
 
 def evaluation(run_dir: Path, trials: int, seed: int, tracking: str) -> dict:
-    path = run_dir / f"evaluation-s{seed}{'-tracking-off' if tracking == 'off' else ''}.json"
+    path = run_dir / f"evaluation-s{seed}-tracking-{tracking}.json"
     if not path.is_file():
         cmd = [sys.executable, "-m", "devlearn.cli", "evaluate", "--run", str(run_dir), "--trials", str(trials),
                "--seed", str(seed), "--tracking", tracking]
@@ -44,7 +44,8 @@ def evaluation(run_dir: Path, trials: int, seed: int, tracking: str) -> dict:
 def per_seed(profile: str, seed: int, trials: int, out: Path) -> dict:
     run_dir = run_seed(profile, seed, out)
     report = json.loads((run_dir / "report.json").read_text())
-    row = {"seed": seed, "near_body_error": report["networks"]["R1"]["test_error"],
+    learned = json.loads((run_dir / "config.json").read_text())["learner"]["tracking"]["enabled"]
+    row = {"seed": seed, "learned_with_filter": learned, "near_body_error": report["networks"]["R1"]["test_error"],
            "all_saturated": all(s["saturated"] for s in report["stages"]),
            "look_std_px": report["tracking"]["look_std_px"], "wall_s": report["wall_s"]}
     for tracking in ("on", "off"):
@@ -76,6 +77,8 @@ def main() -> int:
         rows = list(pool.map(lambda s: per_seed(args.profile, s, args.trials, args.out), args.seeds))
     (args.out / f"summary-{args.profile}.json").write_text(json.dumps(rows, indent=1))
 
+    flags = {r["learned_with_filter"] for r in rows}
+    learned = "on" if flags == {True} else "off" if flags == {False} else "on for some seeds"
     header = ["game", "filter", "success", "looks /100 trials", "failed fixations /100", "rejected /100",
               "coasted /100", "recovered /100", "failures (all seeds)"]
     lines = []
@@ -94,7 +97,7 @@ def main() -> int:
               *(f"{r[f'{g}_{t}']['success']:.2f}" for g in ("near_body", "mobile") for t in ("on", "off")),
               f"{r['wall_s']:.0f}"] for r in rows]
     body = (f"`{args.profile}` profile with the sim's noisy cameras (config/sim.toml), seeds "
-            f"{', '.join(map(str, args.seeds))}: each seed learned once with the filter on, then played "
+            f"{', '.join(map(str, args.seeds))}: each seed learned once (with the filter {learned}), then played "
             f"{args.trials} fresh placements per game twice, with the filter on and off (the same placements, "
             f"evaluation seed = seed + {EVAL_SEED}). Cells are mean ± std over the {len(rows)} seeds; counts are "
             f"per 100 trials.\n\n" + table(header, lines) + "\n\nPer seed (success: near-body on/off, mobile "

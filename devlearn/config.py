@@ -106,9 +106,11 @@ class SaccadeConfig:
 @dataclass(frozen=True)
 class TrackingConfig:
     """The Kalman filter that carries the toy's retinal position through each fixation's eye moves
-    (devlearn.tracking). Off, every look stands alone (as before the filter was in the loop)."""
+    (devlearn.tracking). Off (the default), every look stands alone: with the filter on the quick
+    profile saturated every stage on 7 of 10 seeds, with it off on 10 of 10 (noisy cameras both
+    times; docs/results/tracking-default.md and docs/decisions.md)."""
 
-    enabled: bool = True
+    enabled: bool = False
     # A move's predicted retinal shift is trusted to this fraction of its size, plus a floor (native
     # px): the saccade model is learned, and a move may end short of its goal.
     shift_error: float = field(default=0.2, metadata=bounds(ge=0, le=2))

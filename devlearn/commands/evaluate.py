@@ -29,8 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="trials per game (default: the profile's evaluation counts)")
     parser.add_argument("--seed", type=int, default=None, help="seed of the new placements (default: run seed + 1000)")
     parser.add_argument("--tracking", choices=("on", "off"), default=None,
-                        help="the fixation filter on or off (default: as the run learned; off writes "
-                             "evaluation-s<seed>-tracking-off.json, to compare the same games)")
+                        help="the fixation filter on or off (default: as the run learned); writes "
+                             "evaluation-s<seed>-tracking-<on|off>.json, to compare the same games")
     parser.add_argument("--gui", action="store_true", help="sim only: open the PyBullet window")
     parser.set_defaults(func=run)
 
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--trials {args.trials}: expected 1..{MAX_TRIALS}")
     if args.tracking is not None:
         cfg = replace(cfg, tracking=replace(cfg.tracking, enabled=args.tracking == "on"))
-    out_path = args.run / f"evaluation-s{seed}{'' if cfg.tracking.enabled else '-tracking-off'}.json"
+    out_path = args.run / f"evaluation-s{seed}{'' if args.tracking is None else '-tracking-' + args.tracking}.json"
     if out_path.exists():  # an evaluation is never overwritten: another seed plays other games
         raise UsageError(f"--run {args.run}: {out_path.name} exists already (choose another --seed)")
     robot_path = saved_robot_path(saved, args.run, "--run")
