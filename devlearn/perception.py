@@ -181,9 +181,9 @@ class Eyes:
         floor = cfg.measurement_floor_px / self.native_fx
         track = ToyTrack(max(self.measurement_rad, floor), cfg.shift_error, cfg.shift_floor_px / self.native_fx,
                          cfg.gate_sigma)
-        if not track.start(list(look.eye_offsets)):
+        accepted, coasting, coasted = track.start(list(look.eye_offsets)), 0, False
+        if not accepted:
             return Fixation(False, None, float("inf"), 0)
-        accepted, coasting, coasted = 2 if look.both else 1, 0, False
         for step in range(self.cfg.max_steps + 1):
             residual = self.native_px(track.offset)
             if accepted == 2 and residual <= self.cfg.tolerance_px:
@@ -202,8 +202,7 @@ class Eyes:
                 look = self.look()
                 accepted, rejected = self._correct(track, look)
                 if rejected and not accepted:
-                    track.start(list(look.eye_offsets))
-                    accepted = 2 if look.both else 1
+                    accepted = track.start(list(look.eye_offsets))
             if look.offset is None:
                 coasting += 1
                 coasted = True
@@ -218,11 +217,15 @@ class Eyes:
     def _correct(self, track: ToyTrack, look: Look) -> tuple[int, int]:
         accepted, rejected = track.update(list(look.eye_offsets))
         self.stats.rejected += rejected
-        cam = self.head.camera_model
-        points = [(c.cx + c.fx * np.tan(o[0]), c.cy + c.fy * np.tan(o[1]))
-                  for o, c in zip(track.offsets(), (cam.left, cam.right), strict=True)]
-        self.sink.log_track(look.frame, points, track.std_rad * cam.left.fx)
+        self.sink.log_track(look.frame, self._track_pixels(track), track.std_rad * self.head.camera_model.left.fx)
         return accepted, rejected
+
+    def _track_pixels(self, track: ToyTrack) -> list[tuple[float, float]]:
+        """Each eye's estimated (u, v) in the current images: ``u = cx + fx tan(offset)``, the
+        inverse of how :meth:`look` turns a detection into an offset."""
+        cam = self.head.camera_model
+        return [(c.cx + c.fx * np.tan(o[0]), c.cy + c.fy * np.tan(o[1]))
+                for o, c in zip(track.offsets(), (cam.left, cam.right), strict=True)]
 
     def visual_position(self, look: Look) -> np.ndarray:
         """P = eye joints + the move the residual offset still needs, and the disparity."""
@@ -232,10 +235,8 @@ class Eyes:
 
     def _tracked_position(self, head: dict[str, float], track: ToyTrack) -> np.ndarray:
         """P from the filter's estimate: its residual offset and the disparity of its two eyes'
-        offsets, ``(u_left - u_right) / fx`` with ``u = cx + fx tan(offset)``."""
-        cam = self.head.camera_model
-        (ox_l, _), (ox_r, _) = track.offsets()
-        u_l = cam.left.cx + cam.left.fx * np.tan(ox_l)
-        u_r = cam.right.cx + cam.right.fx * np.tan(ox_r)
+        estimates, ``(u_left - u_right) / fx``."""
+        (u_l, _), (u_r, _) = self._track_pixels(track)
         correction = self.model.predict(track.offset, head["tilt"])
-        return np.array([head["pan"] + correction[0], head["tilt"] + correction[1], (u_l - u_r) / cam.left.fx])
+        return np.array([head["pan"] + correction[0], head["tilt"] + correction[1],
+                         (u_l - u_r) / self.head.camera_model.left.fx])

@@ -61,14 +61,15 @@ class ToyTrack:
         self.gate_sigma = gate_sigma
         self.kf: KalmanFilter | None = None
 
-    def start(self, offsets: list[np.ndarray | None]) -> bool:
-        """A new track from one look's per-eye offsets (None: that eye did not see the toy)."""
+    def start(self, offsets: list[np.ndarray | None]) -> int:
+        """A new track from one look's per-eye offsets (None: that eye did not see the toy); returns
+        how many eyes it starts from (0: none saw the toy, and there is no track)."""
         from filterpy.kalman import KalmanFilter  # scipy's imports take 0.7 s: only once tracking starts
 
         known = [o for o in offsets if o is not None]
         if not known:
             self.kf = None
-            return False
+            return 0
         kf = KalmanFilter(dim_x=4, dim_z=2)
         kf.x = np.concatenate([o if o is not None else known[0] for o in offsets])
         stds = [self.measurement_rad if o is not None else UNSEEN_STD_RAD for o in offsets]
@@ -76,7 +77,7 @@ class ToyTrack:
         kf.F = np.eye(4)
         kf.R = np.eye(2) * self.measurement_rad**2
         self.kf = kf
-        return True
+        return len(known)
 
     def predict(self, shift: np.ndarray) -> None:
         """The robot moved its eyes: both offsets move by ``shift`` (rad), give or take its error."""

@@ -22,7 +22,7 @@ def track() -> ToyTrack:
 
 def test_a_predicted_saccade_moves_the_estimate_before_the_measurement_arrives():
     t = track()
-    assert t.start([np.array([0.10, 0.05]), np.array([0.08, 0.05])])
+    assert t.start([np.array([0.10, 0.05]), np.array([0.08, 0.05])]) == 2
     before = t.std_rad
     t.predict(np.array([-0.10, -0.05]))  # the move the saccade model expects to centre it
     assert np.allclose(t.offset, [-0.01, 0.0])  # where the toy should be now, nothing seen yet
@@ -42,7 +42,7 @@ def test_a_look_far_from_the_prediction_is_rejected_and_one_near_it_taken():
 
 def test_an_eye_that_has_not_seen_the_toy_starts_uncertain_and_learns_from_its_first_look():
     t = track()
-    t.start([np.array([0.02, 0.0]), None])
+    assert t.start([np.array([0.02, 0.0]), None]) == 1
     assert t.kf.P[2, 2] > 100 * t.kf.P[0, 0]
     assert t.update([None, np.array([-0.05, 0.0])]) == (1, 0)  # 0.07 rad from the other eye: not gated
     assert abs(t.offsets()[1][0] + 0.05) < 1e-3
