@@ -15,12 +15,10 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from robot_hal import StereoCameraModel
+from robot_hal import HEAD_JOINTS, StereoCameraModel
 
 if TYPE_CHECKING:
     from .world import World
-
-HEAD_JOINTS = ("pan", "tilt")
 
 
 class NoisyCamera:
