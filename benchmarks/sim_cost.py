@@ -99,7 +99,9 @@ class Counts:
 
         def counted_sample(self):
             counts.tries["near_body"] += 1
-            world = (getattr(self, "learner", None) or self.L).robot.world  # "L" before 444fad6
+            learner = getattr(self, "learner", None) or self.L  # "L" before 444fad6
+            robot = learner.body.unwrapped if hasattr(learner, "body") else learner.robot
+            world = robot.world
             before = world.base_pose()
             try:
                 return sample(self)
