@@ -11,6 +11,7 @@ from robot_hal import ARM_JOINTS, JointSpec, Robot
 
 from .config import LearnerConfig, RbfConfig
 from .constraints import ConstrainedRobot
+from .drive_shift import DriveShiftModel
 from .perception import Eyes, SaccadeModel
 from .rbf import RBFNetwork
 from .telemetry import Sink
@@ -80,6 +81,7 @@ class Learner:
         # The learner's only way to its robot: everything it senses and does passes the constraints.
         self.body = ConstrainedRobot(robot, cfg.fixation.levels[0])
         self.saccade_model = SaccadeModel(cfg.saccade.prior)
+        self.drive_shift = DriveShiftModel()
         native = robot.head.camera_model.left
         self.eyes = Eyes(self.body.head, native.fx, cfg.vision, cfg.saccade, cfg.tracking, sink, self.saccade_model)
         v = cfg.vision
@@ -126,6 +128,7 @@ class Learner:
     def state_dict(self) -> dict:
         """JSON-able learner state (networks and pools are saved as arrays beside it)."""
         return {"lifted": list(self.body.lifted), "saccade": self.saccade_model.state_dict(),
+                "drive_shift": self.drive_shift.state_dict(),
                 "look_std_rad": self.eyes.measurement_rad, "tracking": self.eyes.stats.as_dict(),
                 "reach_goal": None if self.reach_goal is None else self.reach_goal.tolist(),
                 "grasps": self.grasps, "rng": self.rng.bit_generator.state}
@@ -134,6 +137,8 @@ class Learner:
         for name in state["lifted"]:
             self.body.lift(name)
         self.saccade_model.load_state_dict(state["saccade"])
+        if "drive_shift" in state:  # older checkpoints lack it: the model learns again on the next walks
+            self.drive_shift.load_state_dict(state["drive_shift"])
         self.reach_goal = None if state["reach_goal"] is None else np.asarray(state["reach_goal"])
         self.grasps = list(state["grasps"])
         if "look_std_rad" in state:  # older checkpoints lack the tracker's state

@@ -17,6 +17,7 @@ import numpy as np
 from robot_hal import StereoFrame
 
 from .config import SaccadeConfig, TrackingConfig, VisionConfig
+from .drive_shift import rls_update
 from .telemetry import Sink
 from .tracking import ToyTrack, TrackStats
 from .vision import BallDetector, Detection
@@ -66,11 +67,7 @@ class SaccadeModel:
 
     def learn(self, move: np.ndarray, offset_before: np.ndarray, offset_after: np.ndarray, tilt: float) -> None:
         """An eye move ``move`` shifted the target from ``offset_before`` to ``offset_after``."""
-        x = self.features(offset_before - offset_after, offset_before, tilt)
-        Px = self.P @ x
-        gain = Px / (1.0 + x @ Px)
-        self.theta += np.outer(gain, move - x @ self.theta)
-        self.P -= np.outer(gain, Px)
+        rls_update(self.theta, self.P, self.features(offset_before - offset_after, offset_before, tilt), move)
         self.updates += 1
 
     def state_dict(self) -> dict:

@@ -36,6 +36,20 @@ def find_toy(learner: Learner, move_arm: bool = True) -> Fixation:
     return Fixation(False, None, float("inf"), 0)
 
 
+def refind(learner: Learner, before: Fixation, turned: np.ndarray) -> Fixation:
+    """Fixate the toy again after a drive that turned the wheels by ``turned`` (rad): where the eyes
+    look, and if it is not there, where the learned drive-shift model says the drive moved it.
+    Each success teaches that model."""
+    fix = learner.eyes.fixate()
+    if not fix.ok and learner.drive_shift.ready:
+        pan, tilt = learner.drive_shift.predict(before.P, turned)
+        learner.eyes.turn(float(pan), float(tilt))
+        fix = learner.eyes.fixate()
+    if fix.ok:
+        learner.drive_shift.learn(before.P, turned, fix.P)
+    return fix
+
+
 def in_reach(learner: Learner, P_unit: np.ndarray) -> bool:
     """A toy is within reach when it looks like toys the arm has already been to."""
     pool = learner.pools["near_body"]
@@ -67,8 +81,9 @@ def random_walk_sample(learner: Learner):
         step = forward + learner.rng.uniform(-cfg.step_turn, cfg.step_turn, 2)
         result = learner.body.base.drive({"m1": float(step[0]), "m2": float(step[1])})
         learner.mark_time()
-        total += np.array([result.positions["m1"], result.positions["m2"]])
-        fix = learner.eyes.fixate()
+        turned = np.array([result.positions["m1"], result.positions["m2"]])
+        total += turned
+        fix = refind(learner, fix, turned)
         if not fix.ok:
             return None
         P = learner.visual.normalise(fix.P)
@@ -164,11 +179,14 @@ def approach(learner: Learner, fix: Fixation) -> tuple[Fixation, int]:
         PA = learner.reach_goal - P
         MA = learner.decode_motor(learner.r2.predict(learner.encode_walk(PA)[None, :])[0])
         n = max(1, int(np.ceil(np.max(np.abs(MA)) / limit)))
+        turned = np.zeros(2)
         for _ in range(n):
-            learner.body.base.drive({"m1": float(MA[0] / n), "m2": float(MA[1] / n)})
+            result = learner.body.base.drive({"m1": float(MA[0] / n), "m2": float(MA[1] / n)})
             learner.mark_time()
+            turned += np.array([result.positions["m1"], result.positions["m2"]])
             steps += 1
-        fix = find_toy(learner)
+        again = refind(learner, fix, turned)
+        fix = again if again.ok else find_toy(learner)
         if not fix.ok:
             return fix, steps
     return fix, steps
