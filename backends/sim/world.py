@@ -218,9 +218,9 @@ class World:
         """Position control toward ``target`` with a torque limit. Without ``acceleration`` the motor
         is given the target at once (it runs there at ``max_velocity``); with it the target moves
         along a profile, advanced every timestep. The same goal sent again goes on along the
-        profile; a new one starts its profile from where the joint is and how fast it moves, so a
-        joint that was blocked (a compliant move held where it stopped) does not first run its
-        setpoint back from beyond the obstacle."""
+        profile; a new one starts its profile from where the joint is (and how fast it moves, when
+        it can still stop at the goal), so a joint that was blocked (a compliant move held where it
+        stopped) does not first run its setpoint back from beyond the obstacle, nor past the hold."""
         if acceleration is None:
             self._profiles.pop(name, None)
             self._motor(name, target, 0.0, force, max_velocity)
@@ -230,7 +230,11 @@ class World:
             old.force = force
             return
         q, v = self.joint_states((name,))[0]
-        profile = _Profile(target, force, max_velocity, acceleration, q, max(-max_velocity, min(max_velocity, v)))
+        # Keep the joint's speed only toward a goal it can still stop at: a hold where a blocked
+        # joint stopped (or any goal behind or too close) starts from rest, never overshooting.
+        d = target - q
+        v = max(-max_velocity, min(max_velocity, v)) if v * d > 0 and v * v <= 2 * acceleration * abs(d) else 0.0
+        profile = _Profile(target, force, max_velocity, acceleration, q, v)
         self._profiles[name] = profile
         self._motor(name, q, profile.v, force, max_velocity)
 
