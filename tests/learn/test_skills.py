@@ -97,3 +97,52 @@ def test_clear_view_parks_the_arm_on_the_side_away_from_the_toy(pan, parked):
     robot_learner.eyes = SimpleNamespace(fixate=lambda: again)
     assert skills.clear_view(robot_learner, Fixation(True, np.array([pan, -0.6, 0.1]), 0.2, 1)) is again
     assert arm.q["shoulder"] == getattr(SPECS["shoulder"], parked)
+
+
+class ScriptedEyes:
+    """The toy is at ``toy`` (pan, tilt); a fixation succeeds when the head points within the view
+    (0.4 rad) of it, and turns record where the head was sent."""
+
+    def __init__(self, head: tuple[float, float], toy: tuple[float, float]):
+        self.head, self.toy = np.array(head), np.array(toy)
+        self.turns: list[tuple[float, float]] = []
+
+    def fixate(self) -> Fixation:
+        if np.abs(self.toy - self.head).max() > 0.4:
+            return Fixation(False, None, float("inf"), 0)
+        return Fixation(True, np.array([*self.toy, 0.1]), 0.5, 2)
+
+    def turn(self, pan: float, tilt: float) -> None:
+        self.turns.append((pan, tilt))
+        self.head = np.array([pan, tilt])
+
+
+def walker(eyes: ScriptedEyes, shift: tuple[float, float] | None) -> SimpleNamespace:
+    """A learner whose drive-shift model (ready when ``shift`` is given) predicts that shift."""
+    taught: list = []
+    model = SimpleNamespace(ready=shift is not None, predict=lambda P, wheels: P[:2] + np.array(shift),
+                            learn=lambda *a: taught.append(a))
+    return SimpleNamespace(eyes=eyes, drive_shift=model, taught=taught)
+
+
+BEFORE = Fixation(True, np.array([0.0, -0.5, 0.1]), 0.5, 2)
+
+
+def test_refind_turns_where_the_drive_moved_the_toy_and_learns_from_it():
+    eyes = ScriptedEyes(head=(0.0, -0.5), toy=(0.7, -0.6))  # the drive turned the toy out of view
+    fix = skills.refind(walker(eyes, shift=(0.65, -0.1)), BEFORE, np.array([1.0, -1.0]))
+    assert fix.ok and eyes.turns == [pytest.approx((0.65, -0.6))]
+
+
+def test_refind_without_a_trained_model_gives_up_without_turning():
+    eyes = ScriptedEyes(head=(0.0, -0.5), toy=(0.7, -0.6))
+    learner = walker(eyes, shift=None)
+    assert not skills.refind(learner, BEFORE, np.array([1.0, -1.0])).ok
+    assert eyes.turns == [] and learner.taught == []
+
+
+def test_refind_keeps_a_toy_still_in_view_and_learns_the_step():
+    eyes = ScriptedEyes(head=(0.0, -0.5), toy=(0.1, -0.55))
+    learner = walker(eyes, shift=(0.9, 0.0))
+    assert skills.refind(learner, BEFORE, np.array([2.0, 2.0])).ok
+    assert eyes.turns == [] and len(learner.taught) == 1
