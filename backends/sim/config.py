@@ -50,11 +50,6 @@ class SimConfig:
     finger_travel: float = field(default=0.04, metadata=bounds(gt=0.0, le=0.04))
     # Torque limit of the arm servos (N m); the loaded arm needs about 0.5.
     arm_torque: float = field(default=5.0, metadata=bounds(gt=0.0, le=100.0))
-    # Acceleration of the shoulder, elbow and wrist servos' motion profile (rad/s^2), as a Dynamixel's
-    # profile acceleration: moves ramp up to the speed limit and down to the goal. 0: no profile, the
-    # goal is stepped to at once and the joint runs there at the speed limit (abrupt starts and
-    # stops, which rock the chassis at higher speed limits).
-    arm_acceleration: float = field(default=0.0, metadata=bounds(ge=0.0, le=1000.0))
     # Torque limit of the pan-tilt servos (N m).
     head_torque: float = field(default=2.0, metadata=bounds(gt=0.0, le=100.0))
     # Torque limit of the wheel motors (N m); stops the base within a few centimetres.

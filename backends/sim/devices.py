@@ -145,7 +145,7 @@ class SimArm(_TorqueLimit, Arm):
                 for finger in FINGER_JOINTS:
                     self.world.servo(finger, opening, cfg.gripper_force * effort, speed)
             else:
-                self.world.servo(name, q, cfg.arm_torque * effort, spec.max_velocity, cfg.arm_acceleration or None)
+                self.world.servo(name, q, cfg.arm_torque * effort, spec.max_velocity)
         self._goals.update(goals)
 
     def _tactile(self) -> TactileReading:

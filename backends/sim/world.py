@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 import os
 import sys
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -33,34 +32,6 @@ GRASP_POINT = (0.17, 0.0, 0.0)
 LENS_FORWARD = 0.02
 
 
-@dataclass
-class _Profile:
-    """A servo's motion profile (the Dynamixel's profile velocity and acceleration): the setpoint
-    ``q`` runs to ``goal`` at up to ``max_velocity`` with at most ``acceleration``, so a move starts
-    and stops without the jerk a bare position step gives (which rocks the chassis)."""
-
-    goal: float
-    force: float
-    max_velocity: float
-    acceleration: float
-    q: float
-    v: float
-
-    def advance(self, dt: float) -> bool:
-        """One timestep along the trapezoid; True once the setpoint is at the goal and at rest."""
-        d = self.goal - self.q
-        # The fastest speed that can still stop at the goal, capped by the speed limit.
-        want = math.copysign(min(self.max_velocity, math.sqrt(2.0 * self.acceleration * abs(d))), d)
-        dv = self.acceleration * dt
-        self.v = max(self.v - dv, min(self.v + dv, want))
-        q = self.q + self.v * dt
-        if (d == 0 and self.v == 0) or (self.goal - q) * d < 0 or q == self.goal:  # there, or passed it
-            self.q, self.v = self.goal, 0.0
-            return True
-        self.q = q
-        return False
-
-
 class World:
     """Owns one physics client. Built by ``connect()``, released by ``close()``; never shared."""
 
@@ -80,7 +51,6 @@ class World:
         self.floor_shade: np.ndarray | None = None
         self.floor_half = (10.0, 10.0, 0.05)
         self._inertial = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
-        self._profiles: dict[str, _Profile] = {}  # joints moving along a profile (see servo)
 
     # -- lifecycle --------------------------------------------------------------------------------
     @property
@@ -114,7 +84,6 @@ class World:
             pass  # the server is already gone (e.g. the GUI window was closed)
         self.client = None
         self.toys = []
-        self._profiles = {}
 
     def _build(self) -> None:
         cfg, cid = self.config, self.client
@@ -196,8 +165,6 @@ class World:
     def step(self, n: int = 1) -> None:
         try:
             for _ in range(n):
-                if self._profiles:
-                    self._advance_profiles()
                 p.stepSimulation(physicsClientId=self.client)
         except p.error as e:  # e.g. the GUI window was closed
             raise HalConnectionError(f"sim: the physics server stopped answering ({e})") from e
@@ -213,42 +180,10 @@ class World:
         states = p.getJointStates(self.robot, [self.joint[n] for n in names], physicsClientId=self.client)
         return [(s[0], s[1]) for s in states]
 
-    def servo(self, name: str, target: float, force: float, max_velocity: float,
-              acceleration: float | None = None) -> None:
-        """Position control toward ``target`` with a torque limit. Without ``acceleration`` the motor
-        is given the target at once (it runs there at ``max_velocity``); with it the target moves
-        along a profile, advanced every timestep. The same goal sent again goes on along the
-        profile; a new one starts its profile from where the joint is (and how fast it moves, when
-        it can still stop at the goal), so a joint that was blocked (a compliant move held where it
-        stopped) does not first run its setpoint back from beyond the obstacle, nor past the hold."""
-        if acceleration is None:
-            self._profiles.pop(name, None)
-            self._motor(name, target, 0.0, force, max_velocity)
-            return
-        old = self._profiles.get(name)
-        if old is not None and old.goal == target:
-            old.force = force
-            return
-        q, v = self.joint_states((name,))[0]
-        # Keep the joint's speed only toward a goal it can still stop at: a hold where a blocked
-        # joint stopped (or any goal behind or too close) starts from rest, never overshooting.
-        d = target - q
-        v = max(-max_velocity, min(max_velocity, v)) if v * d > 0 and v * v <= 2 * acceleration * abs(d) else 0.0
-        profile = _Profile(target, force, max_velocity, acceleration, q, v)
-        self._profiles[name] = profile
-        self._motor(name, q, profile.v, force, max_velocity)
-
-    def _motor(self, name: str, target: float, velocity: float, force: float, max_velocity: float) -> None:
+    def servo(self, name: str, target: float, force: float, max_velocity: float) -> None:
         p.setJointMotorControl2(self.robot, self.joint[name], p.POSITION_CONTROL, targetPosition=target,
-                                targetVelocity=velocity, force=force, maxVelocity=max_velocity,
-                                positionGain=self.config.servo_gain, physicsClientId=self.client)
-
-    def _advance_profiles(self) -> None:
-        dt = self.config.timestep
-        for name, pr in list(self._profiles.items()):
-            if pr.advance(dt):
-                del self._profiles[name]
-            self._motor(name, pr.q, pr.v, pr.force, pr.max_velocity)
+                                force=force, maxVelocity=max_velocity, positionGain=self.config.servo_gain,
+                                physicsClientId=self.client)
 
     def spin(self, name: str, velocity: float, force: float) -> None:
         p.setJointMotorControl2(self.robot, self.joint[name], p.VELOCITY_CONTROL, targetVelocity=velocity,
@@ -257,11 +192,9 @@ class World:
     def limp(self, names: tuple[str, ...]) -> None:
         """Torque off: no motor force at all (PyBullet's default motors would otherwise hold)."""
         for name in names:
-            self._profiles.pop(name, None)
             self.spin(name, 0.0, 0.0)
 
     def reset_joint(self, name: str, position: float) -> None:
-        self._profiles.pop(name, None)
         p.resetJointState(self.robot, self.joint[name], position, 0.0, physicsClientId=self.client)
 
     # -- frames -----------------------------------------------------------------------------------
