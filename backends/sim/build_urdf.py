@@ -50,16 +50,14 @@ def _geometry(kind: str, dims: tuple[float, ...]) -> str:
 
 
 def link(name, mass, inertia, com, shapes, friction=None) -> str:
-    """shapes: (kind, dims, xyz, rpy, material, collides); inertia: (ixx, iyy, izz[, ixy, ixz, iyz])
-    about ``com``."""
+    """shapes: (kind, dims, xyz, rpy, material, collides)."""
     out = [f'  <link name="{name}">']
     if friction is not None:
         out.append(f'    <contact><lateral_friction value="{friction}"/><rolling_friction value="0"/>'
                    f'<spinning_friction value="0"/></contact>')
-    ixx, iyy, izz, ixy, ixz, iyz = (*inertia, 0.0, 0.0, 0.0)[:6]
-    out.append(f'    <inertial><origin xyz="{_nums(com)}"/><mass value="{mass:.6g}"/>'
-               f'<inertia ixx="{ixx:.6g}" iyy="{iyy:.6g}" izz="{izz:.6g}" '
-               f'ixy="{ixy:.6g}" ixz="{ixz:.6g}" iyz="{iyz:.6g}"/></inertial>')
+    out.append(f'    <inertial><origin xyz="{_nums(com)}"/><mass value="{mass}"/>'
+               f'<inertia ixx="{inertia[0]:.6g}" iyy="{inertia[1]:.6g}" izz="{inertia[2]:.6g}" '
+               f'ixy="0" ixz="0" iyz="0"/></inertial>')
     for kind, dims, xyz, rpy, material, collides in shapes:
         origin = f'<origin xyz="{_nums(xyz)}" rpy="{_nums(rpy)}"/>'
         out.append(f'    <visual>{origin}<geometry>{_geometry(kind, dims)}</geometry>'
@@ -84,45 +82,22 @@ def joint(name, kind, parent, child, xyz, axis=None, limit=None, damping=0.0) ->
     return "".join(s)
 
 
-def rigid(parts: list[tuple[float, tuple[float, float, float], tuple[float, float, float]]]):
-    """Mass, centre of mass and inertia (ixx, iyy, izz, ixy, ixz, iyz) about it of rigidly joined
-    parts, each (mass, principal inertia about its own centre, centre): the parallel-axis theorem."""
-    mass = sum(m for m, _, _ in parts)
-    com = tuple(sum(m * c[i] for m, _, c in parts) / mass for i in range(3))
-    total = [[0.0] * 3 for _ in range(3)]
-    for m, inertia, c in parts:
-        d = [c[i] - com[i] for i in range(3)]
-        dd = sum(x * x for x in d)
-        for i in range(3):
-            for j in range(3):
-                total[i][j] += (inertia[i] if i == j else 0.0) + m * ((dd if i == j else 0.0) - d[i] * d[j])
-    return mass, com, (total[0][0], total[1][1], total[2][2], total[0][1], total[0][2], total[1][2])
-
-
-# The mast (at the rear of the chassis) carries the head; its top is the pan joint.
-MAST_XY, MAST_BASE, MAST_HEIGHT = (-0.2, 0.0), 0.05, 0.34
-
-
 def chassis() -> list[str]:
     # 0.30 x 0.16 x 0.06 box from x = -0.24 to 0.06, its bottom 1 cm below the axle; driven front
-    # wheels; frictionless caster spheres at the rear so the base can turn on the spot; the mast.
-    # Casters and mast are shapes of base_link itself, not links on fixed joints: the solver then has
-    # three fewer bodies (0.85x the cost of a step), and every chassis shape is frictionless.
-    mast_centre = (*MAST_XY, MAST_BASE + MAST_HEIGHT / 2)
-    casters = [(-0.2, y, -0.02) for y in (0.05, -0.05)]
-    mass, com, inertia = rigid([(2.0, box_inertia(2.0, 0.30, 0.16, 0.06), (-0.09, 0, 0.02)),
-                                *[(0.05, sphere_inertia(0.05, 0.02), c) for c in casters],
-                                (0.1, box_inertia(0.1, 0.02, 0.02, MAST_HEIGHT), mast_centre)])
-    shapes = [("box", (0.30, 0.16, 0.06), (-0.09, 0, 0.02), (0, 0, 0), "chassis", True),
-              *[("sph", (0.02,), c, (0, 0, 0), "wheel", True) for c in casters],
-              ("box", (0.02, 0.02, MAST_HEIGHT), mast_centre, (0, 0, 0), "head", True)]
-    parts = [link("base_link", mass, inertia, com, shapes, friction=0.0)]
+    # wheels; frictionless caster spheres at the rear so the base can turn on the spot.
+    parts = [link("base_link", 2.0, box_inertia(2.0, 0.30, 0.16, 0.06), (-0.09, 0, 0.02),
+                  [("box", (0.30, 0.16, 0.06), (-0.09, 0, 0.02), (0, 0, 0), "chassis", True)])]
     for side, y in (("left", TRACK / 2), ("right", -TRACK / 2)):
         tyre = ("cyl", (WHEEL_RADIUS, 0.03), (0, 0, 0), (HALF_PI, 0, 0), "wheel", True)
         parts.append(link(f"front_{side}_wheel", 0.15, cylinder_inertia(0.15, WHEEL_RADIUS, 0.03, "y"),
                           (0, 0, 0), [tyre], friction=1.0))
         parts.append(joint(f"front_{side}_wheel_joint", "continuous", "base_link", f"front_{side}_wheel",
                            (0, y, 0), axis=(0, 1, 0), limit=(0, 0, 5, 30)))
+    for side, y in (("left", 0.05), ("right", -0.05)):
+        parts.append(link(f"rear_{side}_caster", 0.05, sphere_inertia(0.05, 0.02), (0, 0, 0),
+                          [("sph", (0.02,), (0, 0, 0), (0, 0, 0), "wheel", True)], friction=0.0))
+        parts.append(joint(f"rear_{side}_caster_joint", "fixed", "base_link", f"rear_{side}_caster",
+                           (-0.2, y, -0.02)))
     return parts
 
 
@@ -160,11 +135,14 @@ def arm() -> list[str]:
 
 
 def head() -> list[str]:
-    # On top of the mast; pan about z, tilt about -y (positive tilt looks up); the lenses are visual
+    # Mast at the rear; pan about z, tilt about -y (positive tilt looks up); the lenses are visual
     # only (the backend renders from the config's baseline).
-    return [link("pan_link", 0.04, box_inertia(0.04, 0.03, 0.03, 0.03), (0, 0, 0.015),
+    return [link("mast", 0.1, box_inertia(0.1, 0.02, 0.02, 0.34), (0, 0, 0.17),
+                 [("box", (0.02, 0.02, 0.34), (0, 0, 0.17), (0, 0, 0), "head", True)]),
+            joint("mast_joint", "fixed", "base_link", "mast", (-0.2, 0, 0.05)),
+            link("pan_link", 0.04, box_inertia(0.04, 0.03, 0.03, 0.03), (0, 0, 0.015),
                  [("box", (0.03, 0.03, 0.03), (0, 0, 0.015), (0, 0, 0), "head", True)]),
-            joint("pan", "revolute", "base_link", "pan_link", (*MAST_XY, MAST_BASE + MAST_HEIGHT), axis=(0, 0, 1),
+            joint("pan", "revolute", "mast", "pan_link", (0, 0, 0.34), axis=(0, 0, 1),
                   limit=(-1.6, 1.6, 5, 5), damping=0.02),
             link("tilt_link", 0.06, box_inertia(0.06, 0.03, 0.1, 0.025), (0, 0, 0),
                  [("box", (0.03, 0.1, 0.025), (0, 0, 0), (0, 0, 0), "head", True),

@@ -12,16 +12,9 @@
   <material name="head"><color rgba="0.3 0.3 0.32 1"/></material>
   <material name="lens"><color rgba="0.05 0.05 0.05 1"/></material>
   <link name="base_link">
-    <contact><lateral_friction value="0.0"/><rolling_friction value="0"/><spinning_friction value="0"/></contact>
-    <inertial><origin xyz="-0.1 0 0.0272727"/><mass value="2.2"/><inertia ixx="0.010143" iyy="0.0228263" izz="0.0217393" ixy="0" ixz="0.0016" iyz="0"/></inertial>
+    <inertial><origin xyz="-0.09 0 0.02"/><mass value="2.0"/><inertia ixx="0.00486667" iyy="0.0156" izz="0.0192667" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="-0.09 0 0.02" rpy="0 0 0"/><geometry><box size="0.3 0.16 0.06"/></geometry><material name="chassis"/></visual>
     <collision><origin xyz="-0.09 0 0.02" rpy="0 0 0"/><geometry><box size="0.3 0.16 0.06"/></geometry></collision>
-    <visual><origin xyz="-0.2 0.05 -0.02" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry><material name="wheel"/></visual>
-    <collision><origin xyz="-0.2 0.05 -0.02" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry></collision>
-    <visual><origin xyz="-0.2 -0.05 -0.02" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry><material name="wheel"/></visual>
-    <collision><origin xyz="-0.2 -0.05 -0.02" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry></collision>
-    <visual><origin xyz="-0.2 0 0.22" rpy="0 0 0"/><geometry><box size="0.02 0.02 0.34"/></geometry><material name="head"/></visual>
-    <collision><origin xyz="-0.2 0 0.22" rpy="0 0 0"/><geometry><box size="0.02 0.02 0.34"/></geometry></collision>
   </link>
   <link name="front_left_wheel">
     <contact><lateral_friction value="1.0"/><rolling_friction value="0"/><spinning_friction value="0"/></contact>
@@ -37,6 +30,20 @@
     <collision><origin xyz="0 0 0" rpy="1.5708 0 0"/><geometry><cylinder radius="0.04" length="0.03"/></geometry></collision>
   </link>
   <joint name="front_right_wheel_joint" type="continuous"><parent link="base_link"/><child link="front_right_wheel"/><origin xyz="0 -0.1 0" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="0" upper="0" effort="5" velocity="30"/></joint>
+  <link name="rear_left_caster">
+    <contact><lateral_friction value="0.0"/><rolling_friction value="0"/><spinning_friction value="0"/></contact>
+    <inertial><origin xyz="0 0 0"/><mass value="0.05"/><inertia ixx="8e-06" iyy="8e-06" izz="8e-06" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry><material name="wheel"/></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry></collision>
+  </link>
+  <joint name="rear_left_caster_joint" type="fixed"><parent link="base_link"/><child link="rear_left_caster"/><origin xyz="-0.2 0.05 -0.02" rpy="0 0 0"/></joint>
+  <link name="rear_right_caster">
+    <contact><lateral_friction value="0.0"/><rolling_friction value="0"/><spinning_friction value="0"/></contact>
+    <inertial><origin xyz="0 0 0"/><mass value="0.05"/><inertia ixx="8e-06" iyy="8e-06" izz="8e-06" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry><material name="wheel"/></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry></collision>
+  </link>
+  <joint name="rear_right_caster_joint" type="fixed"><parent link="base_link"/><child link="rear_right_caster"/><origin xyz="-0.2 -0.05 -0.02" rpy="0 0 0"/></joint>
   <link name="shoulder_link">
     <inertial><origin xyz="0 0 0.035"/><mass value="0.15"/><inertia ixx="8.46875e-05" iyy="8.46875e-05" izz="4.6875e-05" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.035" rpy="0 0 0"/><geometry><cylinder radius="0.025" length="0.07"/></geometry><material name="arm"/></visual>
@@ -87,12 +94,18 @@
     <collision><origin xyz="0.17 -0.004 0.012" rpy="0 1.5708 0"/><geometry><capsule radius="0.004" length="0.024"/></geometry></collision>
   </link>
   <joint name="right_finger_joint" type="prismatic"><parent link="hand"/><child link="right_finger"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 -1 0"/><limit lower="0" upper="0.04" effort="20" velocity="1"/></joint>
+  <link name="mast">
+    <inertial><origin xyz="0 0 0.17"/><mass value="0.1"/><inertia ixx="0.000966667" iyy="0.000966667" izz="6.66667e-06" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0 0 0.17" rpy="0 0 0"/><geometry><box size="0.02 0.02 0.34"/></geometry><material name="head"/></visual>
+    <collision><origin xyz="0 0 0.17" rpy="0 0 0"/><geometry><box size="0.02 0.02 0.34"/></geometry></collision>
+  </link>
+  <joint name="mast_joint" type="fixed"><parent link="base_link"/><child link="mast"/><origin xyz="-0.2 0 0.05" rpy="0 0 0"/></joint>
   <link name="pan_link">
     <inertial><origin xyz="0 0 0.015"/><mass value="0.04"/><inertia ixx="6e-06" iyy="6e-06" izz="6e-06" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.015" rpy="0 0 0"/><geometry><box size="0.03 0.03 0.03"/></geometry><material name="head"/></visual>
     <collision><origin xyz="0 0 0.015" rpy="0 0 0"/><geometry><box size="0.03 0.03 0.03"/></geometry></collision>
   </link>
-  <joint name="pan" type="revolute"><parent link="base_link"/><child link="pan_link"/><origin xyz="-0.2 0 0.39" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-1.6" upper="1.6" effort="5" velocity="5"/><dynamics damping="0.02" friction="0"/></joint>
+  <joint name="pan" type="revolute"><parent link="mast"/><child link="pan_link"/><origin xyz="0 0 0.34" rpy="0 0 0"/><axis xyz="0 0 1"/><limit lower="-1.6" upper="1.6" effort="5" velocity="5"/><dynamics damping="0.02" friction="0"/></joint>
   <link name="tilt_link">
     <inertial><origin xyz="0 0 0"/><mass value="0.06"/><inertia ixx="5.3125e-05" iyy="7.625e-06" izz="5.45e-05" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.03 0.1 0.025"/></geometry><material name="head"/></visual>
