@@ -189,6 +189,9 @@ class MobileConfig:
     step_turn: float = field(default=1.2, metadata=bounds(ge=0))
     # Approach iterations with R2 before giving up on a toy.
     approach_iterations: int = field(default=4, metadata=bounds(ge=1))
+    # After the approach the arm clears the view and the eyes fixate again, which can show the toy
+    # just outside reach (an arm beside it had shifted its disparity): this many more approaches then.
+    final_approaches: int = field(default=1, metadata=bounds(ge=0))
     # A toy is "in reach" when its visual position lies this close (normalised) to a near-body sample.
     reach_radius: float = field(default=0.04, metadata=bounds(gt=0))
 

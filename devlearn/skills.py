@@ -200,20 +200,28 @@ def clear_view(learner: Learner, fix: Fixation) -> Fixation:
 
 
 def play_round(learner: Learner, game: str) -> GraspAttempt:
-    """One round of a game: find a toy, drive to it if it is out of reach, grasp it."""
+    """One round of a game: find a toy, drive to it if it is out of reach (and once more if the clear
+    view shows it just outside), grasp it."""
     fix = find_toy(learner)
     if not fix.ok:
         return GraspAttempt(game, False, False, False, None, None, reason="toy not found")
     steps = 0
-    if game == "complex":
-        fix, steps = approach(learner, fix)
+    rounds = 1 + (learner.cfg.mobile.final_approaches if game == "complex" else 0)
+    for round_ in range(rounds):
+        if game == "complex":
+            if round_:
+                learner.sink.log_event(f"final approach {round_}: the toy is just outside reach once the view is clear")
+            fix, more = approach(learner, fix)
+            steps += more
+            if not fix.ok:
+                return GraspAttempt(game, False, False, False, None, None, steps, "toy lost while approaching")
+        fix = clear_view(learner, fix)
         if not fix.ok:
-            return GraspAttempt(game, False, False, False, None, None, steps, "toy lost while approaching")
-    fix = clear_view(learner, fix)
-    if not fix.ok:
-        return GraspAttempt(game, False, False, False, None, None, steps, "toy lost while clearing the view")
-    P = learner.visual.normalise(fix.P)
-    if not in_reach(learner, P):
+            return GraspAttempt(game, False, False, False, None, None, steps, "toy lost while clearing the view")
+        P = learner.visual.normalise(fix.P)
+        if in_reach(learner, P):
+            break
+    else:
         return GraspAttempt(game, False, False, False, [float(v) for v in P], None, steps, "toy not in reach")
     attempt = reach_and_grasp(learner, P, game)
     attempt.approach_steps = steps

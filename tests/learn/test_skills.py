@@ -146,3 +146,37 @@ def test_refind_keeps_a_toy_still_in_view_and_learns_the_step():
     learner = walker(eyes, shift=(0.9, 0.0))
     assert skills.refind(learner, BEFORE, np.array([2.0, 2.0])).ok
     assert eyes.turns == [] and len(learner.taught) == 1
+
+
+def scripted_round(monkeypatch, final_approaches: int, reach_after: int):
+    """play_round with its skills scripted: the toy is in reach once ``reach_after`` approaches
+    have been made; returns the attempt and how many approaches were made."""
+    calls = {"approach": 0}
+    seen = Fixation(True, np.array([0.0, -0.5, 0.1]), 0.5, 2)
+
+    def approach(learner, fix):
+        calls["approach"] += 1
+        return fix, 2
+
+    monkeypatch.setattr(skills, "find_toy", lambda learner: seen)
+    monkeypatch.setattr(skills, "approach", approach)
+    monkeypatch.setattr(skills, "clear_view", lambda learner, fix: fix)
+    monkeypatch.setattr(skills, "in_reach", lambda learner, P: calls["approach"] >= reach_after)
+    monkeypatch.setattr(skills, "reach_and_grasp",
+                        lambda learner, P, game: skills.GraspAttempt(game, True, True, True, list(P), {}))
+    events: list[str] = []
+    sink = SimpleNamespace(log_event=events.append, log_grasp=lambda attempt: None)
+    learner = SimpleNamespace(cfg=SimpleNamespace(mobile=SimpleNamespace(final_approaches=final_approaches)),
+                              visual=SimpleNamespace(normalise=lambda P: P), sink=sink, grasps=[])
+    return skills.play_round(learner, "complex"), calls["approach"], events
+
+
+def test_a_toy_just_outside_reach_once_the_view_is_clear_gets_one_more_approach(monkeypatch):
+    attempt, approaches, events = scripted_round(monkeypatch, final_approaches=1, reach_after=2)
+    assert attempt.success and approaches == 2 and attempt.approach_steps == 4
+    assert len(events) == 1 and "final approach" in events[0]
+
+
+def test_without_final_approaches_it_is_declined_as_out_of_reach(monkeypatch):
+    attempt, approaches, _ = scripted_round(monkeypatch, final_approaches=0, reach_after=2)
+    assert not attempt.success and attempt.reason == "toy not in reach" and approaches == 1
