@@ -100,7 +100,7 @@ class Counts:
         def counted_sample(self):
             counts.tries["near_body"] += 1
             learner = getattr(self, "learner", None) or self.L  # "L" before 444fad6
-            robot = learner.body.unwrapped if hasattr(learner, "body") else learner.robot
+            robot = learner.robot if hasattr(learner, "robot") else learner.body.unwrapped
             world = robot.world
             before = world.base_pose()
             try:
