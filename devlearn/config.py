@@ -151,6 +151,9 @@ class BabbleConfig:
     test_samples: int = field(default=200, metadata=bounds(ge=2))
     # Joint ranges (rad) the babbling draws from uniformly: the "arm movement range" constraint.
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    # Each babble is the most novel of this many uniform draws (farthest from the pool's samples), so
+    # babbling fills where the pool is thin, its edges included; 1 is plain random babbling.
+    candidates: int = field(default=1, metadata=bounds(ge=1, le=100))
 
     def __post_init__(self) -> None:
         for joint, (lo, hi) in self.ranges.items():

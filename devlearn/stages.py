@@ -174,6 +174,8 @@ class _ReachStage:
     """Shared by hand-eye and near-body: collect a pool of (visual position, arm joints), train R1."""
 
     pool_name = ""
+    # Joints whose babbled value becomes the sample's (near-body: the wrist is where the floor stopped it).
+    babble_kept = ("shoulder", "elbow")
 
     def __init__(self, learner: Learner):
         self.learner = learner
@@ -199,11 +201,25 @@ class _ReachStage:
         self.learner.body.playground.place_in_gripper()
 
     def babble(self) -> dict[str, float]:
-        """A random pose of the free joints, within the arm movement range of this stage. Drawn in
-        the arm's joint order, not the table's: a resumed run reads its profile back from
-        config.json, whose keys are sorted, and must draw the same poses."""
+        """A random pose of the free joints, within the arm movement range of this stage: of
+        ``candidates`` uniform draws, the one farthest (in normalised joint units, over the joints
+        whose babbled value the sample keeps) from the samples already in the pool. Drawn in the
+        arm's joint order, not the table's: a resumed run reads its profile back from config.json,
+        whose keys are sorted, and must draw the same poses."""
         ranges = self.cfg.ranges
-        return {j: self.learner.rng.uniform(*ranges[j]) for j in ARM_JOINTS if j in ranges}
+        draws = [{j: self.learner.rng.uniform(*ranges[j]) for j in ARM_JOINTS if j in ranges}
+                 for _ in range(self.cfg.candidates)]
+        if len(draws) == 1 or not len(self.pool):
+            return draws[0]
+        specs = self.learner.joints.specs
+        kept = [i for i, s in enumerate(specs) if s.name in self.babble_kept]
+        seen = np.array(self.pool.outputs)[:, kept]
+
+        def novelty(q: dict[str, float]) -> float:
+            unit = np.array([specs[i].normalise(q[specs[i].name]) for i in kept])
+            return float(np.min(np.linalg.norm(seen - unit, axis=1)))
+
+        return max(draws, key=novelty)
 
     def sample(self) -> tuple[np.ndarray, dict[str, float]] | str:
         """One (raw visual position, joints) sample, or why there is none this time."""
