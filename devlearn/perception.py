@@ -17,7 +17,7 @@ import numpy as np
 from robot_hal import StereoFrame
 
 from .config import SaccadeConfig, TrackingConfig, VisionConfig
-from .drive_shift import rls_update
+from .rls import rls_update
 from .telemetry import Sink
 from .tracking import ToyTrack, TrackStats
 from .vision import BallDetector, Detection
