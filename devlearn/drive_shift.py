@@ -16,20 +16,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rls import rls_update
+from .rls import LinearRLS
 
 
-class DriveShiftModel:
+class DriveShiftModel(LinearRLS):
     """Wheel increments and the toy's visual position before -> the change of its (pan, tilt)."""
 
     n_features = 6
     # Walk steps it must have learned from before its predictions are used.
     min_updates = 6
-
-    def __init__(self, prior: float = 100.0):
-        self.theta = np.zeros((self.n_features, 2))
-        self.P = np.eye(self.n_features) * prior
-        self.updates = 0
 
     @staticmethod
     def features(P: np.ndarray, wheels: np.ndarray) -> np.ndarray:
@@ -47,14 +42,5 @@ class DriveShiftModel:
         return np.asarray(P[:2], dtype=float) + self.features(P, wheels) @ self.theta
 
     def learn(self, P_before: np.ndarray, wheels: np.ndarray, P_after: np.ndarray) -> None:
-        rls_update(self.theta, self.P, self.features(P_before, wheels),
-                   np.asarray(P_after[:2], dtype=float) - np.asarray(P_before[:2], dtype=float))
-        self.updates += 1
-
-    def state_dict(self) -> dict:
-        return {"theta": self.theta.tolist(), "P": self.P.tolist(), "updates": self.updates}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.theta = np.asarray(state["theta"], dtype=float)
-        self.P = np.asarray(state["P"], dtype=float)
-        self.updates = int(state["updates"])
+        self.update(self.features(P_before, wheels),
+                    np.asarray(P_after[:2], dtype=float) - np.asarray(P_before[:2], dtype=float))

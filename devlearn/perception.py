@@ -17,13 +17,13 @@ import numpy as np
 from robot_hal import StereoFrame
 
 from .config import SaccadeConfig, TrackingConfig, VisionConfig
-from .rls import rls_update
+from .rls import LinearRLS
 from .telemetry import Sink
 from .tracking import ToyTrack, TrackStats
 from .vision import BallDetector, Detection
 
 
-class SaccadeModel:
+class SaccadeModel(LinearRLS):
     """Retinal offset -> eye move, learned online by recursive least squares from eye babbling.
 
     An eye move shifts a target on the retina by a displacement that depends on where on the retina
@@ -33,11 +33,6 @@ class SaccadeModel:
     """
 
     n_features = 14
-
-    def __init__(self, prior: float = 100.0):
-        self.theta = np.zeros((self.n_features, 2))
-        self.P = np.eye(self.n_features) * prior
-        self.updates = 0
 
     @staticmethod
     def features(d: np.ndarray, o: np.ndarray, t: float) -> np.ndarray:
@@ -67,16 +62,7 @@ class SaccadeModel:
 
     def learn(self, move: np.ndarray, offset_before: np.ndarray, offset_after: np.ndarray, tilt: float) -> None:
         """An eye move ``move`` shifted the target from ``offset_before`` to ``offset_after``."""
-        rls_update(self.theta, self.P, self.features(offset_before - offset_after, offset_before, tilt), move)
-        self.updates += 1
-
-    def state_dict(self) -> dict:
-        return {"theta": self.theta.tolist(), "P": self.P.tolist(), "updates": self.updates}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.theta = np.asarray(state["theta"], dtype=float)
-        self.P = np.asarray(state["P"], dtype=float)
-        self.updates = int(state["updates"])
+        self.update(self.features(offset_before - offset_after, offset_before, tilt), move)
 
 
 @dataclass(frozen=True)
