@@ -102,12 +102,18 @@ def test_capture_pairs_the_head_state_read_closest_to_the_frame():
         reads = robot.chain.reads
         frame = robot.head.capture()
         # Before the grab: the read above while still fresh (a busy machine may be slower); after: a new one.
+        fresh_before = robot.chain.reads - reads == 2
         assert robot.chain.reads - reads in (1, 2)
         later = robot.head.read()["pan"]
         # The frame is stamped at the end of the exposure: the read after the grab is the closer one.
         assert frame.head["pan"] - start > 0.05
         assert frame.head["pan"] <= later
-        assert robot.cameras.seen[-1]["pan"] == pytest.approx(start)  # the state read before the grab
+        # The grab was given the state read before it: the cached one, or a new read if that had aged.
+        before = robot.cameras.seen[-1]["pan"]
+        if fresh_before:
+            assert start <= before < frame.head["pan"]
+        else:
+            assert before == pytest.approx(start)
 
 
 def test_a_frozen_camera_is_a_device_fault():
