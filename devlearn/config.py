@@ -1,7 +1,8 @@
 """The learner's parameters: typed, frozen, validated, loaded from a profile TOML.
 
-``config/profiles/default.toml`` holds every key; ``quick.toml`` and ``paper.toml`` override some
-of them (``extends = "default"``). ``--profile`` takes one of those names or a path to a TOML file.
+``config/profiles/default.toml`` holds every key but the HSV window of ``vision.appearance =
+"window"``; ``quick.toml`` and ``paper.toml`` override some of them (``extends = "default"``).
+``--profile`` takes one of those names or a path to a TOML file.
 """
 
 from __future__ import annotations
@@ -38,9 +39,17 @@ class LcasConfig:
     exact_resume: bool = False
 
 
+APPEARANCES = ("learned", "window")
+
+
 @dataclass(frozen=True)
 class VisionConfig:
-    # OpenCV HSV range of the salient toy colour (H is 0-179).
+    # "learned": the robot learns its toy's colour when the first toy is put in its hand, and adapts
+    # it at every fixation (devlearn.appearance); "window": the HSV box below, fixed.
+    appearance: str = "learned"
+    # How far one fixation pulls the learned colour toward what the toy looks like now.
+    adapt_rate: float = field(default=0.05, metadata=bounds(ge=0.0, le=1.0))
+    # OpenCV HSV box (H is 0-179) of the toy colour, used only with appearance = "window".
     hsv_low: tuple[int, int, int] = (20, 100, 100)
     hsv_high: tuple[int, int, int] = (35, 255, 255)
     # The visual workspace: the ranges of P = (pan, tilt, disparity) mapped to [0, 1]. Disparity is
@@ -54,6 +63,8 @@ class VisionConfig:
     scan_pans: int = field(default=5, metadata=bounds(ge=1))
 
     def __post_init__(self) -> None:
+        if self.appearance not in APPEARANCES:
+            raise ValueError(f"appearance: {self.appearance!r} is not one of {', '.join(APPEARANCES)}")
         for name, top in (("hsv_low", HSV_MAX), ("hsv_high", HSV_MAX)):
             if not all(0 <= v <= m for v, m in zip(getattr(self, name), top, strict=True)):
                 raise ValueError(f"{name}: {getattr(self, name)} outside 0..{top}")

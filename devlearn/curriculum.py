@@ -19,6 +19,7 @@ from .lcas import LCASScheduler, Saturation, StageHistory
 from .learner import Learner, SamplePool, make_network
 from .provenance import provenance
 from .rbf import RBFNetwork
+from .skills import learn_toy_appearance
 from .stages import build_stages
 from .telemetry import Sink
 
@@ -145,6 +146,8 @@ class Curriculum:
         # restore() may have run before the robot was connected (to check the checkpoint first).
         start = (self.restore() if self.resume_at is None else self.resume_at) if resume else 0
         self._restart_world()
+        if not self.learner.eyes.knows_toy:
+            learn_toy_appearance(self.learner)
         lc = self.cfg.lcas
         scheduler = LCASScheduler(self.stages, lambda s: Saturation(lc.psi, lc.eps, lc.phi), lc.max_epochs,
                                   self.sink, on_stage_done=self._save)

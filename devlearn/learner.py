@@ -9,6 +9,7 @@ import numpy as np
 
 from robot_hal import ARM_JOINTS, JointSpec, Robot
 
+from .appearance import ToyAppearance
 from .config import LearnerConfig, RbfConfig
 from .constraints import ConstrainedRobot
 from .drive_shift import DriveShiftModel
@@ -130,6 +131,7 @@ class Learner:
         return {"lifted": list(self.body.lifted), "saccade": self.saccade_model.state_dict(),
                 "drive_shift": self.drive_shift.state_dict(),
                 "look_std_rad": self.eyes.measurement_rad, "tracking": self.eyes.stats.as_dict(),
+                "appearance": None if self.eyes.appearance is None else self.eyes.appearance.state_dict(),
                 "reach_goal": None if self.reach_goal is None else self.reach_goal.tolist(),
                 "grasps": self.grasps, "rng": self.rng.bit_generator.state}
 
@@ -144,5 +146,7 @@ class Learner:
         if "look_std_rad" in state:  # older checkpoints lack the tracker's state
             self.eyes.measurement_rad = float(state["look_std_rad"])
             self.eyes.stats = TrackStats(**state["tracking"])
+        if state.get("appearance") is not None:  # older checkpoints lack it: the toy is shown again
+            self.eyes.set_appearance(ToyAppearance.from_state_dict(state["appearance"]))
         if "rng" in state:  # checkpoints of older versions lack it (a resume then draws anew)
             self.rng.bit_generator.state = state["rng"]

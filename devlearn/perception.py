@@ -12,11 +12,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from robot_hal import StereoFrame
 
+from .appearance import ToyAppearance
 from .config import SaccadeConfig, TrackingConfig, VisionConfig
+from .errors import LearningError
 from .rls import LinearRLS
 from .telemetry import Sink
 from .tracking import ToyTrack, TrackStats
@@ -98,14 +101,38 @@ class Eyes:
         self.native_fx = native_fx  # offsets are angles; tolerances are native pixels
         self.cfg = saccade
         self.tracking = tracking
+        self.vision = vision
         self.detector = BallDetector(hsv_low=vision.hsv_low, hsv_high=vision.hsv_high)
+        # The learned toy colour (vision.appearance = "learned"): None until a toy was put in the hand.
+        self.appearance: ToyAppearance | None = None
+        self.last_look: Look | None = None
         self.sink = sink
         self.model = model
         # One look's offset std (rad): the floor until stage 1 measures the jitter at native resolution.
         self.measurement_rad = tracking.measurement_floor_px / native_fx
         self.stats = TrackStats()
 
+    @property
+    def knows_toy(self) -> bool:
+        return self.vision.appearance == "window" or self.appearance is not None
+
+    def set_appearance(self, appearance: ToyAppearance | None) -> None:
+        self.appearance = appearance
+        if appearance is not None:
+            self.detector.colour = appearance
+
+    def learn_appearance(self, before: StereoFrame, after: StereoFrame) -> ToyAppearance:
+        """The toy's colour from captures just before and after it was put in the hand (raises
+        AppearanceError when it could not be told from the scene)."""
+        h, w = after.left.shape[:2]
+        appearance = ToyAppearance.learn([before.left, before.right], [after.left, after.right],
+                                         min_pixels=int(2 * self.detector.min_area_for(w, h)))
+        self.set_appearance(appearance)
+        return appearance
+
     def look(self) -> Look:
+        if not self.knows_toy:
+            raise LearningError("eyes: no toy colour learned yet (a toy must be put in the hand first)")
         self.stats.looks += 1
         frame = self.head.capture()
         cam = self.head.camera_model
@@ -116,7 +143,16 @@ class Eyes:
         seen = [o for o in eyes if o is not None]
         offset = np.mean(seen, axis=0) if seen else None
         disparity = (left.u - right.u) / cam.left.fx if left is not None and right is not None else None
-        return Look(frame, left, right, offset, disparity, eyes)
+        self.last_look = Look(frame, left, right, offset, disparity, eyes)
+        return self.last_look
+
+    def _adapt(self) -> None:
+        """A fixated toy is the toy: its pixels pull the learned colour toward how it looks now."""
+        look, rate = self.last_look, self.vision.adapt_rate
+        if self.appearance is None or rate <= 0 or not look.both:
+            return
+        for image, d in ((look.frame.left, look.left), (look.frame.right, look.right)):
+            self.appearance.adapt(cv2.cvtColor(image, cv2.COLOR_RGB2HSV), d.u, d.v, d.radius, rate)
 
     def native_px(self, offset: np.ndarray) -> float:
         """Size of an angular offset in native-resolution pixels."""
@@ -139,6 +175,8 @@ class Eyes:
         self.stats.fixations += 1
         fix = self._fixate_tracked(look) if self.tracking.enabled else self._fixate_untracked(look)
         self.stats.failed += not fix.ok
+        if fix.ok:
+            self._adapt()
         return fix
 
     def _fixate_untracked(self, look: Look) -> Fixation:

@@ -4,12 +4,62 @@ oracle appears nowhere here."""
 
 from __future__ import annotations
 
+import logging
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .appearance import AppearanceError, ToyAppearance
+from .errors import LearningError
 from .learner import Learner
 from .perception import Fixation
+
+log = logging.getLogger(__name__)
+
+# How many times the toy is put in the hand before the robot gives up learning what it looks like.
+APPEARANCE_TRIES = 3
+
+
+def learn_toy_appearance(learner: Learner) -> ToyAppearance:
+    """The caretaker puts a toy in the hand (on the real robot, the operator is prompted): what
+    appeared in both eyes, in colours that were not in view before, is the toy. A toy that cannot be
+    told from the scene gets one line saying what to change, and the prompt again."""
+    body = learner.body
+    body.go_home()  # the hand at its home pose is in view of the eyes at theirs
+    # Seen at native resolution, whatever the acuity constraint allows: at 40x30 the toy in the hand is
+    # a few pixels blended with the red fingers, and a green toy's hue came out 40 degrees off.
+    acuity = body.resolution
+    body.set_resolution(None)
+    try:
+        return _learn_toy_appearance(learner)
+    finally:
+        body.set_resolution(acuity)
+
+
+def _learn_toy_appearance(learner: Learner) -> ToyAppearance:
+    body, eyes = learner.body, learner.eyes
+    for attempt in range(1, APPEARANCE_TRIES + 1):
+        if attempt > 1:
+            body.playground.remove_toys()
+        before = body.head.capture()
+        body.playground.place_in_gripper()
+        after = body.head.capture()
+        try:
+            appearance = eyes.learn_appearance(before, after)
+        except AppearanceError as e:
+            problem = (f"the toy put in the hand was not seen ({e}): use a toy of a colour unlike the floor "
+                       f"and the robot, lit well, held in the open hand in view of the cameras")
+            log.warning("appearance, try %d of %d: %s", attempt, APPEARANCE_TRIES, problem)
+            learner.sink.log_event(f"appearance, try {attempt} of {APPEARANCE_TRIES}: {problem}", "WARN")
+            if attempt == APPEARANCE_TRIES:
+                raise LearningError(f"appearance: {problem}") from None
+            continue
+        body.playground.remove_toys()
+        learner.sink.log_event(f"toy colour learned: hue {2 * appearance.hue:.0f} deg "
+                               f"(+-{2 * appearance.half_width:.0f}), saturation >= {appearance.min_saturation:.0f}, "
+                               f"value >= {appearance.min_value:.0f}")
+        return appearance
+    raise AssertionError("unreachable")
 
 
 def find_toy(learner: Learner, move_arm: bool = True) -> Fixation:

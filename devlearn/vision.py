@@ -33,8 +33,20 @@ class Detection:
         return self.u / w, self.v / h
 
 
+@dataclass(frozen=True)
+class HsvWindow:
+    """A configured colour: an HSV box (OpenCV hue 0-179)."""
+
+    low: tuple[int, int, int]
+    high: tuple[int, int, int]
+
+    def mask(self, hsv: np.ndarray) -> np.ndarray:
+        return cv2.inRange(hsv, np.array(self.low, np.uint8), np.array(self.high, np.uint8))
+
+
 class BallDetector:
-    """Largest blob inside an HSV box (OpenCV hue 0-179), cleaned by morphological open/close.
+    """Largest blob of the toy's colour (an HSV box, or any ``colour`` with a ``mask(hsv)``, such as
+    the learned devlearn.appearance.ToyAppearance), cleaned by morphological open/close.
 
     ``min_area_px`` is the smallest accepted blob at 160x120; at another resolution it scales with
     the pixel count (never below 2 px), so the same detector works from 20x15 to 640x480. The
@@ -50,13 +62,13 @@ class BallDetector:
         hsv_high: tuple[int, int, int] = (35, 255, 255),
         min_area_px: float = 6.0,
         kernel_px: int = 3,
+        colour=None,
     ) -> None:
         if not all(lo <= hi for lo, hi in zip(hsv_low, hsv_high, strict=True)):
             raise ValueError(f"ball detector: hsv_low {hsv_low} must not exceed hsv_high {hsv_high}")
         if min_area_px <= 0:
             raise ValueError(f"ball detector: min_area_px must be positive, got {min_area_px}")
-        self.hsv_low = np.array(hsv_low, np.uint8)
-        self.hsv_high = np.array(hsv_high, np.uint8)
+        self.colour = colour if colour is not None else HsvWindow(tuple(hsv_low), tuple(hsv_high))
         self.min_area_px = float(min_area_px)
         self.kernel_px = int(kernel_px)
 
@@ -74,8 +86,7 @@ class BallDetector:
         if image_rgb.ndim != 3 or image_rgb.shape[2] != 3 or image_rgb.dtype != np.uint8:
             raise ValueError(f"ball detector: need an H x W x 3 uint8 RGB image, got {image_rgb.shape} "
                              f"{image_rgb.dtype}")
-        hsv = cv2.cvtColor(image_rgb, cv2.COLOR_RGB2HSV)
-        mask = cv2.inRange(hsv, self.hsv_low, self.hsv_high)
+        mask = self.colour.mask(cv2.cvtColor(image_rgb, cv2.COLOR_RGB2HSV))
         k = self._kernel_for(image_rgb.shape[1])
         if k > 1:
             se = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))

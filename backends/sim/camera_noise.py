@@ -34,8 +34,9 @@ class NoisyCamera:
     POOL_FRAMES = 8
 
     def __init__(self, optical_blur_px: float, sensor_std: float, exposure_std: float, white_balance_std: float,
-                 rng: np.random.Generator, pool_seed: int | list[int] = 0):
+                 rng: np.random.Generator, pool_seed: int | list[int] = 0, brightness: float = 1.0):
         self.optical_blur_px = optical_blur_px
+        self.brightness = brightness
         self.sensor_std, self.exposure_std, self.white_balance_std = sensor_std, exposure_std, white_balance_std
         self.rng = rng  # per frame: the gains and where in the pool the noise is taken
         # The pool is drawn from its own seed, so it is the same whenever it is drawn (a resumed run
@@ -58,7 +59,7 @@ class NoisyCamera:
             rgb = cv2.GaussianBlur(rgb, (0, 0), self.optical_blur_px)
         if np.hypot(*blur_px) >= 1.0:
             rgb = cv2.filter2D(rgb, -1, line_kernel(blur_px))
-        exposure = 1.0 + self.rng.normal(0.0, self.exposure_std)
+        exposure = self.brightness * (1.0 + self.rng.normal(0.0, self.exposure_std))
         gain = exposure * (1.0 + self.rng.normal(0.0, self.white_balance_std, 3))
         image = cv2.multiply(rgb.astype(np.float32), (*gain.tolist(), 0.0))
         if self.sensor_std:
@@ -88,7 +89,8 @@ class NoisyStereo:
         self.world, self.model = world, model
         self.rng = np.random.default_rng([world.seed, 1])
         self.eyes = [NoisyCamera(cfg.camera_optical_blur, cfg.camera_sensor_noise, cfg.camera_exposure_jitter,
-                                 cfg.camera_white_balance_jitter, self.rng, [world.seed, 2, eye]) for eye in range(2)]
+                                 cfg.camera_white_balance_jitter, self.rng, [world.seed, 2, eye], cfg.camera_brightness)
+                     for eye in range(2)]
 
     def apply(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         exposure = self.world.config.camera_exposure_s

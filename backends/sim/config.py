@@ -59,8 +59,14 @@ class SimConfig:
     # The toy: a 5 cm, 30 g ball, like the paper's.
     toy_radius: float = field(default=0.025, metadata=bounds(gt=0.005, le=0.1))
     toy_mass: float = field(default=0.03, metadata=bounds(gt=0.0, le=1.0))
-    # Toy colour (RGB, 0..1): yellow, the salient colour the learner detects.
+    # Toy colour (RGB, 0..1). With toy_color_seeded, each seed's toys get a hue of their own (this
+    # colour's saturation and value): the learner learns the colour it is shown, so nothing can be
+    # tuned to one hue. Seeded hues keep TOY_HUE_GAP from the robot's own blue arm and red fingers.
     toy_color: tuple[float, float, float] = field(default=(1.0, 0.863, 0.0), metadata=bounds(ge=0.0, le=1.0))
+    toy_color_seeded: bool = True
+    # A ball of the opposite hue, seen but never touched (no collision shape), beside the toys the
+    # caretaker puts on the floor: the learner must ignore what is not its toy.
+    distractor: bool = True
     # Floor colour: a blue-grey that no yellow detector takes for a toy.
     floor_color: tuple[float, float, float] = field(default=(0.35, 0.42, 0.5),
                                                     metadata=bounds(ge=0.0, le=1.0))
@@ -76,6 +82,8 @@ class SimConfig:
     camera_exposure_jitter: float = field(default=0.03, metadata=bounds(ge=0.0, le=0.3))
     camera_white_balance_jitter: float = field(default=0.015, metadata=bounds(ge=0.0, le=0.3))
     camera_exposure_s: float = field(default=0.01, metadata=bounds(ge=0.0, le=0.1))
+    # The scene's brightness as the cameras see it (a gain on every channel): 0.6 is a dim room.
+    camera_brightness: float = field(default=1.0, metadata=bounds(gt=0.0, le=4.0))
     # Camera clipping planes (m): near below the closest the gripper gets to the lenses, far beyond the room.
     camera_near: float = field(default=0.02, metadata=bounds(gt=0.0, le=1.0))
     camera_far: float = field(default=6.0, metadata=bounds(gt=0.1, le=100.0))

@@ -18,6 +18,8 @@ from .world import FINGER_JOINTS, World
 
 # How long the grasp reflex may take to close on a placed toy (simulated s).
 GRASP_REFLEX_S = 1.0
+# How far (rad of bearing) the distractor lies beside the toy it is put next to.
+DISTRACTOR_BEARING = 0.35
 # After the reflex the toy is let go of by the caretaker and must stay held this long (s).
 SETTLE_S = 0.1
 # The caretaker puts the robot back on its mark when it has wandered this far (m) from it: hands
@@ -111,13 +113,28 @@ class SimPlayground(Playground):
                 continue
             existing.append(spot)
             placed += 1
+        if placed:
+            self._add_distractor(existing[-1])
         return placed
+
+    def _add_distractor(self, beside: np.ndarray) -> None:
+        """With ``distractor`` on, a ball of another colour on the floor 0.35 rad of bearing beside the
+        toy, toward the robot's heading (both in view at once): the learner must not take it for the toy."""
+        world = self.world
+        if not world.config.distractor or world.distractors:
+            return
+        r, bearing = float(np.hypot(beside[0], beside[1])), float(np.arctan2(beside[1], beside[0]))
+        bearing += -DISTRACTOR_BEARING if bearing > 0 else DISTRACTOR_BEARING
+        spot = np.array([r * math.cos(bearing), r * math.sin(bearing), world.config.toy_radius])
+        world.add_distractor(world.to_world(spot))
 
     def place_toy(self, x: float, y: float) -> None:
         """Put one ball on the floor at (x, y) of the base frame (for scripted tests and evaluation)."""
         world = self.world
         _require_world(world, "playground.place_toy")
-        world.add_toy(world.to_world(np.array([x, y, world.config.toy_radius])))
+        spot = np.array([x, y, world.config.toy_radius])
+        world.add_toy(world.to_world(spot))
+        self._add_distractor(spot)
 
     def remove_toys(self) -> None:
         _require_world(self.world, "playground.remove_toys")

@@ -8,6 +8,7 @@ above the floor even if the chassis rocks a little.
 
 from __future__ import annotations
 
+import colorsys
 import math
 import os
 import sys
@@ -32,6 +33,26 @@ GRASP_POINT = (0.17, 0.0, 0.0)
 LENS_FORWARD = 0.02
 
 
+# Seeded toy hues keep at least this far (degrees) from the robot's own saturated colours: the
+# arm's blue (224 deg) and the fingers' red (0 deg), which a toy of the same hue would merge with.
+TOY_HUE_GAP = 35.0
+BODY_HUES = (0.0, 224.0)
+
+
+def toy_colors(config: SimConfig, seed: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The toys' colour and the distractor's (the opposite hue), RGB 0..1. Seeded: a hue of the seed's
+    own, drawn from a generator of its own (the caretaker's placements stay the same)."""
+    h, s, v = colorsys.rgb_to_hsv(*config.toy_color)
+    if config.toy_color_seeded:
+        rng = np.random.default_rng([seed, 3])
+        while True:
+            deg = float(rng.uniform(0.0, 360.0))
+            if all(min(abs(deg - b) % 360, 360 - abs(deg - b) % 360) >= TOY_HUE_GAP for b in BODY_HUES):
+                break
+        h = deg / 360.0
+    return colorsys.hsv_to_rgb(h, s, v), colorsys.hsv_to_rgb((h + 0.5) % 1.0, s, v)
+
+
 class World:
     """Owns one physics client. Built by ``connect()``, released by ``close()``; never shared."""
 
@@ -45,6 +66,8 @@ class World:
         self.robot = -1
         self.joint: dict[str, int] = {}
         self.toys: list[int] = []
+        self.distractors: list[int] = []
+        self.toy_color, self.distractor_color = toy_colors(config, seed)
         self.steps = 0  # never reset: simulated time stays monotonic across reconnects
         self._toy_shapes: tuple[int, int] | None = None
         # The floor's shaded colour once the cameras paint it themselves (see cameras.FloorPainter).
@@ -83,7 +106,7 @@ class World:
         except p.error:
             pass  # the server is already gone (e.g. the GUI window was closed)
         self.client = None
-        self.toys = []
+        self.toys, self.distractors = [], []
 
     def _build(self) -> None:
         cfg, cid = self.config, self.client
@@ -116,7 +139,7 @@ class World:
         self._apply_friction()
         self._couple_fingers()
         self._filter_self_collisions()
-        self.toys = []
+        self.toys, self.distractors = [], []
         self._toy_shapes = None
         self.set_base_pose(*cfg.start_pose)
 
@@ -258,7 +281,7 @@ class World:
         cfg, cid = self.config, self.client
         if self._toy_shapes is None:
             col = p.createCollisionShape(p.GEOM_SPHERE, radius=cfg.toy_radius, physicsClientId=cid)
-            vis = p.createVisualShape(p.GEOM_SPHERE, radius=cfg.toy_radius, rgbaColor=(*cfg.toy_color, 1),
+            vis = p.createVisualShape(p.GEOM_SPHERE, radius=cfg.toy_radius, rgbaColor=(*self.toy_color, 1),
                                       specularColor=(0, 0, 0), physicsClientId=cid)
             self._toy_shapes = (col, vis)
         body = p.createMultiBody(cfg.toy_mass, *self._toy_shapes, basePosition=tuple(world_position),
@@ -272,10 +295,20 @@ class World:
         p.removeBody(body, physicsClientId=self.client)
         self.toys.remove(body)
 
+    def add_distractor(self, world_position: np.ndarray) -> int:
+        """A ball of another colour that the cameras see and nothing touches (no collision shape)."""
+        cid = self.client
+        vis = p.createVisualShape(p.GEOM_SPHERE, radius=self.config.toy_radius,
+                                  rgbaColor=(*self.distractor_color, 1), specularColor=(0, 0, 0), physicsClientId=cid)
+        body = p.createMultiBody(0, -1, vis, basePosition=tuple(world_position), physicsClientId=cid)
+        self.distractors.append(body)
+        return body
+
     def remove_toys(self) -> None:
-        for body in self.toys:
+        """Every toy and distractor away."""
+        for body in self.toys + self.distractors:
             p.removeBody(body, physicsClientId=self.client)
-        self.toys = []
+        self.toys, self.distractors = [], []
 
     def toy_world_positions(self) -> np.ndarray:
         out = np.empty((len(self.toys), 3))

@@ -16,6 +16,7 @@ from ..curriculum import Curriculum, RunSpec
 from ..errors import UsageError
 from ..evaluation import evaluate
 from ..progress import ProgressSink
+from ..skills import learn_toy_appearance
 from ..telemetry import NullSink, counts_in_words
 from .common import robot_options
 from .run import read_run_config, saved_robot_path
@@ -57,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(str(e)) from None
     with robot:
         curriculum.learner.rng = np.random.default_rng(seed)
+        if cfg.vision.appearance == "learned":
+            # New games may bring a new toy (in the sim, each seed's toys have a colour of their own):
+            # the caretaker shows it first, as at the start of the run.
+            learn_toy_appearance(curriculum.learner)
         near = args.trials or cfg.evaluation.near_body_trials
         mobile = args.trials or cfg.evaluation.mobile_trials
         # A bar per game on a terminal; piped, only the one line per game below.

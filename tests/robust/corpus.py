@@ -71,6 +71,8 @@ PROFILE_NUMBERS = ["lcas.psi", "lcas.eps", "lcas.phi", "lcas.max_epochs", "fixat
 PROFILE_RULES = {
     "hsv_low_above_high": ("vision.hsv_low", [40, 100, 100]),
     "hsv_out_of_range": ("vision.hsv_high", [200, 255, 255]),
+    "unknown_appearance": ("vision.appearance", "infrared"),
+    "adapt_rate_above_one": ("vision.adapt_rate", 1.5),
     "empty_pan_range": ("vision.pan_range", [0.5, 0.5]),
     "reversed_tilt_range": ("vision.tilt_range", [-0.1, -1.1]),
     "zero_level": ("fixation.levels", [[0, 0], [160, 120]]),

@@ -17,13 +17,7 @@ from backends.twin import DigitalTwin, TwinCameraSource, TwinPlayground
 from devlearn.config import GraspConfig, TimingConfig
 from devlearn.skills import lower_to_floor
 from robot_hal import HalError
-
-
-def yellow(image: np.ndarray) -> np.ndarray:
-    """Pixel coordinates (x, y) of the toy's yellow."""
-    r, g, b = (image[..., i].astype(int) for i in range(3))
-    ys, xs = np.nonzero((r > 150) & (g > 120) & (b < 90))
-    return np.column_stack((xs, ys))
+from tests.sim.helpers import toy_pixels
 
 
 @pytest.fixture(scope="module")
@@ -52,17 +46,18 @@ def test_the_cameras_see_a_scattered_toy_and_follow_the_emulated_head(robot):
     robot.playground.place_toy(0.25, 0.0)
     robot.clock.sleep(0.2)
     frame = robot.head.capture()
-    left, right = yellow(frame.left), yellow(frame.right)
+    toy = robot.twin.world.toy_color  # a colour of the seed's own
+    left, right = toy_pixels(frame.left, toy), toy_pixels(frame.right, toy)
     assert len(left) > 20 and len(right) > 20
     # Stereo: the toy sits further right in the left eye than in the right eye.
     assert left[:, 0].mean() > right[:, 0].mean()
     before = left[:, 0].mean()
     robot.head.move({"pan": 0.2}, timeout=2.0)
-    after = yellow(robot.head.capture().left)
+    after = toy_pixels(robot.head.capture().left, toy)
     assert len(after) > 20 and after[:, 0].mean() > before + 10  # panning left moves the toy right
     assert robot.oracle.toy_positions()[0, :2] == pytest.approx([0.25, 0.0], abs=0.01)
     robot.playground.remove_toys()
-    assert len(yellow(robot.head.capture().left)) == 0
+    assert len(toy_pixels(robot.head.capture().left, toy)) == 0
 
 
 def test_a_toy_in_the_gripper_blocks_the_servo_and_touch_is_its_current(robot):

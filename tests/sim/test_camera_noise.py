@@ -10,9 +10,7 @@ import pytest
 
 from backends.sim import SimRobot
 from backends.sim.camera_noise import NoisyCamera
-from devlearn.vision import BallDetector
-
-from .helpers import ideal_robot
+from .helpers import ideal_robot, toy_detector
 
 
 @pytest.fixture
@@ -84,7 +82,7 @@ def test_a_toys_centroid_jitters_more_in_image_widths_at_the_lowest_resolution(n
     real (the render alone gives none) and small: a few ten-thousandths of the image width. At 40x30
     it is largest; 80x60 and 160x120 are close, and 80x60 jitters less at most places (measured over
     4 seeds), so only the lowest and the native level are compared."""
-    detector = BallDetector()
+    detector = toy_detector(noisy.world.toy_color)
     jitter = {40: [], 80: [], 160: []}
     for _ in range(8):
         noisy.playground.reset()
