@@ -10,6 +10,7 @@ import pytest
 
 from backends.sim import SimRobot
 from backends.sim.camera_noise import NoisyCamera
+
 from .helpers import ideal_robot, toy_detector
 
 
