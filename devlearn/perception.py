@@ -153,6 +153,7 @@ class Eyes:
             return
         for image, d in ((look.frame.left, look.left), (look.frame.right, look.right)):
             self.appearance.adapt(cv2.cvtColor(image, cv2.COLOR_RGB2HSV), d.u, d.v, d.radius, rate)
+        self.sink.log_scalar("perception/toy_hue_deg", 2 * self.appearance.hue)
 
     def native_px(self, offset: np.ndarray) -> float:
         """Size of an angular offset in native-resolution pixels."""

@@ -9,7 +9,8 @@ Entity layout (docs/recording.md has the full table; the default blueprint shows
 - ``estimate/toy``: where the learner believes a toy is (the grasp point of R1's arm pose).
 - ``sim/truth/toys``: the simulator's true toy positions (hidden in the blueprint).
 - ``lcas/<stage>/G``, ``networks/<net>/...``: learning curves, one point per epoch.
-- ``samples/<pool>``, ``visual_space/<pool>``, ``joints/<group>/<joint>``, ``events``, ``grasp/*``.
+- ``samples/<pool>``, ``visual_space/<pool>``, ``joints/<group>/<joint>``, ``perception/toy_hue_deg``,
+  ``events``, ``grasp/*``.
 
 Timelines: ``epoch`` (global, increasing across stages; every curve and event carries it),
 ``sim_time`` (the robot clock, seconds), ``try`` (one per sample try and evaluation trial).
