@@ -67,7 +67,7 @@ class SimConfig:
     # A ball of the opposite hue, seen but never touched (no collision shape), beside the toys the
     # caretaker puts on the floor: the learner must ignore what is not its toy.
     distractor: bool = True
-    # Floor colour: a blue-grey that no yellow detector takes for a toy.
+    # Floor colour: a blue-grey, too grey (saturation 0.3) for any toy colour the learner learns.
     floor_color: tuple[float, float, float] = field(default=(0.35, 0.42, 0.5),
                                                     metadata=bounds(ge=0.0, le=1.0))
     # Smallest gap between scattered toys (m), so they do not start touching.
