@@ -6,8 +6,8 @@ start of every run), then the caretaker puts the toy at ``--placements`` random 
 region, each with the distractor ball of the opposite hue beside it. A look succeeds when both
 eyes find a blob within 3 px of where the toy really is (the oracle's position projected into
 each camera: ground truth for scoring only). The reference is a fixed window around the toy's true
-hue (what a person who knew the toy would configure); the parked arm hides some toys from one eye,
-from every detector alike. Writes docs/results/appearance.md.
+hue (what a person who knew the toy would configure). The arm is parked on the side away from the
+toy. Writes docs/results/appearance.md.
 
     python benchmarks/bench_appearance.py [--placements 10] [--hues 12]
 """
@@ -72,12 +72,14 @@ def trial(hue_deg: float, brightness: float, placements: int, seed: int) -> dict
         learned, window = BallDetector(colour=model) if model else None, BallDetector()
         true = BallDetector(colour=ToyAppearance(hue_deg / 2, 8 / 3, 100, 50))  # +-8 units, as the yellow box
         robot.playground.remove_toys()
-        robot.arm.move({"shoulder": robot.arm.specs["shoulder"].upper}, timeout=2.0)  # out of the view's middle
-        reach = robot.playground.regions["reach"]
+        reach, shoulder = robot.playground.regions["reach"], robot.arm.specs["shoulder"]
         for _ in range(placements):
             robot.playground.remove_toys()
             if not robot.playground.scatter(1, reach):
                 continue
+            # The arm swings to the side away from the toy (shoulder and bearing are positive to the left).
+            left = robot.oracle.toy_positions()[0][1] > 0
+            robot.arm.move({"shoulder": shoulder.lower if left else shoulder.upper}, timeout=2.0)
             robot.clock.sleep(0.3)
             frame, truth = robot.head.capture(), projected(robot)
             if not all(0 <= u < frame.left.shape[1] and 0 <= v < frame.left.shape[0] for u, v in truth):
