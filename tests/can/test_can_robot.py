@@ -102,6 +102,8 @@ def test_conformance_checker_passes_with_can_wheels(channel, h, timing):
             result = robot.base.drive({"m1": 0.5, "m2": 0.5})
             assert result.reached
         assert robot.state == "closed"
-        clock.sleep(0.01)  # the nodes take the last frames in on their next tick
-        for n in (h.LEFT, h.RIGHT):
-            assert emu.node(n).axis_state == AxisState.IDLE and emu.node(n).input_vel == 0.0
+        idle = lambda: all(emu.node(n).axis_state == AxisState.IDLE and emu.node(n).input_vel == 0.0  # noqa: E731
+                           for n in (h.LEFT, h.RIGHT))
+        # The nodes take the last frames in on their next tick (on the wall, whenever a busy machine
+        # schedules the emulator's thread).
+        assert h.wait_until_on(idle, 1.0, clock=clock) is not None

@@ -272,7 +272,7 @@ def test_close_is_idempotent_and_leaves_no_threads(channel, config, h, timing):
     idle = lambda: all(emu.node(n).axis_state == AxisState.IDLE and emu.node(n).input_vel == 0.0  # noqa: E731
                        for n in (h.LEFT, h.RIGHT))
     # The nodes take the frames in on their next tick (wall: their thread's; host: the clock's).
-    assert h.wait_until_on(idle, 0.05, clock=None if wall else h.clock) is not None
+    assert h.wait_until_on(idle, 1.0, clock=None if wall else h.clock) is not None
     b.close()
     emu.stop()
     emu.stop()
