@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from robot_hal import StereoFrame
@@ -152,7 +151,7 @@ class Eyes:
         if self.appearance is None or rate <= 0 or not look.both:
             return
         for image, d in ((look.frame.left, look.left), (look.frame.right, look.right)):
-            self.appearance.adapt(cv2.cvtColor(image, cv2.COLOR_RGB2HSV), d.u, d.v, d.radius, rate)
+            self.appearance.adapt(image, d.u, d.v, d.radius, rate)
         self.sink.log_scalar("perception/toy_hue_deg", 2 * self.appearance.hue)
 
     def native_px(self, offset: np.ndarray) -> float:

@@ -90,8 +90,7 @@ def test_the_model_follows_a_toy_whose_colour_drifts():
     model = learned(100)
     rng = np.random.default_rng(4)
     for _ in range(60):  # the light turns warmer: the toy now looks 10 degrees off
-        hsv = cv2.cvtColor(scene(rng, (40, 90), 110), cv2.COLOR_RGB2HSV)
-        model.adapt(hsv, 40, 90, 5, rate=0.05)
+        model.adapt(scene(rng, (40, 90), 110), 40, 90, 5, rate=0.05)
     assert hue_error(model, 110) < 2.5 and model.adapted == 60
     again = ToyAppearance.from_state_dict(model.state_dict())
     assert again == model
