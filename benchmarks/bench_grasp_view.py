@@ -76,7 +76,9 @@ def main(argv: list[str] | None = None) -> int:
                         "--rerun", "off", "--out", str(run)], cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
     seen = measure(run, args.placements)
     rows = [[pose, *seen[pose]] for pose in POSES]
-    body = (f"R1 of `{run.name}` ({read_run_config(run, '--run')[0]['learner']['profile']} profile), {args.placements} "
+    saved = read_run_config(run, "--run")[0]
+    source = f"run `{args.run}`" if args.run else "a fresh run"
+    body = (f"R1 of {source} ({saved['learner']['profile']} profile, seed {saved['seed']}), {args.placements} "
             f"placements in the reach region. The hand moves open to the pose above R1's grasp pose, then "
             f"down to it; the eyes look at each.\n\n"
             + table(["pose", "toy in both eyes", "in one eye", "in neither"], rows)
