@@ -4,7 +4,6 @@ oracle appears nowhere here."""
 
 from __future__ import annotations
 
-import logging
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -13,8 +12,6 @@ from .appearance import AppearanceError, ToyAppearance
 from .errors import LearningError
 from .learner import Learner
 from .perception import Fixation
-
-log = logging.getLogger(__name__)
 
 # How many times the toy is put in the hand before the robot gives up learning what it looks like.
 APPEARANCE_TRIES = 3
@@ -49,17 +46,14 @@ def _learn_toy_appearance(learner: Learner) -> ToyAppearance:
         except AppearanceError as e:
             problem = (f"the toy put in the hand was not seen ({e}): use a toy of a colour unlike the floor "
                        f"and the robot, lit well, held in the open hand in view of the cameras")
-            log.warning("appearance, try %d of %d: %s", attempt, APPEARANCE_TRIES, problem)
             learner.sink.log_event(f"appearance, try {attempt} of {APPEARANCE_TRIES}: {problem}", "WARN")
-            if attempt == APPEARANCE_TRIES:
-                raise LearningError(f"appearance: {problem}") from None
             continue
         body.playground.remove_toys()
         learner.sink.log_event(f"toy colour learned: hue {2 * appearance.hue:.0f} deg "
                                f"(+-{2 * appearance.half_width:.0f}), saturation >= {appearance.min_saturation:.0f}, "
                                f"value >= {appearance.min_value:.0f}")
         return appearance
-    raise AssertionError("unreachable")
+    raise LearningError(f"appearance: {problem}")
 
 
 def find_toy(learner: Learner, move_arm: bool = True) -> Fixation:

@@ -115,6 +115,22 @@ def test_bad_input_is_one_line_and_exit_2(argv, needle):
     assert len(lines) == 1 and needle in lines[0], proc.stderr
 
 
+def test_a_toy_the_eyes_cannot_tell_from_the_floor_stops_the_run_with_what_to_change(tmp_path):
+    """Three tries, each named, then one line and exit 1, before anything is learned."""
+    config = (Path(__file__).parents[2] / "config" / "sim.toml").read_text()
+    config = config.replace("toy_color = [1.0, 0.863, 0.0]", "toy_color = [0.35, 0.42, 0.5]\ntoy_color_seeded = false")
+    (tmp_path / "grey-toy.toml").write_text(config)
+    out = tmp_path / "run"
+    proc = subprocess.run(cli("--backend", "sim", "--config", str(tmp_path / "grey-toy.toml"), "--profile", TINY,
+                              "--out", str(out), "--rerun", "off"), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]
+    assert "appearance: the toy put in the hand was not seen" in last and "colour unlike the floor" in last
+    assert sum("appearance, try" in line for line in proc.stderr.splitlines()) == 3
+    assert not (out / "checkpoint.json").exists()
+
+
 def test_evaluate_plays_new_games_with_the_learned_skills(run_dir):
     proc = subprocess.run(cli("evaluate", "--run", str(run_dir), "--trials", "1", "--seed", "11"),
                           capture_output=True, text=True, timeout=300)
