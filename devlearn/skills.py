@@ -24,7 +24,7 @@ def learn_toy_appearance(learner: Learner) -> ToyAppearance:
     body = learner.body
     body.go_home()  # the hand at its home pose is in view of the eyes at theirs
     # Seen at native resolution, whatever the acuity constraint allows: at 40x30 the toy in the hand is
-    # a few pixels blended with the red fingers, and a green toy's hue came out 40 degrees off.
+    # a few pixels blended with the red fingers, which pull its hue toward theirs (docs/learner.md).
     acuity = body.resolution
     body.set_resolution(None)
     try:
