@@ -35,7 +35,7 @@ def measure(run: Path, placements: int) -> dict[str, list[int]]:
     robot = create_robot(saved["backend"], saved_robot_path(saved, run, "--run"), seed=saved["seed"] + 77)
     curriculum = Curriculum(robot, cfg, RunSpec.from_saved(saved), run, NullSink(), saved["fingerprint"])
     curriculum.restore(world=False)
-    learner, g, wait = curriculum.learner, cfg.grasp, cfg.timing.arm_move_s
+    learner, wait = curriculum.learner, cfg.timing.arm_move_s
     seen = {pose: [0, 0, 0] for pose in POSES}  # both eyes, one, none
     with robot:
         skills.learn_toy_appearance(learner)
@@ -50,14 +50,10 @@ def measure(run: Path, placements: int) -> dict[str, list[int]]:
                 continue
             done += 1
             q = learner.joints.denormalise(learner.r1.predict(learner.visual.normalise(fix.P)[None])[0])
-            q = dict(q, gripper=g.open_gripper)
-            above, arm = q["elbow"] + g.approach_elbow, learner.body.arm
-            arm.move({"gripper": g.open_gripper, "elbow": min(above, arm.read()["elbow"])}, timeout=wait)
-            arm.move({"shoulder": q["shoulder"]}, timeout=wait)
-            arm.move({"wrist": q["wrist"], "elbow": above}, timeout=wait)
+            q = skills.hand_above(learner, q)  # as a grasp goes
             for pose in POSES:
                 if pose == "before closing":
-                    arm.move(q, timeout=wait)
+                    learner.body.arm.move(q, timeout=wait)
                 look = learner.eyes.look()
                 seen[pose][2 - (look.left is not None) - (look.right is not None)] += 1
             skills.park_arm(learner)

@@ -148,18 +148,26 @@ class GraspAttempt:
     reason: str = ""
 
 
+def hand_above(learner: Learner, q: dict[str, float]) -> dict[str, float]:
+    """Bring the open hand above the joints ``q`` (the elbow raised by ``approach_elbow``): raise,
+    swing over, point the hand down, one joint group at a time, so the hand never sweeps low across
+    the toy. Returns ``q`` with the gripper open: the pose to descend to."""
+    g, wait = learner.cfg.grasp, learner.cfg.timing.arm_move_s
+    arm = learner.body.arm
+    q = dict(q, gripper=g.open_gripper)
+    above = q["elbow"] + g.approach_elbow
+    arm.move({"gripper": g.open_gripper, "elbow": min(above, arm.read()["elbow"])}, timeout=wait)
+    arm.move({"shoulder": q["shoulder"]}, timeout=wait)
+    arm.move({"wrist": q["wrist"], "elbow": above}, timeout=wait)
+    return q
+
+
 def grasp_at(learner: Learner, q: dict[str, float], game: str = "simple") -> GraspAttempt:
     """Open loop, as in the paper: go above the joints ``q`` with the hand open, descend, close,
     lift, and let touch say whether the toy is held."""
     g, wait = learner.cfg.grasp, learner.cfg.timing
     arm = learner.body.arm
-    q = dict(q, gripper=g.open_gripper)
-    above = q["elbow"] + g.approach_elbow
-    # Raise, swing over, point the hand down, descend: one joint group at a time, so the hand never
-    # sweeps low across the toy.
-    arm.move({"gripper": g.open_gripper, "elbow": min(above, arm.read()["elbow"])}, timeout=wait.arm_move_s)
-    arm.move({"shoulder": q["shoulder"]}, timeout=wait.arm_move_s)
-    arm.move({"wrist": q["wrist"], "elbow": above}, timeout=wait.arm_move_s)
+    q = hand_above(learner, q)
     arm.move(q, timeout=wait.arm_move_s)
     arm.move({"gripper": arm.specs["gripper"].lower}, timeout=wait.gripper_move_s)  # stalls on the toy
     touched = learner.body.arm.tactile().contact
