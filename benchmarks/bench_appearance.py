@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from backends.sim import SimRobot  # noqa: E402
 from backends.sim.config import load_config  # noqa: E402
-from backends.sim.world import BODY_HUES, TOY_HUE_GAP  # noqa: E402
+from backends.sim.world import TOY_HUE_GAP, body_hue_gap  # noqa: E402
 from benchmarks.results import publish, table  # noqa: E402
 from devlearn.appearance import AppearanceError, ToyAppearance  # noqa: E402
 from devlearn.vision import BallDetector  # noqa: E402
@@ -92,7 +92,7 @@ def trial(hue_deg: float, brightness: float, placements: int, seed: int) -> dict
 
 
 def near_body(hue: float) -> bool:
-    return any(min(abs(hue - b) % 360, 360 - abs(hue - b) % 360) < TOY_HUE_GAP for b in BODY_HUES)
+    return body_hue_gap(hue) < TOY_HUE_GAP
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -39,6 +39,11 @@ TOY_HUE_GAP = 35.0
 BODY_HUES = (0.0, 224.0)
 
 
+def body_hue_gap(deg: float) -> float:
+    """Degrees around the hue circle from ``deg`` to the nearest of the robot's own hues."""
+    return min(min(abs(deg - b) % 360, 360 - abs(deg - b) % 360) for b in BODY_HUES)
+
+
 def toy_colors(config: SimConfig, seed: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """The toys' colour and the distractor's (the opposite hue), RGB 0..1. Seeded: a hue of the seed's
     own, drawn from a generator of its own (the caretaker's placements stay the same)."""
@@ -47,7 +52,7 @@ def toy_colors(config: SimConfig, seed: int) -> tuple[tuple[float, ...], tuple[f
         rng = np.random.default_rng([seed, 3])
         while True:
             deg = float(rng.uniform(0.0, 360.0))
-            if all(min(abs(deg - b) % 360, 360 - abs(deg - b) % 360) >= TOY_HUE_GAP for b in BODY_HUES):
+            if body_hue_gap(deg) >= TOY_HUE_GAP:
                 break
         h = deg / 360.0
     return colorsys.hsv_to_rgb(h, s, v), colorsys.hsv_to_rgb((h + 0.5) % 1.0, s, v)
