@@ -115,10 +115,8 @@ class Eyes:
     def knows_toy(self) -> bool:
         return self.vision.appearance == "window" or self.appearance is not None
 
-    def set_appearance(self, appearance: ToyAppearance | None) -> None:
-        self.appearance = appearance
-        if appearance is not None:
-            self.detector.colour = appearance
+    def set_appearance(self, appearance: ToyAppearance) -> None:
+        self.appearance = self.detector.colour = appearance
 
     def learn_appearance(self, before: StereoFrame, after: StereoFrame) -> ToyAppearance:
         """The toy's colour from captures just before and after it was put in the hand (raises
