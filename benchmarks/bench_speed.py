@@ -44,8 +44,13 @@ def sample_noise(pool: Path) -> float:
 def start(code: Path, out: Path, profile: str, seed: int) -> subprocess.Popen:
     """One learner run of the checkout ``code`` under the counters, in the background."""
     env = dict(os.environ, PYTHONPATH=str(code))
-    cmd = [sys.executable, str(PROBE), str(out / "cost.json"), "--backend", "sim", "--profile", profile,
-           "--seed", str(seed), "--rerun", "off", "--out", str(out / "run")]
+    # The checkout's own robot config and profile, by path: an editable install maps the config
+    # package onto one checkout's config/ whichever code runs.
+    if not profile.endswith(".toml"):
+        profile = str(code / "config" / "profiles" / f"{profile}.toml")
+    cmd = [sys.executable, str(PROBE), str(out / "cost.json"), "--backend", "sim", "--config",
+           str(code / "config" / "sim.toml"), "--profile", profile, "--seed", str(seed), "--rerun", "off",
+           "--out", str(out / "run")]
     out.mkdir(parents=True, exist_ok=True)
     return subprocess.Popen(cmd, cwd=code, env=env, stdout=(out / "log.txt").open("w"), stderr=subprocess.STDOUT)
 
