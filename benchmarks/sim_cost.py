@@ -132,7 +132,8 @@ class Counts:
             contact[f"{kind}/{touch}"] += n
         for (kind, *_), n in self.renders.items():
             renders_by_kind[kind] += n
-        out = {"steps": dict(by_kind), "renders": dict(renders_by_kind), "tries": dict(self.tries),
+        out = {"steps": dict(by_kind), "solved": dict(self.solved), "renders": dict(renders_by_kind),
+               "tries": dict(self.tries),
                "contact": dict(contact),
                "steps_by_skill": {"/".join(k): n for k, n in sorted(self.steps.items())},
                "chassis_path_by_skill": {"/".join(k): [round(float(x), 5) for x in v]
