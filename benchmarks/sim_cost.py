@@ -58,7 +58,6 @@ def _where() -> tuple[str, str, str]:
 class Counts:
     def __init__(self) -> None:
         self.steps: Counter = Counter()
-        self.solved: Counter = Counter()  # steps the physics engine took (not skipped at rest), by try kind
         self.renders: Counter = Counter()
         self.tries: Counter = Counter()
         self.last_time = 0.0
@@ -80,10 +79,9 @@ class Counts:
                                                                                 physicsClientId=self.client))
             where = _where()
             counts.steps[(*where, "contact" if touching else "free")] += n
-            before, rested = self.base_pose(), getattr(self, "rested_steps", 0)
+            before = self.base_pose()
             step(self, n)
             after = self.base_pose()
-            counts.solved[where[0]] += n - (getattr(self, "rested_steps", 0) - rested)
             # Where the chassis is shoved: its travel (m) and turn (rad), by skill.
             counts.shove_by_skill[where[:2]] += np.array(
                 (math.hypot(after[0] - before[0], after[1] - before[1]),
@@ -132,8 +130,7 @@ class Counts:
             contact[f"{kind}/{touch}"] += n
         for (kind, *_), n in self.renders.items():
             renders_by_kind[kind] += n
-        out = {"steps": dict(by_kind), "solved": dict(self.solved), "renders": dict(renders_by_kind),
-               "tries": dict(self.tries),
+        out = {"steps": dict(by_kind), "renders": dict(renders_by_kind), "tries": dict(self.tries),
                "contact": dict(contact),
                "steps_by_skill": {"/".join(k): n for k, n in sorted(self.steps.items())},
                "chassis_path_by_skill": {"/".join(k): [round(float(x), 5) for x in v]
@@ -148,7 +145,6 @@ class Counts:
         for kind in ("near_body", "walk"):
             if self.tries[kind]:
                 out[f"steps_per_{kind}"] = by_kind[kind] / self.tries[kind]
-                out[f"solved_per_{kind}"] = self.solved[kind] / self.tries[kind]
                 out[f"renders_per_{kind}"] = renders_by_kind[kind] / self.tries[kind]
         return out
 

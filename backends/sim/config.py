@@ -28,9 +28,6 @@ class SimConfig:
     # Constraint solver iterations per step; 30 holds a pinched ball as well as 50 (under 2 mm of creep
     # over 1,000 babbling moves) at about 1.4x the speed.
     solver_iterations: int = field(default=30, metadata=bounds(ge=5, le=500))
-    # Integrate only the head's servos while nothing else moves (World.step): saccades of a robot at
-    # rest, about a sixth of the physics steps of a run, then cost no contact solving.
-    skip_rest: bool = True
     # Gravity (m/s^2, pointing down).
     gravity: float = field(default=9.81, metadata=bounds(ge=0.0, le=30.0))
     # Floor friction; the driven wheels need grip, toys should not skate.

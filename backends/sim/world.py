@@ -26,21 +26,11 @@ FINGER_JOINTS = ("left_finger_joint", "right_finger_joint")
 # Joints whose child links make up the arm (the turret, upper arm, hand and fingers).
 ARM_LINKS = ("shoulder", "elbow", "wrist", *FINGER_JOINTS)
 HAND_LINK = "wrist"  # the hand is the child link of the wrist joint
-HEAD_JOINTS = ("pan", "tilt")
 TILT_LINK = "tilt"  # cameras sit on the child link of the tilt joint
 # Point between the finger pads, in the hand frame (m): where a held ball's centre is.
 GRASP_POINT = (0.17, 0.0, 0.0)
 # Optical centres sit this far ahead of the tilt axis, on the tilt link's x axis (m).
 LENS_FORWARD = 0.02
-
-
-# At rest, stepping changes nothing measurable: no body faster than REST_SPEED (m/s, rad/s) and no
-# joint faster than REST_JOINT_SPEED (rad/s, m/s). The joints' bound is looser because a wheel held
-# at zero velocity creeps at up to 0.01 rad/s (0.4 mm/s at its rim) however long it rests.
-REST_SPEED = 2e-3
-REST_JOINT_SPEED = 0.02
-# A head closer than this (m) to the arm or a toy is stepped: a kinematic move must not push into anything.
-HEAD_CLEARANCE = 0.01
 
 
 # Seeded toy hues keep at least this far (degrees) from the robot's own saturated colours: the
@@ -84,9 +74,6 @@ class World:
         self.distractors: list[int] = []
         self.toy_color, self.distractor_color = toy_colors(config, seed)
         self.steps = 0  # never reset: simulated time stays monotonic across reconnects
-        self.rested_steps = 0  # of those, the steps the scene was at rest and only the head moved (see step)
-        self._motors: dict[str, tuple] = {}  # URDF joint -> its last motor command
-        self._stirred = True  # a command or a change since the last physics step may set things moving
         self._toy_shapes: tuple[int, int] | None = None
         # The floor's shaded colour once the cameras paint it themselves (see cameras.FloorPainter).
         self.floor_shade: np.ndarray | None = None
@@ -159,7 +146,6 @@ class World:
         self._filter_self_collisions()
         self.toys, self.distractors = [], []
         self._toy_shapes = None
-        self._motors = {}
         self.set_base_pose(*cfg.start_pose)
 
     def _apply_limits(self) -> None:
@@ -205,60 +191,12 @@ class World:
 
     # -- time -------------------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
-        """Advance the physics ``n`` steps. While the scene is at rest and only the eyes move, the
-        head's servos are integrated on their own, as PyBullet's position motor moves an unloaded
-        joint (the same poses to 1e-5 rad), and nothing else is stepped: a saccade of a robot at rest
-        costs no contact solving (``sim.skip_rest``)."""
         try:
-            if self.config.skip_rest and not self._stirred and self._head_alone():
-                self._servo_head(n)
-                self.rested_steps += n
-            else:
-                for _ in range(n):
-                    p.stepSimulation(physicsClientId=self.client)
-                self._stirred = False
+            for _ in range(n):
+                p.stepSimulation(physicsClientId=self.client)
         except p.error as e:  # e.g. the GUI window was closed
             raise HalConnectionError(f"sim: the physics server stopped answering ({e})") from e
         self.steps += n
-
-    def still(self, body_speed: float = REST_SPEED, joint_speed: float = REST_JOINT_SPEED,
-              ignore: tuple[str, ...] = ()) -> bool:
-        """Nothing moves: the robot's base and every toy slower than ``body_speed``, every joint but
-        ``ignore`` slower than ``joint_speed``."""
-        cid = self.client
-        for body in (self.robot, *self.toys):
-            lin, ang = p.getBaseVelocity(body, physicsClientId=cid)
-            if max(map(abs, lin)) > body_speed or max(map(abs, ang)) > body_speed:
-                return False
-        names = [n for n in self.joint if n not in ignore]
-        return all(abs(v) <= joint_speed for _, v in self.joint_states(tuple(names)))
-
-    def _head_alone(self) -> bool:
-        """Only the eyes would move if stepped: their servos hold full torque, they are clear of the
-        arm and the toys, and everything else is still."""
-        torque = self.config.head_torque
-        if not all(self._motors.get(h, ("",))[0] == "servo" and self._motors[h][2] == torque for h in HEAD_JOINTS):
-            return False
-        head = {self.joint[h] for h in ("mast_joint", *HEAD_JOINTS)}
-        for link in HEAD_JOINTS:
-            for body in (self.robot, *self.toys):
-                near = p.getClosestPoints(self.robot, body, HEAD_CLEARANCE, linkIndexA=self.joint[link],
-                                          physicsClientId=self.client)
-                if any(body != self.robot or c[4] not in head for c in near):
-                    return False
-        return self.still(ignore=HEAD_JOINTS)
-
-    def _servo_head(self, n: int) -> None:
-        """``n`` steps of each head servo's velocity-limited proportional motion toward its goal."""
-        dt, gain = self.config.timestep, self.config.servo_gain
-        for name, (q, v) in zip(HEAD_JOINTS, self.joint_states(HEAD_JOINTS), strict=True):
-            _, target, _, max_velocity = self._motors[name]
-            if abs(target - q) < 1e-9 and v == 0.0:
-                continue
-            for _ in range(n):
-                v = min(max(gain * (target - q) / dt, -max_velocity), max_velocity)
-                q += v * dt
-            p.resetJointState(self.robot, self.joint[name], q, v, physicsClientId=self.client)
 
     @property
     def time(self) -> float:
@@ -270,20 +208,12 @@ class World:
         states = p.getJointStates(self.robot, [self.joint[n] for n in names], physicsClientId=self.client)
         return [(s[0], s[1]) for s in states]
 
-    def _command(self, name: str, command: tuple) -> None:
-        """Remember a joint's motor command; a new one for any joint but the head's stirs the scene."""
-        if name not in HEAD_JOINTS and self._motors.get(name) != command:
-            self._stirred = True
-        self._motors[name] = command
-
     def servo(self, name: str, target: float, force: float, max_velocity: float) -> None:
-        self._command(name, ("servo", target, force, max_velocity))
         p.setJointMotorControl2(self.robot, self.joint[name], p.POSITION_CONTROL, targetPosition=target,
                                 force=force, maxVelocity=max_velocity, positionGain=self.config.servo_gain,
                                 physicsClientId=self.client)
 
     def spin(self, name: str, velocity: float, force: float) -> None:
-        self._command(name, ("spin", velocity, force))
         p.setJointMotorControl2(self.robot, self.joint[name], p.VELOCITY_CONTROL, targetVelocity=velocity,
                                 force=force, physicsClientId=self.client)
 
@@ -293,7 +223,6 @@ class World:
             self.spin(name, 0.0, 0.0)
 
     def reset_joint(self, name: str, position: float) -> None:
-        self._stirred = True
         p.resetJointState(self.robot, self.joint[name], position, 0.0, physicsClientId=self.client)
 
     # -- frames -----------------------------------------------------------------------------------
@@ -307,7 +236,6 @@ class World:
 
     def set_base_pose(self, x: float, y: float, yaw: float) -> None:
         """Teleport the chassis (at rest, wheels on the floor) to a world pose."""
-        self._stirred = True
         orn = p.getQuaternionFromEuler((0, 0, yaw))
         pos, com_orn = p.multiplyTransforms((x, y, self.description.wheel_radius), orn, *self._inertial)
         p.resetBasePositionAndOrientation(self.robot, pos, com_orn, physicsClientId=self.client)
@@ -355,7 +283,6 @@ class World:
 
     # -- toys -------------------------------------------------------------------------------------
     def add_toy(self, world_position: np.ndarray) -> int:
-        self._stirred = True
         cfg, cid = self.config, self.client
         if self._toy_shapes is None:
             col = p.createCollisionShape(p.GEOM_SPHERE, radius=cfg.toy_radius, physicsClientId=cid)
@@ -370,7 +297,6 @@ class World:
         return body
 
     def remove_toy(self, body: int) -> None:
-        self._stirred = True
         p.removeBody(body, physicsClientId=self.client)
         self.toys.remove(body)
 
@@ -385,7 +311,6 @@ class World:
 
     def remove_toys(self) -> None:
         """Every toy and distractor away."""
-        self._stirred = True
         for body in self.toys + self.distractors:
             p.removeBody(body, physicsClientId=self.client)
         self.toys, self.distractors = [], []
@@ -415,11 +340,9 @@ class World:
 
     def hold_in_place(self, body: int) -> int:
         """Pin a toy to where it is (the caretaker's hand) until ``release``; returns the constraint."""
-        self._stirred = True
         pos, _ = p.getBasePositionAndOrientation(body, physicsClientId=self.client)
         return p.createConstraint(body, -1, -1, -1, p.JOINT_FIXED, (0, 0, 0), (0, 0, 0), pos,
                                   physicsClientId=self.client)
 
     def release(self, constraint: int) -> None:
-        self._stirred = True
         p.removeConstraint(constraint, physicsClientId=self.client)

@@ -250,7 +250,14 @@ class DigitalTwin:
             return False
         if any(j.servo.velocity for j in self.wheels.values()):
             return False
-        return self.world.still(REST_SPEED, REST_SPEED)
+        world, cid = self.world, self.world.client
+        for body in (world.robot, *world.toys):
+            lin, ang = p.getBaseVelocity(body, physicsClientId=cid)
+            if max(map(abs, lin)) > REST_SPEED or max(map(abs, ang)) > REST_SPEED:
+                return False
+        states = p.getJointStates(world.robot, range(p.getNumJoints(world.robot, physicsClientId=cid)),
+                                  physicsClientId=cid)
+        return all(abs(s[1]) <= REST_SPEED for s in states)
 
     def _reset(self, name: str, value: float) -> None:
         if name == "gripper":
