@@ -14,6 +14,7 @@ import pytest
 
 import robot_hal
 from backends.can import CanConfig, OdriveWheelBase
+from backends.can.odrive import AxisState
 from backends.dxl_emulator.clock import HostClock
 from backends.odrive_emulator import OdriveEmulator
 from robot_hal.configfile import build
@@ -54,6 +55,11 @@ def wait_until(predicate, timeout: float, period: float = 0.005, clock=None) -> 
     return None
 
 
+def nodes_idle(emu: OdriveEmulator) -> bool:
+    """Both emulated nodes idle with no velocity input: what a closed driver leaves behind."""
+    return all(emu.node(n).axis_state == AxisState.IDLE and emu.node(n).input_vel == 0.0 for n in (LEFT, RIGHT))
+
+
 @pytest.fixture(autouse=True)
 def no_leaked_threads():
     """Every test leaves no emulator, Notifier or supervisor thread behind."""
@@ -78,7 +84,7 @@ def h(clock):
         make_base=lambda config, deadman_s=0.2: make_base(config, clock, deadman_s),
         make_wall_base=lambda config: make_base(config, robot_hal.WallClock()), make_base_on=make_base,
         wait_until=lambda predicate, timeout, period=0.005: wait_until(predicate, timeout, period, clock),
-        wait_until_on=wait_until)
+        wait_until_on=wait_until, nodes_idle=nodes_idle)
 
 
 @pytest.fixture

@@ -7,7 +7,6 @@ import pytest
 
 import robot_hal
 from backends.can import CanConfig, OdriveWheelBase
-from backends.can.odrive import AxisState
 from backends.odrive_emulator import OdriveEmulator
 from robot_hal.configfile import build
 
@@ -102,8 +101,6 @@ def test_conformance_checker_passes_with_can_wheels(channel, h, timing):
             result = robot.base.drive({"m1": 0.5, "m2": 0.5})
             assert result.reached
         assert robot.state == "closed"
-        idle = lambda: all(emu.node(n).axis_state == AxisState.IDLE and emu.node(n).input_vel == 0.0  # noqa: E731
-                           for n in (h.LEFT, h.RIGHT))
         # The nodes take the last frames in on their next tick (on the wall, whenever a busy machine
         # schedules the emulator's thread).
-        assert h.wait_until_on(idle, 1.0, clock=clock) is not None
+        assert h.wait_until_on(lambda: h.nodes_idle(emu), 1.0, clock=clock) is not None

@@ -269,10 +269,8 @@ def test_close_is_idempotent_and_leaves_no_threads(channel, config, h, timing):
     threads = len(set(threading.enumerate()) - baseline)
     assert threads >= 3 if wall else threads == 0
     b.close()
-    idle = lambda: all(emu.node(n).axis_state == AxisState.IDLE and emu.node(n).input_vel == 0.0  # noqa: E731
-                       for n in (h.LEFT, h.RIGHT))
     # The nodes take the frames in on their next tick (wall: their thread's; host: the clock's).
-    assert h.wait_until_on(idle, 1.0, clock=None if wall else h.clock) is not None
+    assert h.wait_until_on(lambda: h.nodes_idle(emu), 1.0, clock=None if wall else h.clock) is not None
     b.close()
     emu.stop()
     emu.stop()
