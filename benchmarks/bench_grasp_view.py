@@ -37,6 +37,7 @@ from benchmarks.results import publish, table  # noqa: E402
 from devlearn import skills, stages  # noqa: E402
 from devlearn.commands.run import read_run_config, saved_robot_path  # noqa: E402
 from devlearn.curriculum import Curriculum, RunSpec  # noqa: E402
+from devlearn.perception import Look, retinal_offset  # noqa: E402
 from devlearn.telemetry import NullSink  # noqa: E402
 from devlearn.vision import BallDetector, HsvWindow  # noqa: E402
 from robot_hal import create_robot  # noqa: E402
@@ -97,20 +98,18 @@ def measure_view(run: Path, placements: int) -> tuple[dict[str, list[int]], dict
 
 def fingers_position(learner) -> np.ndarray | None:
     """P of the fingers as the eyes look now: their red centroid in each eye, read as a fixation
-    reads a toy (pan and tilt plus the saccade the offset still needs, and the disparity)."""
+    reads a toy (Eyes.visual_position)."""
     look = learner.eyes.look()
-    cam, head = learner.eyes.head.camera_model, look.frame.head
+    cam = learner.eyes.head.camera_model
     centres = []
     for image in (look.frame.left, look.frame.right):
         v, u = np.nonzero(finger_mask(image))
         if len(u) < MIN_FINGER_PIXELS:
             return None
         centres.append((u.mean(), v.mean()))
-    offset = np.mean([np.arctan([(u - c.cx) / c.fx, (v - c.cy) / c.fy])
-                      for (u, v), c in zip(centres, (cam.left, cam.right), strict=True)], axis=0)
-    correction = learner.eyes.model.predict(offset, head["tilt"])
-    return np.array([head["pan"] + correction[0], head["tilt"] + correction[1],
-                     (centres[0][0] - centres[1][0]) / cam.left.fx])
+    eyes = tuple(retinal_offset(u, v, c) for (u, v), c in zip(centres, (cam.left, cam.right), strict=True))
+    disparity = (centres[0][0] - centres[1][0]) / cam.left.fx
+    return learner.eyes.visual_position(Look(look.frame, None, None, np.mean(eyes, axis=0), disparity, eyes))
 
 
 def measure_offset(run: Path, pickups: int) -> tuple[np.ndarray, int]:

@@ -25,6 +25,11 @@ from .tracking import ToyTrack, TrackStats
 from .vision import BallDetector, Detection
 
 
+def retinal_offset(u: float, v: float, camera) -> np.ndarray:
+    """The angles (rad) of pixel ``(u, v)`` from ``camera``'s principal point, right and down."""
+    return np.arctan([(u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy])
+
+
 class SaccadeModel(LinearRLS):
     """Retinal offset -> eye move, learned online by recursive least squares from eye babbling.
 
@@ -135,7 +140,7 @@ class Eyes:
         cam = self.head.camera_model
         left, right = self.detector.detect(frame.left), self.detector.detect(frame.right)
         self.sink.log_stereo(frame, [left, right])
-        eyes = tuple(None if d is None else np.arctan([(d.u - c.cx) / c.fx, (d.v - c.cy) / c.fy])
+        eyes = tuple(None if d is None else retinal_offset(d.u, d.v, c)
                      for d, c in ((left, cam.left), (right, cam.right)))
         seen = [o for o in eyes if o is not None]
         offset = np.mean(seen, axis=0) if seen else None
