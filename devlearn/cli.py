@@ -14,6 +14,7 @@ import os
 import signal
 import sys
 
+import cv2
 from threadpoolctl import threadpool_limits
 
 from robot_hal import ConfigError, HalError
@@ -66,20 +67,24 @@ def build_parser(command: str) -> argparse.ArgumentParser:
     return parser
 
 
-def one_blas_thread() -> None:
-    """One BLAS thread in this process and its children. The learner's matrices are small, and the
-    thread count changes the order of floating-point sums, which conjugate gradient amplifies: with
-    this machine's two threads, default seed 0 ended at R1 0.012966 alone and 0.012984 inside Ray,
-    whose workers have OMP_NUM_THREADS=1."""
+def one_compute_thread() -> None:
+    """One BLAS thread and one OpenCV thread in this process (and BLAS in its children).
+
+    BLAS: the learner's matrices are small, and the thread count changes the order of floating-point
+    sums, which conjugate gradient amplifies: with this machine's two threads, default seed 0 ended
+    at R1 0.012966 alone and 0.012984 inside Ray, whose workers have OMP_NUM_THREADS=1.
+    OpenCV: a 160x120 image is too small to split, and on a busy machine handing half of it to a
+    second thread waits for that thread to be scheduled (docs/decisions.md, "Simulation speed")."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"  # libraries loaded from now on (OpenCV bundles its own), and children
     threadpool_limits(1)  # those loaded already (numpy's)
+    cv2.setNumThreads(1)
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    one_blas_thread()
+    one_compute_thread()
     command = argv.pop(0) if argv and argv[0] in COMMANDS else "run"
     parser = build_parser(command)
     args = parser.parse_args(argv)  # exits 2 with a one-line usage error on bad options

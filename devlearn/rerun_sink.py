@@ -183,7 +183,7 @@ class RerunSink(Sink):
         self._epoch: int | None = None
         self._try = 0
         self._resolution: dict[str, tuple[int, int]] = {}
-        self._last: dict[str, np.ndarray] = {}
+        self._last: dict[str, float | np.ndarray] = {}
         self._camera = None  # StereoCameraModel, from describe_robot
         self._oracle = None
         self._wheel = (0.04, 0.2)  # radius, track (m)
@@ -361,9 +361,15 @@ class RerunSink(Sink):
     def _changed(self, key: str, value: Any, tol: float = 1e-6) -> bool:
         """Whether ``value`` differs from the last one logged under ``key`` (and remembers it): an
         unchanged pose or reading is not logged again, the viewer shows the latest either way."""
-        value = np.array(value, dtype=float)  # a copy: the caller may update its array in place
         last = self._last.get(key)
-        if last is not None and last.shape == value.shape and np.allclose(last, value, rtol=0, atol=tol):
+        if isinstance(value, int | float):  # joint readings, most calls: np.allclose costs 20x this
+            changed = last is None or not abs(float(value) - last) <= tol
+            if changed:
+                self._last[key] = float(value)
+            return changed
+        value = np.array(value, dtype=float)  # a copy: the caller may update its array in place
+        if (last is not None and last.shape == value.shape
+                and (value.size == 0 or float(np.abs(last - value).max()) <= tol)):
             return False
         self._last[key] = value
         return True

@@ -80,6 +80,16 @@ def test_recording_round_trip(tmp_path):
     assert all("step" not in c.timeline_names for c in chunks), "no step timeline: it restarted every stage"
 
 
+def test_a_reading_is_logged_again_only_when_it_changed(tmp_path):
+    rrd = tmp_path / "recording.rrd"
+    sink = RerunSink("save", path=rrd)
+    for value in (0.5, 0.5, 0.5 + 1e-7, 0.51, float("nan"), float("nan"), 0.51):
+        sink.log_joints("arm", {"elbow": value})
+    sink.close()
+    logged = [v[0] for v in _column(rrc.RrdReader(rrd).stream().to_chunks(), "/joints/arm/elbow", "Scalars:scalars")]
+    assert logged[:2] == [0.5, 0.51] and all(math.isnan(v) for v in logged[2:4]) and logged[4:] == [0.51]
+
+
 def test_image_thinning_and_jpeg(tmp_path):
     rrd = tmp_path / "thin.rrd"
     sink = RerunSink("save", path=rrd, image_every=2, jpeg_quality=80)
