@@ -78,11 +78,9 @@ class Counts:
             touching = any(c[2] in self.toys for c in world.p.getContactPoints(bodyA=self.robot,
                                                                                 physicsClientId=self.client))
             where = _where()
+            counts.steps[(*where, "contact" if touching else "free")] += n
             before = self.base_pose()
-            solved = getattr(self, "solver_steps", 0)
             step(self, n)
-            # Physics steps solved: a coarse drive step covers several timesteps (older code: n).
-            counts.steps[(*where, "contact" if touching else "free")] += getattr(self, "solver_steps", n) - solved
             after = self.base_pose()
             # Where the chassis is shoved: its travel (m) and turn (rad), by skill.
             counts.shove_by_skill[where[:2]] += np.array(

@@ -23,12 +23,6 @@ DEFAULT_CONFIG = shipped("sim.toml")
 class SimConfig:
     # Physics step (s); 1/240 is PyBullet's tuned default, and friction grasps are stable at it.
     timestep: float = field(default=1 / 240, metadata=bounds(gt=0.0, le=0.01))
-    # While the wheels are driven and nothing but they and the casters touches anything (no toy within
-    # DRIVE_CLEARANCE of the robot), physics steps up to this long (s). Over 40 random drives, 1/120 s
-    # solved 0.6x the steps of 1/240 s with the same turn per wheel turn (0.1627 rad against 0.1628)
-    # and spread about it (0.0120 against 0.0123 rad); 1/48 s doubled the spread (docs/decisions.md,
-    # "Simulation speed"). Equal to ``timestep``: every step at ``timestep``.
-    drive_timestep: float = field(default=1 / 120, metadata=bounds(gt=0.0, le=0.05))
     # How often the clock services the wheel deadman while it steps (s); matches the HAL's move period.
     control_period: float = field(default=0.02, metadata=bounds(gt=0.0, le=0.2))
     # Constraint solver iterations per step; 30 holds a pinched ball as well as 50 (under 2 mm of creep

@@ -23,7 +23,6 @@ from .config import SimConfig
 # Facts of robot.urdf that code needs.
 WHEEL_JOINTS = {"m1": "front_left_wheel_joint", "m2": "front_right_wheel_joint"}
 FINGER_JOINTS = ("left_finger_joint", "right_finger_joint")
-CASTER_JOINTS = ("rear_left_caster_joint", "rear_right_caster_joint")
 # Joints whose child links make up the arm (the turret, upper arm, hand and fingers).
 ARM_LINKS = ("shoulder", "elbow", "wrist", *FINGER_JOINTS)
 HAND_LINK = "wrist"  # the hand is the child link of the wrist joint
@@ -32,9 +31,6 @@ TILT_LINK = "tilt"  # cameras sit on the child link of the tilt joint
 GRASP_POINT = (0.17, 0.0, 0.0)
 # Optical centres sit this far ahead of the tilt axis, on the tilt link's x axis (m).
 LENS_FORWARD = 0.02
-# A drive steps coarsely only while no toy is this close to any part of the robot (m): at 8 rad/s a
-# wheel-driven chassis covers 0.3 cm in one 1/120 s step, so no contact can begin unseen.
-DRIVE_CLEARANCE = 0.05
 
 
 # Seeded toy hues keep at least this far (degrees) from the robot's own saturated colours: the
@@ -77,9 +73,7 @@ class World:
         self.toys: list[int] = []
         self.distractors: list[int] = []
         self.toy_color, self.distractor_color = toy_colors(config, seed)
-        self.steps = 0  # timesteps simulated; never reset: simulated time stays monotonic across reconnects
-        self.solver_steps = 0  # physics steps solved (a coarse drive step covers several timesteps)
-        self._wheels_driven = False
+        self.steps = 0  # never reset: simulated time stays monotonic across reconnects
         self._toy_shapes: tuple[int, int] | None = None
         # The floor's shaded colour once the cameras paint it themselves (see cameras.FloorPainter).
         self.floor_shade: np.ndarray | None = None
@@ -146,9 +140,6 @@ class World:
                       for j in range(p.getNumJoints(self.robot, physicsClientId=cid))}
         info = p.getDynamicsInfo(self.robot, -1, physicsClientId=cid)
         self._inertial = (info[3], info[4])
-        self._rolling_links = {self.joint[n] for n in (*WHEEL_JOINTS.values(), *CASTER_JOINTS)}
-        self._wheel_velocity = dict.fromkeys(WHEEL_JOINTS.values(), 0.0)
-        self._wheels_driven = False
         self._apply_limits()
         self._apply_friction()
         self._couple_fingers()
@@ -200,34 +191,12 @@ class World:
 
     # -- time -------------------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` timesteps: in as few equal steps of at most ``drive_timestep`` as cover them
-        while a drive may be stepped coarsely (:meth:`_coarse_ok`), else one step per timestep."""
-        cfg, cid = self.config, self.client
-        solves = n
-        if n > 1 and cfg.drive_timestep > cfg.timestep and self._coarse_ok():
-            solves = math.ceil(n * cfg.timestep / cfg.drive_timestep - 1e-9)
         try:
-            if solves < n:
-                p.setPhysicsEngineParameter(fixedTimeStep=n * cfg.timestep / solves, physicsClientId=cid)
-            for _ in range(solves):
-                p.stepSimulation(physicsClientId=cid)
-            if solves < n:
-                p.setPhysicsEngineParameter(fixedTimeStep=cfg.timestep, physicsClientId=cid)
+            for _ in range(n):
+                p.stepSimulation(physicsClientId=self.client)
         except p.error as e:  # e.g. the GUI window was closed
             raise HalConnectionError(f"sim: the physics server stopped answering ({e})") from e
         self.steps += n
-        self.solver_steps += solves
-
-    def _coarse_ok(self) -> bool:
-        """The wheels are driven, only wheels and casters touch anything (the floor), and no toy is
-        within DRIVE_CLEARANCE of the robot."""
-        if not self._wheels_driven:
-            return False
-        cid = self.client
-        contacts = p.getContactPoints(bodyA=self.robot, physicsClientId=cid)
-        if any(c[3] not in self._rolling_links or c[2] != self.floor for c in contacts):
-            return False
-        return not any(p.getClosestPoints(self.robot, toy, DRIVE_CLEARANCE, physicsClientId=cid) for toy in self.toys)
 
     @property
     def time(self) -> float:
@@ -247,9 +216,6 @@ class World:
     def spin(self, name: str, velocity: float, force: float) -> None:
         p.setJointMotorControl2(self.robot, self.joint[name], p.VELOCITY_CONTROL, targetVelocity=velocity,
                                 force=force, physicsClientId=self.client)
-        if name in WHEEL_JOINTS.values():
-            self._wheel_velocity[name] = velocity if force > 0 else 0.0
-            self._wheels_driven = any(self._wheel_velocity.values())
 
     def limp(self, names: tuple[str, ...]) -> None:
         """Torque off: no motor force at all (PyBullet's default motors would otherwise hold)."""

@@ -65,30 +65,3 @@ def test_toys_stay_put_in_the_base_frame_of_the_world(fresh):
     after = robot.oracle.toy_positions()[0]
     assert before[0] - after[0] == pytest.approx(5.0 * robot.description.wheel_radius, rel=0.1)
     assert after[1] == pytest.approx(before[1], abs=0.02)  # a slight heading drift over 0.6 m
-
-
-def _solved_during(robot, action) -> tuple[int, int]:
-    """(physics steps solved, timesteps simulated) while ``action`` ran."""
-    world = robot.world
-    solved, steps = world.solver_steps, world.steps
-    action()
-    return world.solver_steps - solved, world.steps - steps
-
-
-def test_a_drive_in_the_open_is_solved_in_fewer_coarser_steps_on_the_same_clock(fresh):
-    robot = fresh
-    start = robot.clock.now()
-    solved, steps = _solved_during(robot, lambda: robot.base.drive({"m1": 6.0, "m2": 6.0}))
-    assert robot.clock.now() - start == pytest.approx(steps * robot.config.timestep)
-    assert solved <= 0.7 * steps  # 1/120 s steps, the stop after the drive at 1/240 s
-    # Arm moves and waits are solved at every timestep.
-    solved, steps = _solved_during(robot, lambda: robot.arm.move({"elbow": -0.2}))
-    assert solved == steps > 0
-
-
-def test_a_drive_near_a_toy_is_solved_at_every_timestep(fresh):
-    robot = fresh
-    robot.playground.place_toy(0.12, 0.0)  # 3.5 cm ahead of the chassis
-    robot.clock.sleep(0.2)
-    solved, steps = _solved_during(robot, lambda: robot.base.drive({"m1": 1.0, "m2": 1.0}))
-    assert solved == steps > 0
