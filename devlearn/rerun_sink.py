@@ -362,13 +362,13 @@ class RerunSink(Sink):
         """Whether ``value`` differs from the last one logged under ``key`` (and remembers it): an
         unchanged pose or reading is not logged again, the viewer shows the latest either way."""
         last = self._last.get(key)
-        if isinstance(value, int | float):  # joint readings, most calls: np.allclose costs 20x this
-            changed = last is None or not abs(float(value) - last) <= tol
+        if isinstance(value, int | float | np.number):  # joint readings, most calls: np.allclose costs 20x this
+            changed = not isinstance(last, float) or not abs(float(value) - last) <= tol
             if changed:
                 self._last[key] = float(value)
             return changed
         value = np.array(value, dtype=float)  # a copy: the caller may update its array in place
-        if (last is not None and last.shape == value.shape
+        if (isinstance(last, np.ndarray) and last.shape == value.shape
                 and (value.size == 0 or float(np.abs(last - value).max()) <= tol)):
             return False
         self._last[key] = value

@@ -83,7 +83,7 @@ def test_recording_round_trip(tmp_path):
 def test_a_reading_is_logged_again_only_when_it_changed(tmp_path):
     rrd = tmp_path / "recording.rrd"
     sink = RerunSink("save", path=rrd)
-    for value in (0.5, 0.5, 0.5 + 1e-7, 0.51, float("nan"), float("nan"), 0.51):
+    for value in (0.5, np.float32(0.5), 0.5 + 1e-7, 0.51, float("nan"), float("nan"), 0.51):
         sink.log_joints("arm", {"elbow": value})
     sink.close()
     logged = [v[0] for v in _column(rrc.RrdReader(rrd).stream().to_chunks(), "/joints/arm/elbow", "Scalars:scalars")]
