@@ -73,8 +73,8 @@ def one_compute_thread() -> None:
     BLAS: the learner's matrices are small, and the thread count changes the order of floating-point
     sums, which conjugate gradient amplifies: with this machine's two threads, default seed 0 ended
     at R1 0.012966 alone and 0.012984 inside Ray, whose workers have OMP_NUM_THREADS=1.
-    OpenCV: a 160x120 image is too small to split, and on a busy machine handing half of it to a
-    second thread waits for that thread to be scheduled (docs/decisions.md, "Simulation speed")."""
+    OpenCV: the images are 160x120, too small to split; a quick run on two OpenCV threads took
+    1.02x the wall time of the same run on one beside it."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"  # libraries loaded from now on (OpenCV bundles its own), and children
     threadpool_limits(1)  # those loaded already (numpy's)
