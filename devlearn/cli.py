@@ -14,7 +14,6 @@ import os
 import signal
 import sys
 
-import cv2
 from threadpoolctl import threadpool_limits
 
 from robot_hal import ConfigError, HalError
@@ -68,17 +67,20 @@ def build_parser(command: str) -> argparse.ArgumentParser:
 
 
 def one_compute_thread() -> None:
-    """One BLAS thread and one OpenCV thread in this process (and BLAS in its children).
+    """One BLAS thread and one OpenCV thread in this process and its children.
 
     BLAS: the learner's matrices are small, and the thread count changes the order of floating-point
     sums, which conjugate gradient amplifies: with this machine's two threads, default seed 0 ended
     at R1 0.012966 alone and 0.012984 inside Ray, whose workers have OMP_NUM_THREADS=1.
     OpenCV: the images are 160x120, too small to split; a quick run on two OpenCV threads took
     1.02x the wall time of the same run on one beside it."""
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"  # libraries loaded from now on (OpenCV bundles its own), and children
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OPENCV_FOR_THREADS_NUM"):
+        os.environ[var] = "1"  # libraries loaded from now on (OpenCV reads its own variable), and children
     threadpool_limits(1)  # those loaded already (numpy's)
-    cv2.setNumThreads(1)
+    # An OpenCV loaded already has read its variable. It is not imported here: 0.12 s that the
+    # commands without images would pay.
+    if "cv2" in sys.modules:
+        sys.modules["cv2"].setNumThreads(1)
 
 
 def main(argv: list[str] | None = None) -> int:
