@@ -365,9 +365,10 @@ class RerunSink(Sink):
         # Joint readings, most calls, as floats: np.allclose took 3.4 s of a profiled quick run's 22 s
         # of telemetry.
         if isinstance(value, int | float | np.number):
-            changed = not isinstance(last, float) or not abs(float(value) - last) <= tol
+            value = float(value)
+            changed = not isinstance(last, float) or not abs(value - last) <= tol
             if changed:
-                self._last[key] = float(value)
+                self._last[key] = value
             return changed
         value = np.array(value, dtype=float)  # a copy: the caller may update its array in place
         if (isinstance(last, np.ndarray) and last.shape == value.shape
