@@ -29,8 +29,8 @@ from backends.sim import SimRobot  # noqa: E402
 from backends.sim.config import load_config  # noqa: E402
 from backends.sim.world import TOY_HUE_GAP, body_hue_gap  # noqa: E402
 from benchmarks.results import publish, table  # noqa: E402
-from devlearn.appearance import AppearanceError, ToyAppearance  # noqa: E402
-from devlearn.vision import BallDetector  # noqa: E402
+from devlearn.perception.appearance import AppearanceError, ToyAppearance  # noqa: E402
+from devlearn.perception.vision import BallDetector  # noqa: E402
 
 HIT_PX = 3.0
 BRIGHTNESS = (0.6, 1.0, 1.5)

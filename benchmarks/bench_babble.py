@@ -44,7 +44,7 @@ def run(profile: Path, seed: int, trials: int, out: Path) -> dict:
             for cmd in (["--backend", "sim", "--profile", str(profile), "--seed", str(seed), "--out", str(run_dir),
                          "--rerun", "off"],
                         ["evaluate", "--run", str(run_dir), "--trials", str(trials)]):
-                if subprocess.run([sys.executable, "-m", "devlearn.cli", *cmd], stdout=f, stderr=subprocess.STDOUT,
+                if subprocess.run([sys.executable, "-m", "devlearn", *cmd], stdout=f, stderr=subprocess.STDOUT,
                                   cwd=Path(__file__).resolve().parents[1]).returncode:
                     raise SystemExit(f"{profile.stem} seed {seed}: devlearn failed; see {log}")
     report = json.loads((run_dir / "report.json").read_text())

@@ -30,7 +30,7 @@ TARGET = 1.8
 
 
 def cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "devlearn.cli", *args]
+    return [sys.executable, "-m", "devlearn", *args]
 
 
 def serial(profile: str, n: int, out: Path) -> tuple[float, list[float]]:

@@ -34,12 +34,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.results import publish, table  # noqa: E402
-from devlearn import skills, stages  # noqa: E402
-from devlearn.commands.run import read_run_config, saved_robot_path  # noqa: E402
-from devlearn.curriculum import Curriculum, RunSpec  # noqa: E402
-from devlearn.perception import Look, retinal_offset  # noqa: E402
-from devlearn.telemetry import NullSink  # noqa: E402
-from devlearn.vision import BallDetector, HsvWindow  # noqa: E402
+from devlearn.learning import skills, stages  # noqa: E402
+from devlearn.app.run import read_run_config, saved_robot_path  # noqa: E402
+from devlearn.learning.curriculum import Curriculum, RunSpec  # noqa: E402
+from devlearn.perception.look import Look, retinal_offset  # noqa: E402
+from devlearn.perception.vision import BallDetector, HsvWindow  # noqa: E402
+from devlearn.recording.telemetry import NullSink  # noqa: E402
 from robot_hal import create_robot  # noqa: E402
 
 POSES = ("above", "before closing")
@@ -155,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     run = args.run
     if run is None:
         run = Path(tempfile.mkdtemp(prefix="grasp-view-")) / "run"
-        subprocess.run([sys.executable, "-m", "devlearn.cli", "--backend", "sim", "--profile", "quick", "--seed", "0",
+        subprocess.run([sys.executable, "-m", "devlearn", "--backend", "sim", "--profile", "quick", "--seed", "0",
                         "--rerun", "off", "--out", str(run)], cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
     seen, fingers, least = measure_view(run, args.placements)
     offsets, held = measure_offset(run, args.pickups)

@@ -25,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.results import publish, table  # noqa: E402
-from devlearn.rbf import RBFNetwork  # noqa: E402
+from devlearn.learning.rbf import RBFNetwork  # noqa: E402
 
 CROSS_SAMPLES = 512
 TARGETS = {"hand_eye_at_100": ("<", 0.05), "near_body_error_512": ("<=", 0.03), "near_body_success": (">=", 0.95),
@@ -37,7 +37,7 @@ def run_seed(profile: str, seed: int, out: Path) -> Path:
     run_dir = out / f"{profile}-s{seed}"
     if (run_dir / "report.json").is_file():
         return run_dir
-    cmd = [sys.executable, "-m", "devlearn.cli", "--backend", "sim", "--profile", profile, "--seed", str(seed),
+    cmd = [sys.executable, "-m", "devlearn", "--backend", "sim", "--profile", profile, "--seed", str(seed),
            "--out", str(run_dir), "--rerun", "off"]
     with open(out / f"{profile}-s{seed}.log", "w") as log:
         rc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT).returncode

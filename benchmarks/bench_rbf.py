@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.results import publish, table  # noqa: E402
-from devlearn.rbf import RBFNetwork  # noqa: E402
+from devlearn.learning.rbf import RBFNetwork  # noqa: E402
 
 
 def smooth_map(X: np.ndarray) -> np.ndarray:

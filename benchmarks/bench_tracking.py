@@ -32,7 +32,7 @@ EVAL_SEED = 5000  # placements of the evaluations: seed + this, the same with th
 def evaluation(run_dir: Path, trials: int, seed: int, tracking: str) -> dict:
     path = run_dir / f"evaluation-s{seed}-tracking-{tracking}.json"
     if not path.is_file():
-        cmd = [sys.executable, "-m", "devlearn.cli", "evaluate", "--run", str(run_dir), "--trials", str(trials),
+        cmd = [sys.executable, "-m", "devlearn", "evaluate", "--run", str(run_dir), "--trials", str(trials),
                "--seed", str(seed), "--tracking", tracking]
         done = subprocess.run(cmd, capture_output=True, text=True)
         if done.returncode != 0:

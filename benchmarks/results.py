@@ -13,7 +13,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from devlearn.provenance import stamp  # noqa: E402
+from devlearn.runs.provenance import stamp  # noqa: E402
 
 SECTIONS = ROOT / "docs" / "results"
 INDEX = ROOT / "docs" / "results.md"

@@ -66,7 +66,7 @@ class Counts:
 
     def install(self) -> None:
         from backends.sim import cameras, world
-        from devlearn import skills, stages
+        from devlearn.learning import skills, stages
 
         counts = self
         # Every physics step of this code goes through World._step; older code had only World.step.
@@ -159,7 +159,7 @@ def main(argv: list[str]) -> int:
     sys.path.insert(0, str(Path.cwd()))
     counts = Counts()
     counts.install()
-    from devlearn.cli import main as devlearn
+    from devlearn.app.cli import main as devlearn
 
     start = time.perf_counter()
     code = devlearn(args)

@@ -15,9 +15,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from devlearn.config import load_profile  # noqa: E402
-from devlearn.lcas import Saturation  # noqa: E402
-from devlearn.learner import make_network  # noqa: E402
+from devlearn.learning.lcas import Saturation  # noqa: E402
+from devlearn.learning.learner import make_network  # noqa: E402
+from devlearn.runs.profile import load_profile  # noqa: E402
 
 
 def walks(run_dirs: list[Path]) -> tuple[np.ndarray, np.ndarray]:

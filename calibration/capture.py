@@ -18,10 +18,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from calibration.board import Chessboard, find_corners, match_order
+from calibration.stereo import DUPLICATE_PX
 from robot_hal import ConfigError, Robot, StereoFrame
-
-from .board import Chessboard, find_corners, match_order
-from .stereo import DUPLICATE_PX
 
 # Every this many captures, one that missed the board says how the search goes (the operator sees progress).
 STILL_LOOKING_EVERY = 20

@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     targets = parser.add_subparsers(dest="target", metavar="TARGET", required=True)
     _add_stereo(targets)
     _add_synthetic(targets)
-    from .servo_cli import add_servos
+    from calibration.servo_cli import add_servos
 
     add_servos(targets)
     _add_export_sim(targets)
@@ -83,9 +83,9 @@ def _add_stereo(targets) -> None:
 
 def run_stereo(args: argparse.Namespace) -> int:
     # Imported here so that `devlearn calibrate --help` stays quick.
-    from .board import parse_board
-    from .report import write_outputs
-    from .stereo import calibrate_folders
+    from calibration.board import parse_board
+    from calibration.report import write_outputs
+    from calibration.stereo import calibrate_folders
 
     board = parse_board(args.board, args.square)
     if args.min_pairs < 3:
@@ -95,7 +95,7 @@ def run_stereo(args: argparse.Namespace) -> int:
     start = time.monotonic()
     nominal = None
     if args.capture:
-        from .stereo_capture import capture_to_folders, open_robot, parse_resolution
+        from calibration.stereo_capture import capture_to_folders, open_robot, parse_resolution
 
         if args.pairs < args.min_pairs:
             raise ConfigError(f"--pairs {args.pairs}: fewer than --min-pairs {args.min_pairs}")
@@ -113,7 +113,7 @@ def run_stereo(args: argparse.Namespace) -> int:
     for line in result.summary():
         print(line)
     if nominal is not None:
-        from .stereo_capture import compare_lines
+        from calibration.stereo_capture import compare_lines
 
         for line in compare_lines(nominal, result, args.backend):
             print(line)
@@ -126,7 +126,7 @@ def run_stereo(args: argparse.Namespace) -> int:
 
 
 def _size(text: str) -> tuple[int, int]:
-    from .stereo_capture import parse_resolution
+    from calibration.stereo_capture import parse_resolution
 
     return parse_resolution(text, "--size")
 
@@ -151,8 +151,8 @@ def _add_synthetic(targets) -> None:
 
 
 def run_synthetic(args: argparse.Namespace) -> int:
-    from .board import parse_board
-    from .synthetic import RenderSettings, StereoRig, render_pairs, write_pairs
+    from calibration.board import parse_board
+    from calibration.synthetic import RenderSettings, StereoRig, render_pairs, write_pairs
 
     board = parse_board(args.board, args.square)
     w, h = _size(args.size)

@@ -11,10 +11,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from calibration.stereo import Detection, StereoCalibration, rectify_images
 from robot_hal import ConfigError
 from robot_hal.camera_info import save_stereo_infos
-
-from .stereo import Detection, StereoCalibration, rectify_images
 
 THUMB_WIDTH = 200  # px per image on the contact sheet
 COLUMNS = 3  # pairs per row

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from calibration.board import Chessboard
+from calibration.capture import BoardPresenter
+from calibration.synthetic import RenderSettings, StereoRig, random_pose
 from robot_hal import ConfigError, Robot, backend_tool
-
-from .board import Chessboard
-from .capture import BoardPresenter
-from .synthetic import RenderSettings, StereoRig, random_pose
 
 # Where the head looks while the board is shown, and where the arm waits (rad), in the joints' limits.
 HEAD_POSE = {"pan": -0.7, "tilt": -0.25}

@@ -16,10 +16,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from calibration.board import Chessboard, find_corners, match_order
 from robot_hal import ConfigError, HalError, StereoCameraModel
 from robot_hal.camera_info import CameraInfo, stereo_model
-
-from .board import Chessboard, find_corners, match_order
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm"}
 MIN_PAIRS = 8

@@ -16,10 +16,9 @@ from pathlib import Path
 
 import tomli_w
 
+from calibration.board import Chessboard
+from calibration.capture import BoardPresenter, OperatorPresenter, capture_pairs, save_pairs
 from robot_hal import ConfigError, Robot, StereoCameraModel, configfile, create_robot, robot_class
-
-from .board import Chessboard
-from .capture import BoardPresenter, OperatorPresenter, capture_pairs, save_pairs
 
 # Simulated captures render at this size unless --resolution says otherwise: TinyRenderer does not
 # anti-alias, and at the sim's native 160x120 the corners are too coarse for a 1 % focal length.
@@ -63,7 +62,7 @@ def open_robot(backend: str, config: Path | None, resolution: tuple[int, int] | 
 
 def presenter_for(robot: Robot, board: Chessboard, seed: int, period_s: float) -> BoardPresenter:
     if robot.backend == "sim":
-        from .sim_presenter import SimBoardPresenter
+        from calibration.sim_presenter import SimBoardPresenter
 
         return SimBoardPresenter(board, seed=seed)
     return OperatorPresenter(period_s)
@@ -72,7 +71,7 @@ def presenter_for(robot: Robot, board: Chessboard, seed: int, period_s: float) -
 def clear_old_pairs(folder: Path) -> int:
     """Remove the ``pair_NNN.png`` files an earlier capture left (only those: they are ours). Other
     images there would be calibrated with the new pairs, so they are refused."""
-    from .stereo import IMAGE_SUFFIXES
+    from calibration.stereo import IMAGE_SUFFIXES
 
     removed = 0
     if folder.is_dir():

@@ -14,9 +14,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from calibration.board import Chessboard
 from robot_hal import CameraModel, ConfigError
-
-from .board import Chessboard
 
 # White paper around the outer squares, in squares.
 PAPER_MARGIN = 0.5

@@ -1,9 +1,9 @@
 """Hardware-abstraction layer: interfaces and shared types only, no backend and no learning."""
 
-from .check import Check, ConformanceReport, check_robot
-from .clock import Clock, ManualClock, WallClock
-from .devices import Arm, JointGroup, Lifecycle, Oracle, Playground, StereoHead, WheelBase
-from .errors import (
+from robot_hal.check import Check, ConformanceReport, check_robot
+from robot_hal.clock import Clock, ManualClock, WallClock
+from robot_hal.devices import Arm, JointGroup, Lifecycle, Oracle, Playground, StereoHead, WheelBase
+from robot_hal.errors import (
     CommandError,
     ConfigError,
     ConstraintError,
@@ -13,9 +13,9 @@ from .errors import (
     HalTimeoutError,
     LifecycleError,
 )
-from .registry import BACKENDS, backend_names, backend_tool, create_robot, robot_class
-from .robot import Robot
-from .types import (
+from robot_hal.registry import BACKENDS, backend_names, backend_tool, create_robot, robot_class
+from robot_hal.robot import Robot
+from robot_hal.types import (
     ARM_JOINTS,
     HEAD_JOINTS,
     PAPER_NAMES,
@@ -42,6 +42,6 @@ __all__ = [
     "WheelBase", "WheelOdometry", "backend_names", "backend_tool", "check_robot", "create_robot", "robot_class",
 ]
 
-from .description import CameraConfig, RobotDescription  # noqa: E402
+from robot_hal.description import CameraConfig, RobotDescription  # noqa: E402
 
 __all__ += ["CameraConfig", "RobotDescription"]

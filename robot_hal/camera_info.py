@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .configfile import read_text
-from .errors import ConfigError
-from .types import CameraModel, StereoCameraModel
+from robot_hal.configfile import read_text
+from robot_hal.errors import ConfigError
+from robot_hal.types import CameraModel, StereoCameraModel
 
 _IDENTITY3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 

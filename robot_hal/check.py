@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import CommandError, LifecycleError
-from .robot import Robot
-from .types import ARM_JOINTS, HEAD_JOINTS, WHEELS, StereoFrame, TactileReading, WheelOdometry
+from robot_hal.errors import CommandError, LifecycleError
+from robot_hal.robot import Robot
+from robot_hal.types import ARM_JOINTS, HEAD_JOINTS, WHEELS, StereoFrame, TactileReading, WheelOdometry
 
 
 @dataclass(frozen=True)

@@ -11,8 +11,8 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from .configfile import bounds
-from .types import ARM_JOINTS, HEAD_JOINTS, WHEELS, CameraModel, JointSpec, Region, StereoCameraModel
+from robot_hal.configfile import bounds
+from robot_hal.types import ARM_JOINTS, HEAD_JOINTS, WHEELS, CameraModel, JointSpec, Region, StereoCameraModel
 
 
 @dataclass(frozen=True)

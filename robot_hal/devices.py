@@ -12,9 +12,9 @@ from typing import Literal
 
 import numpy as np
 
-from .clock import Clock
-from .errors import CommandError, LifecycleError
-from .types import (
+from robot_hal.clock import Clock
+from robot_hal.errors import CommandError, LifecycleError
+from robot_hal.types import (
     Clamp,
     CommandResult,
     JointSpec,

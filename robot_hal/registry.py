@@ -8,8 +8,8 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from types import ModuleType
 
-from .errors import HalError
-from .robot import Robot
+from robot_hal.errors import HalError
+from robot_hal.robot import Robot
 
 ENTRY_POINT_GROUP = "devlearn.backends"
 

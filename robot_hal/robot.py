@@ -8,10 +8,10 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import ClassVar
 
-from .clock import Clock
-from .devices import Arm, Lifecycle, Oracle, Playground, StereoHead, WheelBase
-from .signals import signals_held
-from .types import JointSpec, SafetyCounters
+from robot_hal.clock import Clock
+from robot_hal.devices import Arm, Lifecycle, Oracle, Playground, StereoHead, WheelBase
+from robot_hal.signals import signals_held
+from robot_hal.types import JointSpec, SafetyCounters
 
 log = logging.getLogger("robot_hal")
 

@@ -8,7 +8,7 @@ from typing import Literal
 
 import numpy as np
 
-from .configfile import bounds
+from robot_hal.configfile import bounds
 
 # Loose physical ceilings for any joint, so a typo cannot reach a device register: no joint of this
 # robot turns more than a few turns per limit, per step, or faster than ~15 turns a second.

@@ -47,7 +47,7 @@ def test_the_unpacked_wheel_runs_from_another_folder(wheel, tmp_path):
     # PYTHONPATH comes before the editable checkout's finder, so everything of devlearn is the wheel's.
     env = {**os.environ, "PYTHONPATH": str(site)}
     code = ("import devlearn, devlearn_config; print(devlearn.__file__); print(devlearn_config.shipped('sim.toml'));"
-            "from devlearn.cli import main; raise SystemExit(main(['check', '--backend', 'sim']))")
+            "from devlearn.app.cli import main; raise SystemExit(main(['check', '--backend', 'sim']))")
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -16,7 +16,7 @@ from robot_hal.configfile import bounds, build
 
 @dataclass(frozen=True)
 class FaultEvent:
-    # What strikes (backends/dxl_emulator/bus.py ScheduledFault): "overload", "supply_sag" (value:
+    # What strikes (backends/emulated/dynamixel/bus.py ScheduledFault): "overload", "supply_sag" (value:
     # the supply's volts, every servo), "overheat" (value: deg C); "can_silent": the ODrive node
     # `id` neither sends nor hears from then on, a CAN cable pulled (wheels = "odrive");
     # "frozen_camera": both cameras return their last frame from then on (backends/emulated/cameras.py; no id).
@@ -42,7 +42,7 @@ class EmulatorFaultConfig:
 
 @dataclass(frozen=True)
 class EmulatorConfig:
-    # "twin": a digital twin (backends/twin) plays the servos in the sim's PyBullet world, renders the
+    # "twin": a digital twin (backends/emulated/twin) plays the servos in the sim's PyBullet world, renders the
     # cameras and is the caretaker; "none": the bus alone (cameras from [serial.cameras], the
     # caretaker's requests only logged).
     world: Literal["twin", "none"] = "twin"
@@ -60,7 +60,7 @@ class EmulatorConfig:
     voltage: float = field(default=12.0, metadata=bounds(gt=0.0, le=30.0))
     temperature: int = field(default=32, metadata=bounds(ge=-20, le=120))
     # clock = "wall" only: emulated seconds per wall second, for servos, wheels, the backend's clock and
-    # the twin alike (backends/dxl_emulator/clock.py): timeouts, the deadman and the watchdog keep their meaning.
+    # the twin alike (backends/emulated/clock.py): timeouts, the deadman and the watchdog keep their meaning.
     time_scale: float = field(default=1.0, metadata=bounds(gt=0.0, le=100.0))
     # When set, every servo's final state (torque, goals, present values) is written here as JSON when
     # the emulator stops, after the backend's torque-off: evidence for run-level safety tests. With

@@ -6,18 +6,17 @@ from __future__ import annotations
 import contextlib
 from pathlib import Path
 
+from backends.emulated.config import load_config
+from backends.emulated.odrive import wiring as can_nodes
+from backends.emulated.robot import DEFAULT_CONFIG, emulated_bus
 from backends.serial import servo_calibration
 from backends.serial.doctor import DoctorReport
 from backends.serial.doctor import diagnose as diagnose_bus
 
-from . import can_nodes
-from .config import load_config
-from .robot import DEFAULT_CONFIG, emulated_bus
-
 
 def diagnose(config_path: Path | str | None = None, *, port: str | None = None, **options) -> DoctorReport:
     """The emulated robot's bus, as the doctor sees a real one; ``port``: an emulator already serving
-    elsewhere (``python -m backends.dxl_emulator``) instead of a fresh one. Options as
+    elsewhere (``python -m backends.emulated.dynamixel``) instead of a fresh one. Options as
     ``backends.serial.doctor.diagnose``."""
     path = Path(config_path) if config_path is not None else DEFAULT_CONFIG
     if port is not None:

@@ -16,18 +16,17 @@ from pathlib import Path
 
 from devlearn_config import shipped
 
-from backends.dxl_emulator import DxlBusEmulator, Faults, ScheduledFault, ServoSpec
-from backends.dxl_emulator.clock import HostClock, ScaledClock
+from backends.emulated.cameras import FreezingCameraSource
+from backends.emulated.clock import HostClock, ScaledClock
+from backends.emulated.config import EmulatorConfig, load_config
+from backends.emulated.dynamixel import DxlBusEmulator, Faults, ScheduledFault, ServoSpec
+from backends.emulated.odrive import wiring as can_nodes
 from backends.serial import SerialConfig, SerialRobot, ServoCalibration, camera_source, servo_calibration
 from backends.serial.cameras import CameraSource
 from backends.serial.devices import OperatorPlayground
 from backends.serial.robot import wheels_for
 from robot_hal import Clock, ConfigError, RobotDescription
 from robot_hal.configfile import build
-
-from . import can_nodes
-from .cameras import FreezingCameraSource
-from .config import EmulatorConfig, load_config
 
 log = logging.getLogger("backends.emulated")
 
@@ -130,8 +129,8 @@ class EmulatedRobot(SerialRobot):
         self.twin = None
         self._oracle = None
         if emulator.world == "twin":
+            from backends.emulated.twin import DigitalTwin, TwinCameraSource
             from backends.sim.config import SimConfig
-            from backends.twin import DigitalTwin, TwinCameraSource
 
             sim = build(SimConfig, sim_table or {}, source=source, key="sim")
             realtime = not isinstance(bus_clock, HostClock)
@@ -166,7 +165,7 @@ class EmulatedRobot(SerialRobot):
             return lambda robot: OperatorPlayground(description.regions, quiet)
 
         def make(robot: SerialRobot):
-            from backends.twin import TwinOracle, TwinPlayground
+            from backends.emulated.twin import TwinOracle, TwinPlayground
 
             self._oracle = TwinOracle(twin, robot.arm, robot.clock, robot.lifecycle)
             return TwinPlayground(twin, robot.arm, robot.clock, robot.lifecycle, description.regions)

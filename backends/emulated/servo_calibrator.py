@@ -8,7 +8,7 @@ import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from backends.serial.calibration import RAD_PER_TICK, TICKS_PER_REV, ServoCalibration
+from backends.serial.dynamixel.calibration import RAD_PER_TICK, TICKS_PER_REV, ServoCalibration
 from backends.serial.servo_calibrator import (  # noqa: F401 - the same API as the serial backend's
     JOINTS,
     calibrate,

@@ -9,10 +9,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from backends.serial.dynamixel.tables import BAUD_RATES, MODELS
 from robot_hal import ARM_JOINTS, HEAD_JOINTS, WHEELS
 from robot_hal.configfile import bounds
-
-from .tables import BAUD_RATES, MODELS
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,11 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from backends.serial.cameras import CameraSource
+from backends.serial.dynamixel import tables as ct
+from backends.serial.dynamixel.bus import ServoBus, _signed
+from backends.serial.dynamixel.calibration import ServoCalibration
+from backends.serial.dynamixel.chain import PositionChain
 from robot_hal import (
     Arm,
     Clock,
@@ -26,12 +31,6 @@ from robot_hal import (
     WheelBase,
     WheelOdometry,
 )
-
-from . import tables as ct
-from .bus import ServoBus, _signed
-from .calibration import ServoCalibration
-from .cameras import CameraSource
-from .chain import PositionChain
 
 log = logging.getLogger("backends.serial")
 

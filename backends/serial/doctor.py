@@ -16,12 +16,11 @@ import dynamixel_sdk as sdk
 import serial
 from serial.tools import list_ports
 
+from backends.serial.config import SerialConfig
+from backends.serial.dynamixel import tables as ct
+from backends.serial.dynamixel.bus import BUSY_HINT, _port_problem, lock_port, port_class
+from backends.serial.robot import NO_CONFIG, load_config
 from robot_hal import ConfigError, HalError
-
-from . import tables as ct
-from .bus import BUSY_HINT, _port_problem, lock_port, port_class
-from .config import SerialConfig
-from .robot import NO_CONFIG, load_config
 
 PING_TRIES = 2
 
@@ -66,7 +65,7 @@ class DoctorReport:
     servos: list[ServoReport] = field(default_factory=list)
     hints: list[str] = field(default_factory=list)
     port_opened: bool = False
-    # ODrive wheels (wheels = "odrive"): backends.can's NodeStatus per node, or why the bus did not open.
+    # ODrive wheels (wheels = "odrive"): backends.serial.odrive's NodeStatus per node, or why the bus did not open.
     can_checked: bool = False
     can_nodes: list[Any] = field(default_factory=list)
     can_error: str = ""
@@ -104,7 +103,7 @@ def diagnose(
 ) -> DoctorReport:
     """Ping every servo of the config and read its health; ``port`` overrides the file's port
     (``emulated``: it is an emulator's pty, so other adapters' hints are left out).
-    With ``wheels = "odrive"`` the CAN nodes of ``[can]`` are listened to as well (``backends.can``)."""
+    With ``wheels = "odrive"`` the CAN nodes of ``[can]`` are listened to as well (``backends.serial.odrive``)."""
     if config_path is None:
         raise ConfigError(NO_CONFIG)
     config_path = Path(config_path)
@@ -145,12 +144,12 @@ def _check_bus(report: DoctorReport, config: SerialConfig, scan_bauds: bool) -> 
 
 
 def _check_can(report: DoctorReport, data: dict, config_path: Path, listen_s: float | None) -> None:
-    """The ODrive nodes, as ``backends.can`` hears them (read only: it sends nothing)."""
+    """The ODrive nodes, as ``backends.serial.odrive`` hears them (read only: it sends nothing)."""
     import importlib
 
     from robot_hal.configfile import build
 
-    can_backend = importlib.import_module("backends.can")
+    can_backend = importlib.import_module("backends.serial.odrive")
     can_config = build(can_backend.CanConfig, data.get("can", {}), source=str(config_path), key="can")
     report.can_checked = True
     try:

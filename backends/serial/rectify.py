@@ -19,9 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from backends.serial.cameras import CameraSource, StereoImages
 from robot_hal import CameraConfig, ConfigError, StereoCameraModel
-
-from .cameras import CameraSource, StereoImages
 
 
 class StereoRectifier:

@@ -14,6 +14,15 @@ from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
+from backends.serial.cameras import CameraSource, OpenCVStereoSource, StaticCameraSource
+from backends.serial.config import SerialConfig
+from backends.serial.devices import DynamixelWheels, OperatorPlayground, SerialArm, SerialHead
+from backends.serial.dynamixel import tables as ct
+from backends.serial.dynamixel.bus import ServoBus
+from backends.serial.dynamixel.calibration import ServoCalibration, load_calibration
+from backends.serial.dynamixel.chain import PositionChain
+from backends.serial.operator import TerminalPrompt
+from backends.serial.rectify import rectifying_source
 from robot_hal import (
     ARM_JOINTS,
     HEAD_JOINTS,
@@ -32,16 +41,6 @@ from robot_hal import (
 )
 from robot_hal.configfile import build, read_toml
 from robot_hal.signals import signals_held
-
-from . import tables as ct
-from .bus import ServoBus
-from .calibration import ServoCalibration, load_calibration
-from .cameras import CameraSource, OpenCVStereoSource, StaticCameraSource
-from .chain import PositionChain
-from .config import SerialConfig
-from .devices import DynamixelWheels, OperatorPlayground, SerialArm, SerialHead
-from .operator import TerminalPrompt
-from .rectify import rectifying_source
 
 log = logging.getLogger("backends.serial")
 
@@ -121,13 +120,13 @@ def dynamixel_wheels(robot: SerialRobot) -> WheelBase:
 
 
 def odrive_wheels(can_table: dict | None, source: str) -> WheelsBuilder:
-    """ODrive wheels on CAN from the ``[can]`` table (backends.can, imported only when chosen)."""
+    """ODrive wheels on CAN from the ``[can]`` table (backends.serial.odrive, imported only when chosen)."""
     if can_table is None:
         raise ConfigError(f'{source}: can: missing table (serial.wheels = "odrive" needs it)')
     try:
-        can_backend = importlib.import_module("backends.can")
+        can_backend = importlib.import_module("backends.serial.odrive")
     except ImportError as e:
-        raise HalError(f'serial.wheels = "odrive" needs backends.can and python-can ({e})') from e
+        raise HalError(f'serial.wheels = "odrive" needs backends.serial.odrive and python-can ({e})') from e
     config = build(can_backend.CanConfig, can_table, source=source, key="can")
 
     def make(robot: SerialRobot) -> WheelBase:

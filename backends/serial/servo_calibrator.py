@@ -27,10 +27,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
+from backends.serial.dynamixel import tables as ct
+from backends.serial.dynamixel.calibration import RAD_PER_TICK, TICKS_PER_REV, ServoCalibration, save_calibration
 from robot_hal import ARM_JOINTS, HEAD_JOINTS, ConfigError, JointSpec
-
-from . import tables as ct
-from .calibration import RAD_PER_TICK, TICKS_PER_REV, ServoCalibration, save_calibration
 
 JOINTS = HEAD_JOINTS + ARM_JOINTS
 # The positive move must change the reading by at least this much to tell the direction (~3.5 deg).
@@ -190,7 +189,7 @@ def calibrate_servos(reader: TickReader, operator: Operator, ids: Mapping[str, i
 
 
 def write_calibration(path: Path, calibrations: Mapping[str, ServoCalibration]) -> Path:
-    """JSON (``.json``) or TOML (any other suffix), in the layout ``backends.serial.calibration`` reads."""
+    """JSON (``.json``) or TOML (any other suffix), in the layout ``backends.serial.dynamixel.calibration`` reads."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.suffix.lower() == ".json":
@@ -222,7 +221,7 @@ class SerialTickReader:
 
 def previous_calibration(robot, warn: Callable[[str], None] = print) -> dict[str, ServoCalibration]:
     """The calibration the robot's config names, when that file can be read (for directions, and wheels)."""
-    from .robot import servo_calibration
+    from backends.serial.robot import servo_calibration
 
     path = robot.config.calibration
     if path is None or not path.is_file():

@@ -1,7 +1,7 @@
 """PyBullet backend of robot_hal: ``SimRobot`` (registered as backend "sim")."""
 
-from .config import DEFAULT_CONFIG, SimConfig, load_config
-from .playground import SimOracle, SimPlayground
-from .robot import SimRobot
+from backends.sim.config import DEFAULT_CONFIG, SimConfig, load_config
+from backends.sim.playground import SimOracle, SimPlayground
+from backends.sim.robot import SimRobot
 
 __all__ = ["DEFAULT_CONFIG", "SimConfig", "SimOracle", "SimPlayground", "SimRobot", "load_config"]

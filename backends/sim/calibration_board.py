@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from backends.sim._pybullet import p
+from backends.sim.robot import SimRobot
 from robot_hal import LifecycleError
-
-from ._pybullet import p
-from .robot import SimRobot
 
 WHITE = (0.92, 0.92, 0.92, 1.0)
 BLACK = (0.08, 0.08, 0.08, 1.0)

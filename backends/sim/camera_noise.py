@@ -18,7 +18,7 @@ import numpy as np
 from robot_hal import HEAD_JOINTS, StereoCameraModel
 
 if TYPE_CHECKING:
-    from .world import World
+    from backends.sim.world import World
 
 
 class NoisyCamera:

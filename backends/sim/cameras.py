@@ -11,10 +11,9 @@ import math
 
 import numpy as np
 
+from backends.sim._pybullet import p
+from backends.sim.world import World
 from robot_hal import CameraModel, StereoCameraModel
-
-from ._pybullet import p
-from .world import World
 
 # Fixed light, so images depend only on the scene (TinyRenderer has no shadows unless asked).
 LIGHT_DIRECTION = (0.4, 0.3, 1.0)

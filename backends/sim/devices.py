@@ -10,6 +10,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from backends.sim.camera_noise import NoisyStereo
+from backends.sim.cameras import StereoRenderer
+from backends.sim.world import FINGER_JOINTS, WHEEL_JOINTS, World
 from robot_hal import (
     Arm,
     JointSpec,
@@ -21,10 +24,6 @@ from robot_hal import (
     WheelOdometry,
 )
 from robot_hal.devices import Lifecycle
-
-from .camera_noise import NoisyStereo
-from .cameras import StereoRenderer
-from .world import FINGER_JOINTS, WHEEL_JOINTS, World
 
 
 class SimClock:

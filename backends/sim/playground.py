@@ -11,10 +11,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from backends.sim.world import FINGER_JOINTS, World
 from robot_hal import Arm, Clock, HalError, LifecycleError, Oracle, Playground, Region
 from robot_hal.devices import Lifecycle
-
-from .world import FINGER_JOINTS, World
 
 # How long the grasp reflex may take to close on a placed toy (simulated s).
 GRASP_REFLEX_S = 1.0

@@ -5,12 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import ClassVar
 
+from backends.sim.config import DEFAULT_CONFIG, SimConfig, load_config
+from backends.sim.devices import SimArm, SimClock, SimHead, SimWheels
+from backends.sim.playground import SimOracle, SimPlayground
+from backends.sim.world import FINGER_JOINTS, WHEEL_JOINTS, World
 from robot_hal import Robot, RobotDescription
-
-from .config import DEFAULT_CONFIG, SimConfig, load_config
-from .devices import SimArm, SimClock, SimHead, SimWheels
-from .playground import SimOracle, SimPlayground
-from .world import FINGER_JOINTS, WHEEL_JOINTS, World
 
 
 class SimRobot(Robot):

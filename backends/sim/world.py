@@ -15,10 +15,9 @@ import sys
 
 import numpy as np
 
+from backends.sim._pybullet import p
+from backends.sim.config import SimConfig
 from robot_hal import HalConnectionError, RobotDescription
-
-from ._pybullet import p
-from .config import SimConfig
 
 # Facts of robot.urdf that code needs.
 WHEEL_JOINTS = {"m1": "front_left_wheel_joint", "m2": "front_right_wheel_joint"}

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .folder import ATTEMPTS_FILE, EXPERIMENT_FILE, REPORT_FILE
+from devlearn.experiments.folder import ATTEMPTS_FILE, EXPERIMENT_FILE, REPORT_FILE
 
 SUCCESS_ERROR = 0.1  # the paper: an average error below 0.1 is a success on robot hardware
 HAND_EYE_LEARNED = 0.05  # the paper: hand-eye is learned when R1's error is below 0.05 (after ~500 epochs)
@@ -41,7 +41,7 @@ class Run:
     def near_body_test(self) -> tuple[np.ndarray, np.ndarray]:
         """R1's held-out near-body samples (normalised joints) and each one's error, in the order the
         run's report lists them: the pool split again exactly as the run split it."""
-        from ..learner import SamplePool
+        from devlearn.learning.learner import SamplePool
 
         with np.load(self.folder / "pools" / "near_body.npz") as z:
             pool = SamplePool.from_state_dict({k: z[k] for k in z.files})

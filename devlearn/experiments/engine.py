@@ -16,10 +16,10 @@ import socket
 import time
 from collections.abc import Callable
 
-from ..checkpoint import MANIFEST
-from ..errors import UsageError
-from .folder import ExperimentFolder
-from .spec import RunJob
+from devlearn.errors import UsageError
+from devlearn.experiments.folder import ExperimentFolder
+from devlearn.experiments.spec import RunJob
+from devlearn.runs.checkpoint import MANIFEST
 
 INSTALL_HINT = "Ray is not installed: pip install 'devlearn[experiments]' (or pip install 'ray[default]')"
 
@@ -65,7 +65,7 @@ class RayEngine:
             where = f"--address {address}" if address else "local Ray"
             raise UsageError(f"{where}: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
         self.slots = workers or max(1, int(self.ray.cluster_resources().get("CPU", 1)))
-        from .task import run_job
+        from devlearn.experiments.task import run_job
 
         # One CPU per run; no automatic retry: a run whose node died is recorded as failed and
         # resumes from its last checkpoint when the experiment is run again.

@@ -15,9 +15,9 @@ import json
 import shutil
 from pathlib import Path
 
-from ..checkpoint import MANIFEST, write_bytes_atomic, write_json_atomic
-from ..errors import UsageError
-from .spec import Spec
+from devlearn.errors import UsageError
+from devlearn.experiments.spec import Spec
+from devlearn.runs.checkpoint import MANIFEST, write_bytes_atomic, write_json_atomic
 
 EXPERIMENT_FILE = "experiment.json"
 ATTEMPTS_FILE = "attempts.json"

@@ -13,8 +13,8 @@ matplotlib.use("Agg")  # files only; never a window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..figures import _save  # noqa: E402
-from .aggregate import STAGE_NAMES, SUCCESS_ERROR, run_metrics  # noqa: E402
+from devlearn.experiments.aggregate import STAGE_NAMES, SUCCESS_ERROR, run_metrics  # noqa: E402
+from devlearn.recording.figures import _save  # noqa: E402
 
 STYLE = {"developmental": "-", "direct": "--"}
 

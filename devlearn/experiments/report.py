@@ -6,11 +6,11 @@ from __future__ import annotations
 import datetime
 from pathlib import Path
 
-from ..checkpoint import write_bytes_atomic, write_json_atomic
-from ..errors import UsageError
-from ..provenance import git_commit, machine
-from .aggregate import HAND_EYE_LEARNED, PAPER_VALUES, claims, groups, load_runs
-from .plots import write_figures
+from devlearn.errors import UsageError
+from devlearn.experiments.aggregate import HAND_EYE_LEARNED, PAPER_VALUES, claims, groups, load_runs
+from devlearn.experiments.plots import write_figures
+from devlearn.runs.checkpoint import write_bytes_atomic, write_json_atomic
+from devlearn.runs.provenance import git_commit, machine
 
 # The metrics results.md tabulates, in this order (results.json has every metric).
 TABLE = ["near_body_test_error", "near_body_test_below_0.1", "near_body_final_G", "hand_eye_final_error",

@@ -26,11 +26,10 @@ from typing import Any, get_args, get_origin, get_type_hints
 
 from devlearn_experiments import shipped
 
+from devlearn.learning.stages import CURRICULA
+from devlearn.runs.checkpoint import config_fingerprint
+from devlearn.runs.profile import LearnerConfig, load_profile
 from robot_hal import ConfigError, backend_names, configfile
-
-from ..checkpoint import config_fingerprint
-from ..config import LearnerConfig, load_profile
-from ..stages import CURRICULA
 
 SPEC_KEYS = ("name", "backend", "profile", "seeds", "curricula", "record", "overrides")
 SHIPPED_SPECS = shipped()

@@ -20,7 +20,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-from ..checkpoint import MANIFEST
+from devlearn.runs.checkpoint import MANIFEST
 
 CONFIG_FILE = "config.json"
 POLL_S = 0.5
@@ -123,7 +123,7 @@ def run_job(job: dict, partial: dict[str, bytes] | None) -> Iterator[dict]:
     proc = None
     try:
         with log.open("wb") as err:
-            argv = [sys.executable, "-m", "devlearn.cli", *devlearn_argv(job, run_dir, profile, resume)]
+            argv = [sys.executable, "-m", "devlearn", *devlearn_argv(job, run_dir, profile, resume)]
             proc = subprocess.Popen(argv,
                                     stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL,
                                     preexec_fn=_die_with_parent if sys.platform == "linux" else None)

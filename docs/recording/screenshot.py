@@ -67,7 +67,8 @@ def main() -> int:
     # The default blueprint with the simulator's truth shown, so the picture has the real toys too.
     blueprint = Path(tempfile.mkdtemp()) / "truth.rbl"
     if not args.file_blueprint:
-        subprocess.run([args.rerun_python, "-c", "import sys; from devlearn.rerun_sink import default_blueprint; "
+        code = "import sys; from devlearn.recording.rerun_sink import default_blueprint; "
+        subprocess.run([args.rerun_python, "-c", code +
                         "default_blueprint(show_truth=True).save('devlearn', sys.argv[1])", str(blueprint)], check=True)
     viewer = subprocess.Popen([args.rerun_python, "-m", "rerun", "--serve-web", "--bind", "127.0.0.1",
                                "--web-viewer-port", str(web), "--port", str(grpc), str(rrd),

@@ -17,7 +17,7 @@ from calibration import cli
 from calibration.board import Chessboard
 from calibration.capture import BoardPresenter, capture_pairs
 from calibration.stereo_capture import open_robot
-from devlearn.cli import main
+from devlearn.app.cli import main
 from robot_hal import ConfigError
 from robot_hal.camera_info import load_stereo_model, read_camera_info
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from calibration import cli
-from devlearn.cli import main
+from devlearn.app.cli import main
 from robot_hal import ConfigError
 from robot_hal.camera_info import load_stereo_model, read_camera_info
 

@@ -11,11 +11,11 @@ import math
 import pytest
 
 from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config
-from backends.serial.calibration import RAD_PER_TICK, ServoCalibration
+from backends.serial.dynamixel.calibration import RAD_PER_TICK, ServoCalibration
 from backends.serial.servo_calibrator import JointRecord, SerialTickReader, calibrate_servos, fit_joint
 from calibration import cli
 from calibration.servo_cli import HINTS, TerminalOperator
-from devlearn.cli import main
+from devlearn.app.cli import main
 from robot_hal import ConfigError, JointSpec
 
 # How the emulated joints are "really" mounted: none at the default 2048, three reversed.

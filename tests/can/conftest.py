@@ -13,10 +13,10 @@ from types import SimpleNamespace
 import pytest
 
 import robot_hal
-from backends.can import CanConfig, OdriveWheelBase
-from backends.can.odrive import AxisState
-from backends.dxl_emulator.clock import HostClock
-from backends.odrive_emulator import OdriveEmulator
+from backends.emulated.clock import HostClock
+from backends.emulated.odrive import OdriveEmulator
+from backends.serial.odrive import CanConfig, OdriveWheelBase
+from backends.serial.odrive.protocol import AxisState
 from robot_hal.configfile import build
 
 LEFT, RIGHT = 3, 7  # deliberately not the defaults, so the config is really read

@@ -6,9 +6,9 @@ import time
 
 import pytest
 
-from backends.can import CanConfig, hints, probe_nodes
-from backends.can.odrive import AxisState
-from backends.odrive_emulator import OdriveEmulator
+from backends.emulated.odrive import OdriveEmulator
+from backends.serial.odrive import CanConfig, hints, probe_nodes
+from backends.serial.odrive.protocol import AxisState
 from robot_hal import HalConnectionError
 from robot_hal.configfile import build
 

@@ -7,7 +7,8 @@ import struct
 
 import pytest
 
-from backends.can import CanConfig, odrive, open_bus
+from backends.serial.odrive import CanConfig, open_bus
+from backends.serial.odrive import protocol as odrive
 from robot_hal import ConfigError
 from robot_hal.configfile import build
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import robot_hal
-from backends.can import CanConfig, OdriveWheelBase
-from backends.odrive_emulator import OdriveEmulator
+from backends.emulated.odrive import OdriveEmulator
+from backends.serial.odrive import CanConfig, OdriveWheelBase
 from robot_hal.configfile import build
 
 

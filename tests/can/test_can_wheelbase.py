@@ -12,10 +12,11 @@ import uuid
 import can
 import pytest
 
-from backends.can import CanConfig, odrive
-from backends.can.odrive import AxisState, ControlMode, InputMode
-from backends.dxl_emulator.clock import HostClock
-from backends.odrive_emulator import OdriveEmulator
+from backends.emulated.clock import HostClock
+from backends.emulated.odrive import OdriveEmulator
+from backends.serial.odrive import CanConfig
+from backends.serial.odrive import protocol as odrive
+from backends.serial.odrive.protocol import AxisState, ControlMode, InputMode
 from robot_hal import DeviceFaultError, HalConnectionError
 from robot_hal.configfile import build
 

@@ -32,7 +32,7 @@ FAULT_AT_S = 18.0
 
 
 def cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "devlearn.cli", *args]
+    return [sys.executable, "-m", "devlearn", *args]
 
 
 def emulated_config(tmp: Path, **emulator: str) -> tuple[Path, Path]:
@@ -118,7 +118,7 @@ def test_corrupted_status_packets_are_retried_and_counted_in_the_report(faulty_r
 
 def assert_checkpoint_kept(run: Path, err: str) -> None:
     """The stages that finished before the fault are the run's checkpoint, whole."""
-    from devlearn.checkpoint import CheckpointStore
+    from devlearn.runs.checkpoint import CheckpointStore
 
     written = [int(k) for k in re.findall(r"checkpoint written after stage (\d)", err)]
     assert written, "no stage finished before the fault"

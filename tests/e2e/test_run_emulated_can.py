@@ -49,11 +49,11 @@ def fast_profile(tmp: Path) -> Path:
 
 
 def test_a_can_node_silent_mid_run_ends_it_with_one_line_torque_off_and_the_checkpoint_kept(tmp_path):
-    from devlearn.checkpoint import CheckpointStore
+    from devlearn.runs.checkpoint import CheckpointStore
 
     config, final = odrive_config(tmp_path, f"run-{tmp_path.name}")
     run = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "devlearn.cli", "--backend", "emulated", "--config", str(config),
+    proc = subprocess.run([sys.executable, "-m", "devlearn", "--backend", "emulated", "--config", str(config),
                            "--profile", str(fast_profile(tmp_path)), "--out", str(run), "--rerun", "off"],
                           capture_output=True, text=True, timeout=RUN_S)
     err = proc.stderr

@@ -14,7 +14,7 @@ STAGES = ["visual_resolution", "eye_joint", "shoulder_elbow", "wrist_gripper", "
 
 
 def cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "devlearn.cli", *args]
+    return [sys.executable, "-m", "devlearn", *args]
 
 
 @pytest.fixture(scope="module")
@@ -181,8 +181,8 @@ def uninterrupted(tmp_path_factory):
     checkpoint: each copy is what a kill during the next stage leaves behind."""
     import shutil
 
-    import devlearn.checkpoint as ck
-    from devlearn.cli import main
+    import devlearn.runs.checkpoint as ck
+    from devlearn.app.cli import main
 
     base = tmp_path_factory.mktemp("uninterrupted")
     real = ck.CheckpointStore.save
@@ -208,7 +208,7 @@ def test_a_sigterm_in_stage_four_and_a_resume_give_the_uninterrupted_figures(run
 
 @pytest.mark.parametrize("stage", [1, 2, 4, 5])
 def test_a_kill_after_any_stage_and_a_resume_give_the_uninterrupted_figures(uninterrupted, stage):
-    from devlearn.cli import main
+    from devlearn.app.cli import main
 
     folder = uninterrupted / f"after-stage-{stage}"
     assert main(["--resume", str(folder), "--rerun", "off"]) == 0

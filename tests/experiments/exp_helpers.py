@@ -14,7 +14,7 @@ FIGURES = ["fig4.png", "fig5.png", "fig7.png", "fig9.png", "fig10.png", "sample_
 
 
 def cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "devlearn.cli", *args]
+    return [sys.executable, "-m", "devlearn", *args]
 
 
 def write_spec(folder: Path, text: str) -> Path:

@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from devlearn.cli import main
+from devlearn.app.cli import main
 
 HERE = Path(__file__).parent
 SPEC = 'profile = "micro.toml"\nseeds = [0]\ncurricula = ["developmental"]\n'
@@ -75,7 +75,7 @@ def test_bad_workers_and_missing_report_folder(tmp_path, capsys):
 
 def test_without_ray_one_line_says_how_to_install_it(tmp_path):
     code = ("import sys; sys.modules['ray'] = None\n"  # makes `import ray` fail as if it were not installed
-            "from devlearn.cli import main\n"
+            "from devlearn.app.cli import main\n"
             f"sys.exit(main(['experiment', 'run', {str(spec_file(tmp_path))!r}, '--out', {str(tmp_path / 'o')!r}]))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr

@@ -58,7 +58,7 @@ def wait_for_no_runs_of(run_id: str, timeout: float = 30) -> list[str]:
                 cmd = cmdline.read_bytes().replace(b"\0", b" ").decode(errors="replace")
             except OSError:
                 continue
-            if "devlearn.cli" in cmd and f"/{run_id}" in cmd and "devlearn-experiment-" in cmd:
+            if " -m devlearn " in cmd and f"/{run_id}" in cmd and "devlearn-experiment-" in cmd:
                 alive.append(cmd)
         if not alive or time.monotonic() > deadline:
             return alive

@@ -2,7 +2,7 @@
 
 import io
 
-from devlearn.experiments.progress import ExperimentProgress
+from devlearn.experiments.status import ExperimentProgress
 
 
 def test_progress_lines_count_runs_and_failures_and_estimate_what_is_left():

@@ -6,9 +6,9 @@ from pathlib import Path
 import pytest
 from devlearn_experiments import shipped
 
-from devlearn.config import load_profile
 from devlearn.experiments.spec import load_spec
 from devlearn.experiments.task import profile_toml
+from devlearn.runs.profile import load_profile
 from robot_hal import ConfigError, configfile
 
 GOOD = 'profile = "quick"\nseeds = [0, 1]\ncurricula = ["developmental", "direct"]\n'

@@ -1,7 +1,7 @@
 import subprocess
 import sys
 
-from devlearn.cli import main
+from devlearn.app.cli import main
 
 
 def test_check_memory_lists_eight_joints(capsys):
@@ -15,7 +15,7 @@ def test_check_memory_lists_eight_joints(capsys):
 def test_broken_config_exits_2_with_one_line(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('backend = "sim"\n[robot]\nname = 5\n')
-    proc = subprocess.run([sys.executable, "-m", "devlearn.cli", "check", "--backend", "memory", "--config", str(bad)],
+    proc = subprocess.run([sys.executable, "-m", "devlearn", "check", "--backend", "memory", "--config", str(bad)],
                           capture_output=True, text=True)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
@@ -23,6 +23,6 @@ def test_broken_config_exits_2_with_one_line(tmp_path):
 
 
 def test_unknown_backend_exits_2_with_one_line():
-    proc = subprocess.run([sys.executable, "-m", "devlearn.cli", "check", "--backend", "moon"],
+    proc = subprocess.run([sys.executable, "-m", "devlearn", "check", "--backend", "moon"],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "moon" in proc.stderr

@@ -11,10 +11,10 @@ import cv2
 import numpy as np
 import pytest
 
-from devlearn.appearance import AppearanceError, ToyAppearance
 from devlearn.errors import LearningError
-from devlearn.skills import APPEARANCE_TRIES, learn_toy_appearance
-from devlearn.vision import BallDetector
+from devlearn.learning.skills import APPEARANCE_TRIES, learn_toy_appearance
+from devlearn.perception.appearance import AppearanceError, ToyAppearance
+from devlearn.perception.vision import BallDetector
 
 W, H = 160, 120
 FLOOR = (90, 107, 128)
@@ -120,9 +120,9 @@ class FakeHead:
 
 
 def fake_learner(seen_from: int):
-    from devlearn.config import SaccadeConfig, TrackingConfig, VisionConfig
-    from devlearn.perception import Eyes, SaccadeModel
-    from devlearn.telemetry import NullSink
+    from devlearn.perception.look import Eyes, SaccadeModel
+    from devlearn.recording.telemetry import NullSink
+    from devlearn.runs.profile import SaccadeConfig, TrackingConfig, VisionConfig
 
     events = []
     playground = FakePlayground(seen_from)

@@ -6,9 +6,9 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from devlearn.config import BabbleConfig
-from devlearn.learner import JointSpace, SamplePool
-from devlearn.stages import NearBodyStage
+from devlearn.learning.learner import JointSpace, SamplePool
+from devlearn.learning.stages import NearBodyStage
+from devlearn.runs.profile import BabbleConfig
 from robot_hal import JointSpec
 
 SPECS = {"shoulder": JointSpec("shoulder", -0.8, 0.8, 1.0, 2.0, 0.0),

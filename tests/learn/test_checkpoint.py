@@ -3,8 +3,9 @@ import json
 import numpy as np
 import pytest
 
-import devlearn.checkpoint as ck
-from devlearn.checkpoint import (
+import devlearn.runs.checkpoint as ck
+from devlearn.learning.rbf import RBFNetwork
+from devlearn.runs.checkpoint import (
     CheckpointError,
     CheckpointStore,
     config_fingerprint,
@@ -12,7 +13,6 @@ from devlearn.checkpoint import (
     write_bytes_atomic,
     write_json_atomic,
 )
-from devlearn.rbf import RBFNetwork
 
 
 def test_atomic_writes_replace_whole_files(tmp_path):

@@ -14,7 +14,7 @@ CODE = """
 import json
 {before}
 import threadpoolctl
-from devlearn.cli import main
+from devlearn.app.cli import main
 try:
     main(["--help"])
 except SystemExit:

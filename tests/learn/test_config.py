@@ -1,6 +1,6 @@
 import pytest
 
-from devlearn.config import load_profile
+from devlearn.runs.profile import load_profile
 from robot_hal import ConfigError
 
 
@@ -22,7 +22,7 @@ def test_the_paper_profile_keeps_plain_descent_and_cg_refuses_mini_batches(tmp_p
 
 
 def test_the_learners_timings_come_from_the_profile(tmp_path):
-    from devlearn.config import TimingConfig
+    from devlearn.runs.profile import TimingConfig
 
     for name in ("default", "quick", "paper"):
         cfg = load_profile(name)

@@ -1,7 +1,7 @@
 import pytest
 
 from backends.memory import MemoryRobot
-from devlearn.constraints import ConstrainedRobot
+from devlearn.learning.constraints import ConstrainedRobot
 from robot_hal import ConstraintError
 
 
@@ -46,8 +46,8 @@ def test_reads_pass_through(body):
 
 
 def test_locks_are_the_stages_own():
-    from devlearn.constraints import LOCKS
-    from devlearn.lcas import STAGES
+    from devlearn.learning.constraints import LOCKS
+    from devlearn.learning.lcas import STAGES
 
     assert LOCKS == {c.name: c.locks for c in STAGES}
     assert {"m1", "m2"} <= set(LOCKS["wheel"])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from devlearn.drive_shift import DriveShiftModel
+from devlearn.learning.drive_shift import DriveShiftModel
 
 R, TRACK, HEAD_HEIGHT, BASELINE = 0.04, 0.2, 0.3, 0.06
 

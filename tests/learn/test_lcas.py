@@ -3,7 +3,7 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from devlearn.lcas import (
+from devlearn.learning.lcas import (
     STAGES,
     Constraint,
     ConstraintKind,
@@ -12,7 +12,7 @@ from devlearn.lcas import (
     Stage,
     StageHistory,
 )
-from devlearn.telemetry import MemorySink
+from devlearn.recording.telemetry import MemorySink
 
 
 def test_table3_order_names_and_abilities():

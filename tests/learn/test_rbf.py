@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-from devlearn.rbf import RBFNetwork
+from devlearn.learning.rbf import RBFNetwork
 
 
 def smooth_map(X):

@@ -1,6 +1,6 @@
 import numpy as np
 
-from devlearn.perception import SaccadeModel
+from devlearn.perception.look import SaccadeModel
 
 
 def true_move(offset, tilt):

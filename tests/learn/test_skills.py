@@ -1,4 +1,4 @@
-"""The put-down and release reflexes of devlearn.skills on a scripted arm: what they command and when
+"""The put-down and release reflexes of devlearn.learning.skills on a scripted arm: what they command and when
 they stop, independent of any physics."""
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from devlearn import skills
-from devlearn.config import GraspConfig, TimingConfig
-from devlearn.perception import Fixation
+from devlearn.learning import skills
+from devlearn.perception.look import Fixation
+from devlearn.runs.profile import GraspConfig, TimingConfig
 from robot_hal import JointSpec, TactileReading
 
 SPECS = {

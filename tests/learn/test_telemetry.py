@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from devlearn.telemetry import MemorySink, NullSink, Sink
+from devlearn.recording.telemetry import MemorySink, NullSink, Sink
 from robot_hal import StereoFrame
 
 

@@ -8,10 +8,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from devlearn.config import SaccadeConfig, TrackingConfig, VisionConfig
-from devlearn.perception import Eyes, Look, SaccadeModel
-from devlearn.telemetry import NullSink
-from devlearn.tracking import ToyTrack
+from devlearn.perception.look import Eyes, Look, SaccadeModel
+from devlearn.perception.tracking import ToyTrack
+from devlearn.recording.telemetry import NullSink
+from devlearn.runs.profile import SaccadeConfig, TrackingConfig, VisionConfig
 
 FX = 100.0  # native focal length (px) of the fake eyes
 

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from devlearn.vision import (
+from devlearn.perception.vision import (
     BallDetector,
     Detection,
     VisualSpace,

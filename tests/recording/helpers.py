@@ -13,7 +13,7 @@ MICRO = str(Path(__file__).with_name("micro.toml"))
 
 
 def cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "devlearn.cli", *args]
+    return [sys.executable, "-m", "devlearn", *args]
 
 
 class Recording:

@@ -27,7 +27,7 @@ def test_rerun_bind_needs_serve_and_a_port(tmp_path):
 
 def test_view_without_a_display_prints_the_commands(micro_run):
     env = {"PATH": "/usr/bin:/bin", "HOME": "/tmp"}
-    done = subprocess.run([sys.executable, "-m", "devlearn.cli", "view", str(micro_run["dir"])], capture_output=True,
+    done = subprocess.run([sys.executable, "-m", "devlearn", "view", str(micro_run["dir"])], capture_output=True,
                           text=True, timeout=60, env=env)
     assert done.returncode == 0, done.stderr
     assert "no display" in done.stderr

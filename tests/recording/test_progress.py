@@ -4,8 +4,8 @@ import io
 
 from rich.console import Console
 
-from devlearn.config import load_profile
-from devlearn.progress import ProgressSink
+from devlearn.recording.progress import ProgressSink
+from devlearn.runs.profile import load_profile
 
 
 def feed(sink: ProgressSink) -> None:

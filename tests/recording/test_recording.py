@@ -6,7 +6,7 @@ from fnmatch import fnmatchcase
 
 import pytest
 
-from devlearn.rerun_sink import default_blueprint
+from devlearn.recording.rerun_sink import default_blueprint
 
 
 def views(part):

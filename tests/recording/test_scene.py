@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from backends.sim import SimRobot
-from devlearn.rerun_sink import RerunSink
+from devlearn.recording.rerun_sink import RerunSink
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """The bad-input corpus, generated: mutations x entry points. Each case is (id, setup) where
 ``setup(tmp)`` writes whatever files the case needs under ``tmp`` and returns the argv for
-``devlearn.cli.main``. Every case must end with a non-zero exit, one line on stderr, no traceback,
+``devlearn.app.cli.main``. Every case must end with a non-zero exit, one line on stderr, no traceback,
 and no file under ``tmp`` changed, added or removed by the command."""
 
 from __future__ import annotations
@@ -190,7 +190,7 @@ def robot_cases() -> dict[str, Setup]:
     return cases
 
 
-# -- servo calibration files (<robot>-servos.json, backends/serial/calibration.py) ---------------------
+# -- servo calibration files (<robot>-servos.json, backends/serial/dynamixel/calibration.py) ---------------------
 EMULATED_TOML = ROOT / "config" / "emulated.toml"
 CALIBRATION = "devlearn-emulated-servos.json"  # the name `devlearn calibrate servos` gives it
 CAL_JOINTS = ("pan", "tilt", "shoulder", "elbow", "wrist", "gripper", "m1", "m2")
@@ -356,10 +356,10 @@ def make_run_folder(run: Path, finished: bool = False) -> None:
     """A run folder as devlearn leaves it after stage 1 (or finished), made by the real code paths
     without playing a stage: config.json, and a checkpoint of the learner's state."""
     from backends.sim.robot import WHEEL_JOINTS
-    from devlearn.checkpoint import config_fingerprint, write_json_atomic
-    from devlearn.config import load_profile
-    from devlearn.curriculum import Curriculum, RunSpec
-    from devlearn.telemetry import NullSink
+    from devlearn.learning.curriculum import Curriculum, RunSpec
+    from devlearn.recording.telemetry import NullSink
+    from devlearn.runs.checkpoint import config_fingerprint, write_json_atomic
+    from devlearn.runs.profile import load_profile
     from robot_hal import configfile, create_robot
 
     cfg = load_profile(str(TINY))
@@ -384,8 +384,8 @@ def _edit_json(rel: str, edit: Callable[[dict], object], refingerprint: bool = F
         data = json.loads((run / rel).read_text())
         edit(data)  # in place
         if refingerprint and isinstance(data, dict):
-            from devlearn.checkpoint import config_fingerprint
-            from devlearn.curriculum import RunSpec
+            from devlearn.learning.curriculum import RunSpec
+            from devlearn.runs.checkpoint import config_fingerprint
             data["fingerprint"] = config_fingerprint(RunSpec.from_saved(data).as_dict())
         (run / rel).write_text(json.dumps(data))
     return apply
@@ -398,7 +398,7 @@ def _write(rel: str, data: bytes) -> Callable[[Path], None]:
 def _npz(edit: Callable[[Path], None]) -> Callable[[Path], None]:
     """Replace the checkpoint's array file, then fix its checksum (a consistent tampering)."""
     def apply(run: Path) -> None:
-        from devlearn.checkpoint import _sha256
+        from devlearn.runs.checkpoint import _sha256
         manifest = json.loads((run / "checkpoint.json").read_text())
         entry = manifest["files"]["pool_hand_eye"]
         edit(run / entry["path"])

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from devlearn.cli import main
+from devlearn.app.cli import main
 
 from .corpus import CALIBRATION, all_cases, calibration_cases
 

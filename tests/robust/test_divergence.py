@@ -2,7 +2,7 @@
 
 import json
 
-from devlearn.cli import main
+from devlearn.app.cli import main
 
 from .corpus import TINY
 

@@ -4,8 +4,8 @@ import json
 
 import pytest
 
-from devlearn.cli import main
-from devlearn.curriculum import Curriculum
+from devlearn.app.cli import main
+from devlearn.learning.curriculum import Curriculum
 from robot_hal import HalConnectionError
 
 from .corpus import TINY
@@ -49,7 +49,7 @@ def test_a_profile_name_cannot_climb_out_of_runs(tmp_path, monkeypatch, capsys, 
 
 
 def test_the_default_run_folder_name_is_one_folder_under_runs():
-    from devlearn.commands.run import safe_name
+    from devlearn.app.run import safe_name
 
     assert safe_name("2026-sim-../../x-s0") == "2026-sim-.._.._x-s0"
     assert "/" not in safe_name("a/b") and not safe_name("..").startswith(".")

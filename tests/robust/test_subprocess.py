@@ -15,7 +15,7 @@ SAMPLE = ["profile-file-latin1", "profile-file-nested_tables", "robot-run-rule-m
 @pytest.mark.parametrize("name", SAMPLE)
 def test_one_line_from_a_real_process(name, tmp_path):
     argv = all_cases()[name](tmp_path)
-    proc = subprocess.run([sys.executable, "-m", "devlearn.cli", *argv], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-m", "devlearn", *argv], capture_output=True, text=True,
                           timeout=120, cwd=tmp_path)
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr

@@ -7,11 +7,11 @@ from typing import Any
 
 import pytest
 
-from backends.dxl_emulator import DxlBusEmulator, ServoSpec
 from backends.emulated import DEFAULT_CONFIG, load_config
 from backends.emulated.doctor import diagnose as diagnose_emulated
+from backends.emulated.dynamixel import DxlBusEmulator, ServoSpec
 from backends.serial.doctor import diagnose, latency_timers
-from devlearn.cli import main
+from devlearn.app.cli import main
 
 
 def config_servos(baud_code: int = 3, skip: tuple[int, ...] = ()) -> list[ServoSpec]:
@@ -129,7 +129,7 @@ def test_port_problems_are_actionable():
 
     import serial
 
-    from backends.serial.bus import _port_problem
+    from backends.serial.dynamixel.bus import _port_problem
 
     denied = serial.SerialException(errno.EACCES, "could not open port /dev/ttyUSB0: Permission denied")
     assert "dialout" in _port_problem(denied)
@@ -149,7 +149,7 @@ def odrive_config(tmp_path, channel: str):
 
 
 def test_doctor_includes_can_nodes_through_backends_can(tmp_path, monkeypatch):
-    """The seam, with a test double standing in for backends.can."""
+    """The seam, with a test double standing in for backends.serial.odrive."""
     import sys
     import types
     from dataclasses import dataclass
@@ -176,21 +176,21 @@ def test_doctor_includes_can_nodes_through_backends_can(tmp_path, monkeypatch):
     def probe_nodes(config, listen_s=None):
         return [FakeNode(0, "m1", True), FakeNode(1, "m2", False, heartbeat_seen=False, heartbeat_age_s=None)]
 
-    class NoNodes:  # the emulated ODrive nodes need the real backends.can
+    class NoNodes:  # the emulated ODrive nodes need the real backends.serial.odrive
         def __enter__(self): return self
         def __exit__(self, *exc): ...
 
-    from backends.emulated import can_nodes
+    from backends.emulated.odrive import wiring as can_nodes
 
     monkeypatch.setattr(can_nodes, "emulated_nodes", lambda *args: NoNodes())
-    fake = types.ModuleType("backends.can")
+    fake = types.ModuleType("backends.serial.odrive")
     fake.CanConfig, fake.probe_nodes = FakeCanConfig, probe_nodes
     def hints(statuses, config):
         return [f"node {n.node_id} ({n.wheel}) is silent" for n in statuses if not n.ok]
 
     fake.hints = hints
     fake.OdriveWheelBase = lambda config, specs, clock, lifecycle, counters, deadman_s: None
-    monkeypatch.setitem(sys.modules, "backends.can", fake)
+    monkeypatch.setitem(sys.modules, "backends.serial.odrive", fake)
     report = diagnose_emulated(odrive_config(tmp_path, "unused"))
     assert report.can_checked and [n.node_id for n in report.can_nodes] == [0, 1]
     assert len(report.servos) == 6 and all(s.found for s in report.servos)
@@ -217,7 +217,7 @@ def test_emulator_in_its_own_process_serves_doctor_and_robot(tmp_path):
 
     root = Path(__file__).resolve().parents[2]
     env = {**os.environ, "PYTHONPATH": str(root)}
-    proc = subprocess.Popen([sys.executable, "-m", "backends.dxl_emulator"], cwd=root, env=env,
+    proc = subprocess.Popen([sys.executable, "-m", "backends.emulated.dynamixel"], cwd=root, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         line = proc.stdout.readline().split()

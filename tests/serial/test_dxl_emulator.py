@@ -8,9 +8,9 @@ import time
 import dynamixel_sdk as sdk
 import pytest
 
-from backends.dxl_emulator import DxlBusEmulator, Faults, ServoSpec
-from backends.dxl_emulator import protocol as p
-from backends.serial import tables as ct
+from backends.emulated.dynamixel import DxlBusEmulator, Faults, ServoSpec
+from backends.emulated.dynamixel import protocol as p
+from backends.serial.dynamixel import tables as ct
 
 XM, XL = 1020, 1060
 
@@ -171,7 +171,7 @@ def test_one_sided_obstacle_lets_the_servo_back_away_and_the_world_sets_its_load
 
 
 def test_scheduled_unplug_and_scaled_wire_time():
-    from backends.dxl_emulator.clock import ScaledClock
+    from backends.emulated.clock import ScaledClock
 
     clock = ScaledClock(10.0)
     with DxlBusEmulator([ServoSpec(1), ServoSpec(2)], clock=clock.now, time_scale=10.0) as emu:
@@ -354,7 +354,7 @@ def test_start_stop_is_clean_and_idempotent():
 def test_host_clock_runs_periodic_work_in_time_order_at_its_due_times():
     """What the ODrive emulator and the CAN supervisor rely on: timers run inside sleep() with the
     clock at their due time, and inside now() when a transaction's wire time made them due."""
-    from backends.dxl_emulator.clock import HostClock
+    from backends.emulated.clock import HostClock
 
     clock = HostClock()
     calls = []

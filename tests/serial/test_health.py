@@ -7,8 +7,8 @@ import logging
 
 import pytest
 
-from backends.dxl_emulator import ScheduledFault
 from backends.emulated import EmulatedRobot
+from backends.emulated.dynamixel import ScheduledFault
 from robot_hal import DeviceFaultError
 
 

@@ -8,8 +8,8 @@ import json
 
 import pytest
 
-from backends.dxl_emulator import Faults
 from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config
+from backends.emulated.dynamixel import Faults
 from backends.serial import SerialRobot
 from robot_hal import (
     ConfigError,
@@ -210,7 +210,7 @@ def test_wheel_bus_watchdog_is_the_backstop_and_is_re_armed():
 def test_real_sigterm_through_the_cli_handler_leaves_the_robot_safe():
     import signal
 
-    from devlearn import cli
+    from devlearn.app import cli
 
     robot = make_robot()
     previous = signal.signal(signal.SIGTERM, cli._on_sigterm)
@@ -228,7 +228,7 @@ def test_real_sigterm_through_the_cli_handler_leaves_the_robot_safe():
 
 def test_the_physical_template_drives_an_external_emulator():
     """config/robot.example.toml as written for hardware, with only the port pointed at an emulator."""
-    from backends.dxl_emulator import DxlBusEmulator, ServoSpec
+    from backends.emulated.dynamixel import DxlBusEmulator, ServoSpec
     from backends.serial import StaticCameraSource
     from backends.serial import load_config as load_real
     from robot_hal import WallClock
@@ -261,7 +261,7 @@ def test_toml_calibration_file(tmp_path):
 
 
 def test_odrive_wheels_come_from_backends_can(monkeypatch):
-    """wheels = "odrive" imports backends.can lazily and builds its OdriveWheelBase from [can]."""
+    """wheels = "odrive" imports backends.serial.odrive lazily and builds its OdriveWheelBase from [can]."""
     import sys
     import types
     from dataclasses import dataclass
@@ -298,16 +298,16 @@ def test_odrive_wheels_come_from_backends_can(monkeypatch):
             return WheelOdometry({"m1": 0.0, "m2": 0.0}, {"m1": 0.0, "m2": 0.0}, self.clock.now())
 
     class NoNodes:
-        """The emulated ODrive nodes need the real backends.can; the fake wheel base needs none."""
+        """The emulated ODrive nodes need the real backends.serial.odrive; the fake wheel base needs none."""
 
         def start(self): ...
         def stop(self): ...
 
-    from backends.emulated import can_nodes
+    from backends.emulated.odrive import wiring as can_nodes
 
-    fake = types.ModuleType("backends.can")
+    fake = types.ModuleType("backends.serial.odrive")
     fake.CanConfig, fake.OdriveWheelBase = FakeCanConfig, FakeOdriveWheelBase
-    monkeypatch.setitem(sys.modules, "backends.can", fake)
+    monkeypatch.setitem(sys.modules, "backends.serial.odrive", fake)
     monkeypatch.setattr(can_nodes, "emulated_nodes", lambda *args: NoNodes())
     description, config, emulator, _ = load_config(DEFAULT_CONFIG)
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
@@ -384,7 +384,7 @@ def odrive_robot(clock: str = "host", time_scale: float = 1.0, events=()) -> Emu
 
 @pytest.mark.parametrize("clock", ["host", "wall"])
 def test_odrive_wheels_on_the_emulated_can_nodes_pass_check_robot(clock):
-    from backends.can import OdriveWheelBase
+    from backends.serial.odrive import OdriveWheelBase
 
     robot = odrive_robot(clock)
     assert isinstance(robot.base, OdriveWheelBase)
@@ -492,7 +492,7 @@ def test_the_driver_imports_nothing_of_its_emulators_and_works_without_pty():
 
     code = ("import sys; sys.modules['pty'] = None; sys.modules['termios'] = None\n"
             "import backends.serial, backends.serial.servo_calibrator\n"
-            "bad = sorted(m for m in sys.modules if m.startswith(('backends.dxl_emulator', 'backends.twin', "
+            "bad = sorted(m for m in sys.modules if m.startswith(("
             "'backends.emulated', 'backends.sim')))\n"
             "assert not bad, bad\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -9,11 +9,11 @@ import signal
 
 import pytest
 
-from backends.dxl_emulator import DxlBusEmulator, ServoSpec
 from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config
+from backends.emulated.dynamixel import DxlBusEmulator, ServoSpec
 from backends.serial import SerialRobot, StaticCameraSource
-from backends.serial import tables as ct
-from devlearn.cli import Terminated
+from backends.serial.dynamixel import tables as ct
+from devlearn.app.cli import Terminated
 from robot_hal import CommandError, DeviceFaultError, WallClock
 
 TORQUE = ct.BY_NAME["torque_enable"].address
@@ -127,6 +127,6 @@ def test_the_bus_refuses_values_beyond_a_register():
         with pytest.raises(CommandError, match="return_delay_time = -1"):
             robot.bus.write(1, "return_delay_time", -1)
         assert robot.emulator.servo(1).get("velocity_limit") < 1000  # nothing masked was written
-    from backends.serial.bus import encode
+    from backends.serial.dynamixel.bus import encode
 
     assert encode(ct.BY_NAME["goal_position"], -5, "servo 1") == 2**32 - 5  # signed registers take negatives

@@ -1,4 +1,4 @@
-"""The digital twin (backends/twin) behind the serial backend: what the cameras see follows the emulated
+"""The digital twin (backends/emulated/twin) behind the serial backend: what the cameras see follows the emulated
 servos, contacts in the physics block the servos and raise their current, the wheels move the chassis,
 and the time scale keeps durations honest."""
 
@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from backends.emulated import DEFAULT_CONFIG, EmulatedRobot
+from backends.emulated.twin import DigitalTwin, TwinCameraSource, TwinPlayground
 from backends.serial.operator import TerminalPrompt
-from backends.twin import DigitalTwin, TwinCameraSource, TwinPlayground
-from devlearn.config import GraspConfig, TimingConfig
-from devlearn.skills import lower_to_floor
+from devlearn.learning.skills import lower_to_floor
+from devlearn.runs.profile import GraspConfig, TimingConfig
 from robot_hal import HalError
 from tests.sim.helpers import toy_pixels
 

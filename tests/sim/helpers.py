@@ -11,8 +11,8 @@ import numpy as np
 
 from backends.sim import SimRobot
 from backends.sim.config import load_config
-from devlearn.appearance import ToyAppearance
-from devlearn.vision import BallDetector
+from devlearn.perception.appearance import ToyAppearance
+from devlearn.perception.vision import BallDetector
 
 IDEAL_CAMERAS = {"camera_optical_blur": 0.0, "camera_sensor_noise": 0.0, "camera_exposure_jitter": 0.0,
                  "camera_white_balance_jitter": 0.0, "camera_exposure_s": 0.0}

@@ -11,8 +11,8 @@ import numpy as np
 from backends.sim import SimRobot
 from backends.sim.config import load_config
 from backends.sim.world import BODY_HUES, TOY_HUE_GAP, toy_colors
-from devlearn.appearance import ToyAppearance
-from devlearn.vision import BallDetector
+from devlearn.perception.appearance import ToyAppearance
+from devlearn.perception.vision import BallDetector
 
 
 def hue_deg(rgb) -> float:

@@ -1,0 +1,60 @@
+"""Factory settings of an emulated X-series servo (what a new servo holds in its control table)."""
+
+from __future__ import annotations
+
+from backends.serial.dynamixel.tables import POSITION, Model
+
+
+def defaults(model: Model, dxl_id: int, baud_code: int = 3, firmware: int = 46) -> dict[str, int]:
+    """Factory settings (baud rate and id as given) of one servo."""
+    return {
+        "model_number": model.number,
+        "model_information": 0,
+        "firmware_version": firmware,
+        "id": dxl_id,
+        "baud_rate": baud_code,
+        "return_delay_time": 250,
+        "drive_mode": 0,
+        "operating_mode": POSITION,
+        "secondary_id": 255,
+        "protocol_type": 2,
+        "homing_offset": 0,
+        "moving_threshold": 10,
+        "temperature_limit": 72 if model.number == 1060 else 80,
+        "max_voltage_limit": model.max_voltage,
+        "min_voltage_limit": model.min_voltage,
+        "pwm_limit": 885,
+        "current_limit": model.current_limit,
+        "velocity_limit": 265 if model.number == 1060 else 200,
+        "max_position_limit": 4095,
+        "min_position_limit": 0,
+        "shutdown": 52,
+        "torque_enable": 0,
+        "led": 0,
+        "status_return_level": 2,
+        "registered_instruction": 0,
+        "hardware_error_status": 0,
+        "velocity_i_gain": 1000,
+        "velocity_p_gain": 100,
+        "position_d_gain": 0,
+        "position_i_gain": 0,
+        "position_p_gain": 800,
+        "bus_watchdog": 0,
+        "goal_pwm": 885,
+        "goal_current": 0,
+        "goal_velocity": 0,
+        "profile_acceleration": 0,
+        "profile_velocity": 0,
+        "goal_position": 2048,
+        "realtime_tick": 0,
+        "moving": 0,
+        "moving_status": 0,
+        "present_pwm": 0,
+        "present_current": 0,
+        "present_velocity": 0,
+        "present_position": 2048,
+        "velocity_trajectory": 0,
+        "position_trajectory": 2048,
+        "present_input_voltage": 120,
+        "present_temperature": 30,
+    }

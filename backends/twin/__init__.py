@@ -1,9 +1,0 @@
-"""The digital twin of the emulated serial robot: the Dynamixel emulator's joint state played in the
-PyBullet world of backends/sim, its camera view rendered for the serial backend, its contacts fed
-back to the emulated servos, and a caretaker acting in it. See ``twin.py`` for the coupling."""
-
-from .cameras import TwinCameraSource
-from .playground import TwinOracle, TwinPlayground
-from .twin import DigitalTwin, TwinWorldView
-
-__all__ = ["DigitalTwin", "TwinCameraSource", "TwinOracle", "TwinPlayground", "TwinWorldView"]

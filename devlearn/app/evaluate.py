@@ -1,0 +1,78 @@
+"""``devlearn evaluate --run DIR``: new games with fresh toy placements, learned skills only."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+
+from devlearn.app.options import robot_options
+from devlearn.app.run import read_run_config, saved_robot_path
+from devlearn.errors import UsageError
+from devlearn.learning.curriculum import Curriculum, RunSpec
+from devlearn.learning.evaluation import evaluate
+from devlearn.learning.skills import learn_toy_appearance
+from devlearn.recording.progress import ProgressSink
+from devlearn.recording.telemetry import NullSink, counts_in_words
+from devlearn.runs.checkpoint import CheckpointError, write_json_atomic
+from robot_hal import create_robot
+
+MAX_TRIALS = 100_000
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--run", type=Path, required=True, metavar="DIR", help="a finished run folder")
+    parser.add_argument("--trials", type=int, default=None,
+                        help="trials per game (default: the profile's evaluation counts)")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the new placements (default: run seed + 1000)")
+    parser.add_argument("--tracking", choices=("on", "off"), default=None,
+                        help="the fixation filter on or off (default: as the run learned); writes "
+                             "evaluation-s<seed>-tracking-<on|off>.json, to compare the same games")
+    parser.add_argument("--gui", action="store_true", help="sim only: open the PyBullet window")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    saved, cfg = read_run_config(args.run, "--run")
+    seed = (saved["seed"] + 1000) % 2 ** 32 if args.seed is None else args.seed
+    if args.trials is not None and not 1 <= args.trials <= MAX_TRIALS:
+        raise UsageError(f"--trials {args.trials}: expected 1..{MAX_TRIALS}")
+    if args.tracking is not None:
+        cfg = replace(cfg, tracking=replace(cfg.tracking, enabled=args.tracking == "on"))
+    out_path = args.run / f"evaluation-s{seed}{'' if args.tracking is None else '-tracking-' + args.tracking}.json"
+    if out_path.exists():  # an evaluation is never overwritten: another seed plays other games
+        raise UsageError(f"--run {args.run}: {out_path.name} exists already (choose another --seed)")
+    robot_path = saved_robot_path(saved, args.run, "--run")
+    robot = create_robot(saved["backend"], robot_path, seed=seed, **robot_options(args))
+    spec = RunSpec.from_saved(saved)
+    console = Console(stderr=True)
+    curriculum = Curriculum(robot, cfg, spec, args.run, NullSink(), saved["fingerprint"])
+    try:  # the checkpoint is checked whole before the robot connects
+        if curriculum.restore(world=False) < len(curriculum.stages):
+            raise UsageError(f"--run {args.run}: the curriculum has not finished (resume it first)")
+    except CheckpointError as e:
+        raise UsageError(str(e)) from None
+    with robot:
+        curriculum.learner.rng = np.random.default_rng(seed)
+        if cfg.vision.appearance == "learned":
+            # New games may bring a new toy (in the sim, each seed's toys have a colour of their own):
+            # the caretaker shows it first, as at the start of the run.
+            learn_toy_appearance(curriculum.learner)
+        near = args.trials or cfg.evaluation.near_body_trials
+        mobile = args.trials or cfg.evaluation.mobile_trials
+        # A bar per game on a terminal; piped, only the one line per game below.
+        progress = ProgressSink(console, cfg) if console.is_terminal else None
+        try:
+            result = evaluate(curriculum.learner, near, mobile, progress and progress.evaluation)
+        finally:
+            if progress is not None:
+                progress.close()
+    out = {"seed": seed, "tracking": cfg.tracking.enabled, "evaluation": result}
+    write_json_atomic(out_path, out)
+    for name, ev in result.items():
+        print(f"{name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.1%}, "
+              f"misses: {counts_in_words(ev['failures'])}")
+    return 0

@@ -1,0 +1,104 @@
+"""``devlearn experiment run SPEC.toml`` runs a grid of ordinary runs on Ray (this machine, or a
+cluster by ``--address``); ``devlearn experiment report DIR`` aggregates the run folders it finds."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+
+class Terminated(BaseException):
+    """SIGTERM while the experiment runs: stop the workers as Ctrl-C does."""
+
+
+def _on_sigterm(signum, frame):  # noqa: ARG001
+    raise Terminated()
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="action", required=True, metavar="{run,report}", parser_class=type(parser))
+    run_p = sub.add_parser("run", help="run (or resume) every run of a spec",
+                           description="Run every run of SPEC (a .toml path, or a shipped spec by name: quick-smoke, "
+                                       "default-5, paper, sample-efficiency, lcas-sweep). Rerun the same command to "
+                                       "resume: finished runs are skipped, half-finished ones resume.")
+    run_p.add_argument("spec", help="experiment spec: a TOML path or a shipped spec name")
+    run_p.add_argument("--out", type=Path, default=None, help="experiment folder (default: runs/experiment-<name>)")
+    run_p.add_argument("--address", default=None,
+                       help="an existing Ray cluster (HOST:PORT of `ray start --head`, or auto); default: "
+                            "a local Ray on this machine's cores")
+    run_p.add_argument("--workers", type=int, default=None, help="runs at once (default: one per CPU)")
+    run_p.set_defaults(func=run)
+    rep = sub.add_parser("report", help="aggregate an experiment folder: figures, results.md, results.json")
+    rep.add_argument("dir", type=Path, help="experiment folder (finished or not)")
+    rep.set_defaults(func=report)
+
+
+def run(args: argparse.Namespace) -> int:
+    from devlearn.errors import UsageError
+    from devlearn.experiments.engine import RayEngine, check_address, import_ray
+    from devlearn.experiments.folder import ExperimentFolder
+    from devlearn.experiments.spec import load_spec
+    from devlearn.experiments.status import ExperimentProgress
+
+    spec = load_spec(args.spec)  # spec errors: one line, exit 2, before anything is written
+    import_ray()  # without Ray: the install hint, exit 2
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: need at least 1")
+    if args.address:
+        check_address(args.address)  # before the folder is made: an unreachable cluster writes nothing
+    out = args.out or Path("runs") / f"experiment-{spec.name}"
+    folder = ExperimentFolder(out)
+    folder.claim(spec)
+    todo = [job for job in spec.runs if not folder.finished(job.id)]
+    resuming = sum(folder.partial(job.id) is not None for job in todo)
+    if not todo:
+        print(f"experiment {spec.name}: all {len(spec.runs)} runs finished in {out}; "
+              f"devlearn experiment report {out}", file=sys.stderr)
+        return 0
+    engine = RayEngine(args.address, args.workers)
+    try:
+        info = engine.info()
+        folder.set_engine(info)
+        progress = ExperimentProgress(len(spec.runs), len(spec.runs) - len(todo), engine.slots)
+        progress.say(f"experiment {spec.name}: {len(spec.runs)} runs ({len(spec.runs) - len(todo)} finished before, "
+                     f"{resuming} to resume) on ray {info['version']}, {info['nodes']} node(s), {info['cpus']} CPUs, "
+                     f"{engine.slots} at once; folder {out}")
+
+        def on_result(run_id: str, item: dict) -> None:
+            if item["kind"] == "started":
+                progress.started(run_id)
+                return
+            if item["kind"] == "checkpoint":
+                progress.checkpoint(run_id, item.get("stage"))
+                return
+            folder.record_attempt(run_id, item)
+            progress.result(run_id, item)
+
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        try:
+            engine.run(todo, folder, on_result)
+        except (KeyboardInterrupt, Terminated) as e:
+            done = sum(folder.finished(j.id) for j in spec.runs)
+            print(f"devlearn experiment: {'interrupted' if isinstance(e, KeyboardInterrupt) else 'terminated'}; "
+                  f"runs stopped, {done}/{len(spec.runs)} finished runs kept in {out}; rerun the same command to "
+                  f"resume", file=sys.stderr)
+            return 130 if isinstance(e, KeyboardInterrupt) else 143
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+    finally:
+        engine.shutdown()
+    failed = folder.failures()
+    progress.say(f"experiment {spec.name}: {len(spec.runs) - len(failed)}/{len(spec.runs)} finished, "
+                 f"{len(failed)} failed; devlearn experiment report {out}")
+    return 1 if failed else 0
+
+
+def report(args: argparse.Namespace) -> int:
+    from devlearn.experiments.report import write_report
+
+    written = write_report(args.dir)
+    for path in written:
+        print(path)
+    return 0

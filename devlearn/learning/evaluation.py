@@ -1,0 +1,50 @@
+"""Play new games with the learned skills only, and count how many toys were picked up.
+
+Success is the paper's grasp: the toy is held and lifted after one attempt. On hardware that is
+touch after the lift; in simulation the oracle also confirms the toy is up (evaluation only)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+from devlearn.learning.learner import Learner
+from devlearn.learning.skills import park_arm, play_round, release
+
+
+def _trial(learner: Learner, game: str) -> dict:
+    pg = learner.body.playground
+    pg.reset()
+    learner.sink.log_chassis_reset()
+    learner.body.go_home()
+    park_arm(learner)
+    pg.scatter(1, pg.regions["reach" if game == "simple" else "beyond_reach"])
+    learner.clock.sleep(learner.cfg.timing.trial_settle_s)
+    attempt = play_round(learner, game)
+    # Ground truth is the evaluation's, never the learner's: it is outside the constraint layer.
+    oracle = learner.body.unwrapped.oracle
+    if attempt.success and oracle is not None and not oracle.holding(learner.cfg.grasp.min_lift):
+        attempt.success = False
+        attempt.reason = "touch said held, but the toy was not lifted"
+    release(learner)
+    return asdict(attempt)
+
+
+def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progress=None) -> dict:
+    """Success rates over fresh placements: near-body (toys in reach) and mobile (beyond reach)."""
+    results = {}
+    for name, game, n in (("near_body", "simple", near_body_trials), ("mobile", "complex", mobile_trials)):
+        attempts, looked = [], learner.eyes.stats.as_dict()
+        for k in range(n):
+            learner.sink.begin_try()
+            attempts.append(_trial(learner, game))
+            if progress is not None:
+                progress(name, k + 1, n, sum(a["success"] for a in attempts))
+        successes = sum(a["success"] for a in attempts)
+        reasons: dict[str, int] = {}
+        for a in attempts:
+            if not a["success"]:
+                reasons[a["reason"]] = reasons.get(a["reason"], 0) + 1
+        results[name] = {"trials": n, "successes": successes, "success_rate": successes / n if n else 0.0,
+                         "failures": reasons, "eyes": learner.eyes.stats.since(looked)}
+        learner.sink.log_event(f"evaluation {name}: {successes}/{n} toys picked up")
+    return results
