@@ -17,6 +17,7 @@ from robot_hal import (
     Robot,
     RobotDescription,
     StereoCameraModel,
+    StereoFrame,
     StereoHead,
     TactileReading,
     WheelBase,
@@ -78,11 +79,11 @@ class MemoryHead(_Joints, StereoHead):
     def camera_model(self) -> StereoCameraModel:
         return self._model
 
-    def _capture(self):
+    def _capture(self) -> StereoFrame:
         cam = self._model.left
         image = np.full((cam.height, cam.width, 3), 128, dtype=np.uint8)
         t = self.clock.now()
-        return image, image.copy(), t, t
+        return StereoFrame(image, image.copy(), t, t, self._read_positions())
 
 
 class MemoryArm(_Joints, Arm):

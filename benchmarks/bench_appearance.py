@@ -9,7 +9,7 @@ each camera: ground truth for scoring only). The reference is a fixed window aro
 hue (what a person who knew the toy would configure). The arm is parked on the side away from the
 toy. Writes docs/results/appearance.md.
 
-    python benchmarks/bench_appearance.py [--placements 10] [--hues 12]
+    python -m benchmarks.bench_appearance [--placements 10] [--hues 12]
 """
 
 from __future__ import annotations
@@ -17,20 +17,16 @@ from __future__ import annotations
 import argparse
 import colorsys
 import dataclasses
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from backends.sim import SimRobot  # noqa: E402
-from backends.sim.config import load_config  # noqa: E402
-from backends.sim.world import TOY_HUE_GAP, body_hue_gap  # noqa: E402
-from benchmarks.results import publish, table  # noqa: E402
-from devlearn.perception.appearance import AppearanceError, ToyAppearance  # noqa: E402
-from devlearn.perception.vision import BallDetector  # noqa: E402
+from backends.sim import SimRobot
+from backends.sim.config import load_config
+from backends.sim.world import TOY_HUE_GAP, body_hue_gap
+from benchmarks.results import publish, table
+from devlearn.perception.appearance import AppearanceError, ToyAppearance
+from devlearn.perception.vision import BallDetector
 
 HIT_PX = 3.0
 BRIGHTNESS = (0.6, 1.0, 1.5)

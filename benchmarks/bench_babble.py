@@ -1,7 +1,7 @@
 """Steered against plain babbling: the same seeds learned with ``candidates`` = 1 and = N in both
 reach stages, each run then playing the same fresh placements of both games.
 
-Run: python benchmarks/bench_babble.py [--profile quick] [--seeds 0 1 2 3] [--candidates 8]
+Run: python -m benchmarks.bench_babble [--profile quick] [--seeds 0 1 2 3] [--candidates 8]
      [--trials 60] [--jobs 2] [--out DIR]   (not a test; publishes docs/results/babble-PROFILE.md)
 
 A run folder that already holds its evaluation is read, not run again, so an interrupted benchmark
@@ -20,9 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from benchmarks.results import publish, table  # noqa: E402
+from benchmarks.results import publish, table
 
 NOT_IN_REACH = "toy not in reach"
 

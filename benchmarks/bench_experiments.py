@@ -1,7 +1,7 @@
 """Target of the experiments issue: N runs through a local Ray at least 1.8x faster than the same N
 runs one after another, measured side by side in one benchmark run.
 
-    python benchmarks/bench_experiments.py --n 4 --profile quick --out runs/bench-experiments
+    python -m benchmarks.bench_experiments --n 4 --profile quick --out runs/bench-experiments
 
 Serial: ``devlearn --backend sim --profile P --seed s --rerun off`` for s = 0..N-1, one after another.
 Ray: ``devlearn experiment run`` of the same N runs (one spec, developmental, seeds 0..N-1) on a local
@@ -21,10 +21,10 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.results import publish, table
 
-from benchmarks.results import publish, table  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
+
 
 TARGET = 1.8
 

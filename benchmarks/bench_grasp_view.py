@@ -15,7 +15,7 @@ With a finished run's R1 (``--run``; without it, a quick-profile run is made fir
 
 Writes docs/results/grasp-view.md.
 
-    python benchmarks/bench_grasp_view.py [--run RUN] [--placements 20] [--pickups 25]
+    python -m benchmarks.bench_grasp_view [--run RUN] [--placements 20] [--pickups 25]
 """
 
 from __future__ import annotations
@@ -30,17 +30,17 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.results import publish, table
+from devlearn.learning import skills, stages
+from devlearn.learning.curriculum import Curriculum, RunSpec
+from devlearn.perception.look import Look, retinal_offset
+from devlearn.perception.vision import BallDetector, HsvWindow
+from devlearn.recording.telemetry import NullSink
+from devlearn.runs.folder import read_run_config, saved_robot_path
+from robot_hal import create_robot
 
-from benchmarks.results import publish, table  # noqa: E402
-from devlearn.learning import skills, stages  # noqa: E402
-from devlearn.app.run import read_run_config, saved_robot_path  # noqa: E402
-from devlearn.learning.curriculum import Curriculum, RunSpec  # noqa: E402
-from devlearn.perception.look import Look, retinal_offset  # noqa: E402
-from devlearn.perception.vision import BallDetector, HsvWindow  # noqa: E402
-from devlearn.recording.telemetry import NullSink  # noqa: E402
-from robot_hal import create_robot  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
+
 
 POSES = ("above", "before closing")
 # The fingers' red (robot.urdf "finger", hue 0) wraps around OpenCV's hue circle: two windows.

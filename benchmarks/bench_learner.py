@@ -1,6 +1,6 @@
 """The learner's targets over several seeds: runs `devlearn` once per seed and tabulates report.json.
 
-    python benchmarks/bench_learner.py --profile default --seeds 0 1 2 3 4 --jobs 2 --out runs/bench
+    python -m benchmarks.bench_learner --profile default --seeds 0 1 2 3 4 --jobs 2 --out runs/bench
 
 Each seed is a whole run (curriculum and evaluation) in its own process, ``--jobs`` at a time; a run
 folder that already holds a report is read, not run again, so an interrupted benchmark continues.
@@ -22,10 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from benchmarks.results import publish, table  # noqa: E402
-from devlearn.learning.rbf import RBFNetwork  # noqa: E402
+from benchmarks.results import publish, table
+from devlearn.learning.rbf import RBFNetwork
 
 CROSS_SAMPLES = 512
 TARGETS = {"hand_eye_at_100": ("<", 0.05), "near_body_error_512": ("<=", 0.03), "near_body_success": (">=", 0.95),

@@ -1,6 +1,6 @@
 """RBF accuracy vs epochs on a smooth synthetic 3-D -> 4-D map (not a test; run as a script).
 
-    python benchmarks/bench_rbf.py [--map smooth|wavy]
+    python -m benchmarks.bench_rbf [--map smooth|wavy]
 
 Prints, per setting, the held-out MAE after 100 and 500 epochs and the first epoch below 0.05,
 for two seeds, and publishes the table to docs/results/rbf-<map>.md. 2,200 training and 512 test
@@ -11,16 +11,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from benchmarks.results import publish, table  # noqa: E402
-from devlearn.learning.rbf import RBFNetwork  # noqa: E402
+from benchmarks.results import publish, table
+from devlearn.learning.rbf import RBFNetwork
 
 
 def smooth_map(X: np.ndarray) -> np.ndarray:

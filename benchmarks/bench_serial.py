@@ -4,11 +4,11 @@ A control cycle is what the learner does each step: read head and arm (one Group
 current, velocity and position of 6 servos) and command both (one GroupSyncWrite of 6 goal positions),
 inside ``robot.control_cycle()``. The emulator models the wire time at the configured 1 Mbit/s and
 sleeps so replies arrive when real servos' would. "measured" runs it in the same process (one
-thread, sharing the GIL with the driver); "own process" runs it as ``python -m backends.emulated.dynamixel``
+thread, sharing the GIL with the driver); "own process" runs it as ``python -m backends.emulated``
 (no GIL, but a process hop per packet on a 2-core machine); "CPU alone" skips the wire waits and
 leaves the Python cost of driver and emulator. The exit code is 1 below 200 cycles/s.
 
-Run: ``PYTHONPATH=. python benchmarks/bench_serial.py [--seconds 3] [--json out.json]``
+Run: ``python -m benchmarks.bench_serial [--seconds 3] [--json out.json]``
 """
 
 from __future__ import annotations
@@ -24,12 +24,10 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config  # noqa: E402
-from backends.emulated.dynamixel import protocol as p  # noqa: E402
-from backends.serial import SerialRobot  # noqa: E402
-from benchmarks.results import publish, table  # noqa: E402
+from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config
+from backends.emulated.dynamixel import protocol as p
+from backends.serial import SerialRobot
+from benchmarks.results import publish, table
 
 SERVOS = 6
 
@@ -106,7 +104,7 @@ def run_out_of_process(seconds: float) -> float:
     env = {**os.environ, "PYTHONPATH": str(root)}
 
     proc = subprocess.Popen(
-        [sys.executable, "-m", "backends.emulated.dynamixel"],
+        [sys.executable, "-m", "backends.emulated"],
         cwd=root,
         env=env,
         stdout=subprocess.PIPE,

@@ -1,24 +1,20 @@
 """Speed of the PyBullet backend through the HAL, next to raw PyBullet doing the same work.
 
-Run: python benchmarks/bench_sim.py [--seconds S]   (not a test; prints its table and publishes it
+Run: python -m benchmarks.bench_sim [--seconds S]   (not a test; prints its table and publishes it
 to docs/results/sim-speed.md)
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pybullet as p
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from backends.sim import SimRobot  # noqa: E402
-from backends.sim.cameras import LIGHT_DIRECTION  # noqa: E402
-from benchmarks.results import publish, table  # noqa: E402
+from backends.sim import SimRobot
+from backends.sim.cameras import LIGHT_DIRECTION
+from benchmarks.results import publish, table
 
 
 def rate(fn, seconds: float) -> float:
@@ -84,7 +80,7 @@ def main() -> None:
                  f"{hal / raw:.2f}"))
 
     # -- stereo capture -------------------------------------------------------------------------
-    renderer = robot.head._renderer
+    renderer = robot.head.renderer
     left_pose, right_pose = world.camera_poses()
     # The raw side renders the same two views from matrices computed once (the HAL recomputes the
     # camera poses from the head's link state on every capture).

@@ -1,7 +1,7 @@
 """What a learner run costs the simulator, this commit beside an old one (issue 15), and the quick
 profile over several seeds.
 
-Run: python benchmarks/bench_speed.py [--base 1bc20bf] [--profile quick] [--seed 0] [--seeds 10]
+Run: python -m benchmarks.bench_speed [--base 1bc20bf] [--profile quick] [--seed 0] [--seeds 10]
 (not a test; publishes docs/results/sim-cost.md and, with --seeds, docs/results/quick-seeds.md)
 
 Side by side: the same run (profile, seed) of the old commit and of this one, started together so
@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.results import publish, table
 
-from benchmarks.results import publish, table  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
+
 
 PROBE = ROOT / "benchmarks" / "sim_cost.py"
 

@@ -1,6 +1,6 @@
 """The fixation filter against the same games without it (issue 13), with the sim's noisy cameras.
 
-    python benchmarks/bench_tracking.py --profile default --seeds 0 1 2 3 4 --trials 100 --out runs/bench-tracking
+    python -m benchmarks.bench_tracking --profile default --seeds 0 1 2 3 4 --trials 100 --out runs/bench-tracking
 
 Per seed: one learner run (as bench_learner.py makes it, with the profile's own filter setting), then
 ``devlearn evaluate`` twice on the same fresh placements (``--seed``), with the filter on and off,
@@ -21,10 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from benchmarks.bench_learner import run_seed  # noqa: E402
-from benchmarks.results import publish, table  # noqa: E402
+from benchmarks.bench_learner import run_seed
+from benchmarks.results import publish, table
 
 EVAL_SEED = 5000  # placements of the evaluations: seed + this, the same with the filter on and off
 

@@ -5,7 +5,7 @@ with n and the optimiser each profile trains R1 with, and the wall time of a ful
 of C CPUs, estimated from the measured per-run cost.
 
     devlearn experiment report runs/default-5 && devlearn experiment report runs/paper-4
-    python benchmarks/publish_experiments.py runs/default-5 runs/paper-4 --estimate paper --cpus 64
+    python -m benchmarks.publish_experiments runs/default-5 runs/paper-4 --estimate paper --cpus 64
 
 The estimate: each finished run's CPU seconds (report.json ``cpu_s``; for reports older than it, the
 wall time times the machine's CPUs / runs at once, an upper bound) is its cost on one CPU; the full
@@ -22,14 +22,13 @@ import os
 import re
 import shutil
 import statistics
-import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from benchmarks.results import SECTIONS, publish, table
+from devlearn.experiments.spec import load_spec
 
-from benchmarks.results import SECTIONS, publish, table  # noqa: E402
-from devlearn.experiments.spec import load_spec  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
+
 
 TARGET = SECTIONS / "experiments"
 SPEEDUP = SECTIONS / "experiments-speedup.md"

@@ -10,10 +10,10 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from devlearn.runs.provenance import stamp
 
-from devlearn.runs.provenance import stamp  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
+
 
 SECTIONS = ROOT / "docs" / "results"
 INDEX = ROOT / "docs" / "results.md"

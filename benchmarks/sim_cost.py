@@ -1,7 +1,7 @@
 """What a learner run costs the simulator, counted rather than timed: physics steps, simulated time
 and renders, per near-body try, per walk, and per skill inside them.
 
-Run: python benchmarks/sim_cost.py OUT.json [devlearn options...]   (e.g. --profile quick --seed 0)
+Run: python -m benchmarks.sim_cost OUT.json [devlearn options...]   (e.g. --profile quick --seed 0)
 
 It plays the run in this process with ``World.step`` and the renderer wrapped, and attributes each
 physics step to the stage try and the skill on the call stack when it was taken. Works on any

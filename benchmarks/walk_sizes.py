@@ -1,23 +1,20 @@
 """How many random walks the quick profile needs: R2's test error over random train/test splits of
 walks pooled from several runs (the walks of every seed sample the same robot), for a few sizes.
 
-Run: python benchmarks/walk_sizes.py RUN_DIR... [--splits 40]   (prints a table; not a test)
+Run: python -m benchmarks.walk_sizes RUN_DIR... [--splits 40]   (prints a table; not a test)
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from devlearn.learning.lcas import Saturation  # noqa: E402
-from devlearn.learning.learner import make_network  # noqa: E402
-from devlearn.runs.profile import load_profile  # noqa: E402
+from devlearn.learning.lcas import Saturation
+from devlearn.learning.learner import make_network
+from devlearn.runs.profile import load_profile
 
 
 def walks(run_dirs: list[Path]) -> tuple[np.ndarray, np.ndarray]:

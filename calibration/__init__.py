@@ -11,6 +11,7 @@
 
 The package imports robot_hal, OpenCV and PyYAML, never a backend: robots come from
 ``robot_hal.create_robot``, and what else a backend offers (the sim's chessboard, the serial
-backend's servo ticks and calibration file) from ``robot_hal.backend_tool``. Importing the package
+backend's servo calibrator) from the robot class's own tool hooks (``robot.calibration_board``,
+``robot_class(name).servo_calibrator()``). Importing the package
 pulls in no backend and not the learner.
 """

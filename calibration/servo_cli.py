@@ -3,7 +3,7 @@
 The robot is built through ``robot_hal.create_robot`` and connected, never enabled: every servo has
 torque off from the first packet to the last (``Robot.close`` in a ``finally`` turns it off again on
 any exit: Enter, Ctrl-C, an error). The ticks and the file are the backend's
-(``robot_hal.backend_tool(backend, "servo_calibrator")``); this module is the conversation. A person
+(``robot_class(backend).servo_calibrator()``); this module is the conversation. A person
 answers the prompts on the terminal; ``--answers FILE`` replaces the person by a script that, on the
 emulated robot (``--backend emulated``), moves the emulated servos to the poses the prompts ask for.
 """
@@ -16,7 +16,7 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
-from robot_hal import ARM_JOINTS, HEAD_JOINTS, ConfigError, backend_tool, create_robot, robot_class
+from robot_hal import ARM_JOINTS, HEAD_JOINTS, ConfigError, create_robot, robot_class
 
 # The joints calibrated, head first.
 JOINTS = HEAD_JOINTS + ARM_JOINTS
@@ -100,14 +100,11 @@ def _joints(text: str) -> tuple[str, ...]:
 
 
 def run_servos(args: argparse.Namespace) -> int:
-    if args.backend == "sim":
-        raise ConfigError("calibrate servos: --backend sim has no servos to calibrate; use --backend serial "
-                          "(the real robot) or --backend emulated")
+    api = robot_class(args.backend).servo_calibrator()  # refuses a backend without servos
     joints = _joints(args.joints)
     if args.answers is not None and args.backend != "emulated":
         raise ConfigError(f"--answers {args.answers}: scripted answers move emulated servos; use --backend "
                           f"emulated, not {args.backend}")
-    api = backend_tool(args.backend, "servo_calibrator")
     path = Path(args.config) if args.config is not None else robot_class(args.backend).default_config
     # Ticks are read raw; a calibration file the config names but that is missing or unreadable is
     # replaced by the defaults for the session (the connect writes the servos' position limits with it).

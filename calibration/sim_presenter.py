@@ -2,7 +2,7 @@
 
 Board poses are drawn as ``synthetic.random_pose`` draws them for rendered shots (tilted, near and
 far, aimed at a 3x3 grid of image spots in turn), in the left camera's frame, and handed to the sim
-backend's explicit tool ``calibration_board`` (``robot_hal.backend_tool``). The poses use the head's ideal model
+robot's own tool ``robot.calibration_board`` (only the sim has one). The poses use the head's ideal model
 only to keep the board in view, as a person would by watching a preview: the calibration itself
 sees nothing but the captured images. The arm is swung aside first so it does not hide the board.
 """
@@ -14,7 +14,7 @@ import numpy as np
 from calibration.board import Chessboard
 from calibration.capture import BoardPresenter
 from calibration.synthetic import RenderSettings, StereoRig, random_pose
-from robot_hal import ConfigError, Robot, backend_tool
+from robot_hal import ConfigError, Robot
 
 # Where the head looks while the board is shown, and where the arm waits (rad), in the joints' limits.
 HEAD_POSE = {"pan": -0.7, "tilt": -0.25}
@@ -33,10 +33,7 @@ class SimBoardPresenter(BoardPresenter):
         self._rig: StereoRig | None = None
 
     def prepare(self, robot: Robot) -> None:
-        if robot.backend != "sim":
-            raise ConfigError(f"the simulated chessboard needs the sim backend, not {robot.backend!r}")
-        board_tool = backend_tool("sim", "calibration_board")  # the sim-only chessboard
-
+        board = robot.calibration_board(self.board.cols, self.board.rows, self.board.square)  # sim only
         robot.enable()
         head = {n: min(max(v, robot.head.specs[n].lower), robot.head.specs[n].upper)
                 for n, v in HEAD_POSE.items()}
@@ -46,8 +43,7 @@ class SimBoardPresenter(BoardPresenter):
         model = robot.head.camera_model
         # The ideal rig: both cameras the rectified model, the right one displaced by the baseline.
         self._rig = StereoRig(model.left, model.right, model.baseline, (0.0, 0.0, 0.0))
-        b = self.board
-        self._board = board_tool.CalibrationBoard(robot, b.cols, b.rows, b.square)
+        self._board = board
 
     def next_view(self, attempt: int, kept: int) -> None:
         assert self._board is not None and self._rig is not None, "prepare() first"

@@ -13,7 +13,7 @@ from robot_hal.errors import (
     HalTimeoutError,
     LifecycleError,
 )
-from robot_hal.registry import BACKENDS, backend_names, backend_tool, create_robot, robot_class
+from robot_hal.registry import backend_names, create_robot, robot_class
 from robot_hal.robot import Robot
 from robot_hal.types import (
     ARM_JOINTS,
@@ -34,12 +34,12 @@ from robot_hal.types import (
 )
 
 __all__ = [
-    "ARM_JOINTS", "BACKENDS", "HEAD_JOINTS", "PAPER_NAMES", "WHEELS", "Arm", "CameraModel", "Check", "Clamp",
+    "ARM_JOINTS", "HEAD_JOINTS", "PAPER_NAMES", "WHEELS", "Arm", "CameraModel", "Check", "Clamp",
     "Clock", "CommandError", "CommandResult", "ConfigError", "ConformanceReport", "ConstraintError",
     "DeviceFaultError", "HalConnectionError", "HalError", "HalTimeoutError", "JointGroup", "JointSpec",
     "Lifecycle", "LifecycleError", "ManualClock", "MoveResult", "Oracle", "Playground", "Region", "Robot",
     "SafetyCounters", "StereoCameraModel", "StereoFrame", "StereoHead", "TactileReading", "WallClock",
-    "WheelBase", "WheelOdometry", "backend_names", "backend_tool", "check_robot", "create_robot", "robot_class",
+    "WheelBase", "WheelOdometry", "backend_names", "check_robot", "create_robot", "robot_class",
 ]
 
 from robot_hal.description import CameraConfig, RobotDescription  # noqa: E402

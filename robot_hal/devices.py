@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from typing import Literal
@@ -217,14 +218,13 @@ class StereoHead(JointGroup):
         """The rectified stereo model at native resolution."""
 
     @abstractmethod
-    def _capture(self) -> tuple[np.ndarray, np.ndarray, float, float]:
-        """Left image, right image (H x W x 3 uint8 RGB) and their clock stamps."""
+    def _capture(self) -> StereoFrame:
+        """Left and right image (H x W x 3 uint8 RGB), their clock stamps, and the head's joint
+        positions read as close to the grab as the backend can (it knows when its cameras expose)."""
 
     def capture(self) -> StereoFrame:
         self.lifecycle.require_connected("head.capture")
-        head = self._read_positions()
-        left, right, t_left, t_right = self._capture()
-        return StereoFrame(left, right, t_left, t_right, head)
+        return self._capture()
 
 
 class Arm(JointGroup):
@@ -276,6 +276,9 @@ class WheelBase(_Device, ABC):
         self.deadman_s = deadman_s
         self._last_command: float | None = None
         self._moving = False
+        # Held while a velocity is commanded and while the deadman runs, so a backend's own thread
+        # (a bus supervisor that stops the wheels) can take it too and never interleaves with them.
+        self._lock = threading.RLock()
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -300,9 +303,10 @@ class WheelBase(_Device, ABC):
         sent, clamps = _clamp(wanted, {n: (s.lower, s.upper) for n, s in self.specs.items()}, "limit")
         if clamps:
             self.counters.count_clamps(tuple(clamps))
-        self._write_velocities(sent)
-        self._last_command = self.clock.now()
-        self._moving = any(v != 0.0 for v in sent.values())
+        with self._lock:
+            self._write_velocities(sent)
+            self._last_command = self.clock.now()
+            self._moving = any(v != 0.0 for v in sent.values())
         return CommandResult({k: float(v) for k, v in velocities.items()}, sent, tuple(clamps))
 
     def stop(self) -> None:
@@ -353,7 +357,8 @@ class WheelBase(_Device, ABC):
     def service(self) -> None:
         """Run the deadman check now: a backend's control loop calls this every control step (the
         simulated clock every control period, the serial driver on every bus read)."""
-        self._service()
+        with self._lock:  # one deadman stop, counted once, whoever calls
+            self._service()
 
     def _service(self) -> None:
         """Deadman: stop the wheels when velocity commands stopped arriving. A backend may extend it

@@ -1,72 +1,54 @@
-"""Backends by name, imported lazily; third parties add theirs through the ``devlearn.backends``
-entry-point group (``name = "package.module:RobotClass"``), as python-can registers interfaces."""
+"""Backends by name, one way for all: every backend, shipped or a third party's, is an entry point of
+the ``devlearn.backends`` group (``name = "package.module:RobotClass"``, as python-can registers
+interfaces), imported only when its name is chosen. A backend's tools beyond its robot (the bus
+doctor, the servo calibrator) are class-level hooks of that robot class (``Robot.diagnose``,
+``Robot.servo_calibrator``), so the registry entry is the only way to reach a backend."""
 
 from __future__ import annotations
 
-import importlib
-from importlib.metadata import entry_points
+from functools import cache
+from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
-from types import ModuleType
 
 from robot_hal.errors import HalError
 from robot_hal.robot import Robot
 
 ENTRY_POINT_GROUP = "devlearn.backends"
 
-# name -> (module, class, what to install when the import fails)
-BACKENDS: dict[str, tuple[str, str, str]] = {
-    "memory": ("backends.memory", "MemoryRobot", "nothing more (it is part of devlearn)"),
-    "sim": ("backends.sim", "SimRobot", "pybullet"),
-    "serial": ("backends.serial", "SerialRobot", "dynamixel-sdk pyserial python-can"),
-    # The serial driver against its servo emulator on a pty, played in a digital twin (as python-can's "virtual").
-    "emulated": ("backends.emulated", "EmulatedRobot", "dynamixel-sdk pyserial pybullet"),
+# What to install when a shipped backend's import fails (a third party's names its own package).
+INSTALL_HINTS: dict[str, str] = {
+    "memory": "nothing more (it is part of devlearn)",
+    "sim": "pybullet",
+    "serial": "dynamixel-sdk pyserial python-can",
+    "emulated": "dynamixel-sdk pyserial pybullet",
 }
 
 
-def _entry_points() -> dict[str, str]:
-    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+@cache
+def _entry_points() -> dict[str, EntryPoint]:
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 
 def backend_names() -> list[str]:
-    return sorted(set(BACKENDS) | set(_entry_points()))
+    return sorted(_entry_points())
 
 
 def robot_class(name: str) -> type[Robot]:
     """The Robot class registered as ``name``; a clear HalError when unknown or not importable."""
-    if name in BACKENDS:
-        module_name, class_name, needs = BACKENDS[name]
-    else:
-        eps = _entry_points()
-        if name not in eps:
-            raise HalError(f"unknown backend {name!r} (known: {', '.join(backend_names())})")
-        module_name, _, class_name = eps[name].partition(":")
-        needs = f"the package providing {module_name}"
+    eps = _entry_points()
+    if name not in eps:
+        known = ", ".join(backend_names()) or "none: is devlearn installed? (pip install -e .)"
+        raise HalError(f"unknown backend {name!r} (known: {known})")
+    needs = INSTALL_HINTS.get(name, f"the package providing {eps[name].module}")
     try:
-        module = importlib.import_module(module_name)
+        cls = eps[name].load()
     except ImportError as e:
         raise HalError(f"backend {name!r} cannot load ({e}); install {needs}") from e
-    cls = getattr(module, class_name, None)
+    except AttributeError:
+        cls = None
     if not (isinstance(cls, type) and issubclass(cls, Robot)):
-        raise HalError(f"backend {name!r}: {module_name}.{class_name} is not a robot_hal.Robot")
+        raise HalError(f"backend {name!r}: {eps[name].value} is not a robot_hal.Robot")
     return cls
-
-
-def backend_tool(name: str, tool: str) -> ModuleType:
-    """A backend's public tool module ``<backend package>.<tool>``, imported lazily: what a program
-    needs of a backend beyond its Robot (``backend_tool("serial", "servo_calibrator")``,
-    ``backend_tool("sim", "calibration_board")``), without importing the backend by name."""
-    if name in BACKENDS:
-        package = BACKENDS[name][0]
-    elif name in _entry_points():
-        package = _entry_points()[name].partition(":")[0]
-    else:
-        raise HalError(f"unknown backend {name!r} (known: {', '.join(backend_names())})")
-    try:
-        return importlib.import_module(f"{package}.{tool}")
-    except ModuleNotFoundError as e:
-        if e.name == f"{package}.{tool}":
-            raise HalError(f"backend {name!r} has no {tool}") from None
-        raise HalError(f"backend {name!r}: {tool} cannot load ({e})") from e
 
 
 def create_robot(name: str, config: Path | None = None, *, seed: int = 0, **options) -> Robot:

@@ -10,6 +10,7 @@ from typing import ClassVar
 
 from robot_hal.clock import Clock
 from robot_hal.devices import Arm, Lifecycle, Oracle, Playground, StereoHead, WheelBase
+from robot_hal.errors import ConfigError
 from robot_hal.signals import signals_held
 from robot_hal.types import JointSpec, SafetyCounters
 
@@ -41,6 +42,26 @@ class Robot(ABC):
     @abstractmethod
     def from_config(cls, path: Path | None = None, *, seed: int = 0, **options) -> Robot:
         """Build from a TOML robot description (None: the backend's shipped default)."""
+
+    # -- the backend's tools, reached through its registry entry: robot_class(name).diagnose(...) ----
+    @classmethod
+    def diagnose(cls, config: Path | None = None, **options):
+        """``devlearn doctor``: what answers on the backend's buses against what its config expects
+        (read only). Backends with a bus override it; the others have nothing to examine."""
+        raise ConfigError(f"doctor: the {cls.backend!r} backend has no bus to examine (use --backend serial "
+                          "--config ROBOT.toml, or --backend emulated)")
+
+    @classmethod
+    def servo_calibrator(cls):
+        """``devlearn calibrate servos``: the backend's servo-calibration tool, an object with
+        ``default_output``, ``calibrate``, ``write_calibration`` and ``scripted_operator``."""
+        raise ConfigError(f"calibrate servos: --backend {cls.backend} has no servos to calibrate; use --backend serial "
+                          "(the real robot) or --backend emulated")
+
+    def calibration_board(self, cols: int, rows: int, square: float):
+        """A printed chessboard placed in view of the cameras, for ``calibrate stereo --capture``:
+        only a simulation has one to place (``place_in_view(pose)``, ``remove()``)."""
+        raise ConfigError(f"the simulated chessboard needs the sim backend, not {self.backend!r}")
 
     # -- backend hooks ----------------------------------------------------------------------------
     @abstractmethod

@@ -108,3 +108,100 @@ def test_import_contract(contract):
     verdict = re.search(re.escape(name) + r" (KEPT|BROKEN)", report)
     assert verdict is not None, f"lint-imports did not check contract {contract!r}:\n{report}"
     assert verdict.group(1) == "KEPT", report
+
+
+# -- no module imported by a string -------------------------------------------------------------
+STRING_IMPORTS = {"import_module", "__import__"}
+
+
+def string_imports(source: str) -> list[str]:
+    """``line: call`` for every ``importlib.import_module(...)`` or ``__import__(...)``: an import that
+    neither import-linter nor a reader sees. Backends are found through entry points instead."""
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Call):
+            name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", "")
+            if name in STRING_IMPORTS:
+                out.append(f"{node.lineno}: {ast.unparse(node)}")
+        elif isinstance(node, ast.ImportFrom) and node.module == "importlib" and \
+                any(a.name == "import_module" for a in node.names):
+            out.append(f"{node.lineno}: from importlib import import_module")
+    return out
+
+
+def test_the_walker_finds_a_string_import():
+    source = "import importlib\nimportlib.import_module('backends.sim')\nx = __import__('os')\nimport os\n"
+    assert string_imports(source) == ["2: importlib.import_module('backends.sim')", "3: __import__('os')"]
+
+
+@pytest.mark.parametrize("path", modules() + [pytest.param(p, id=p.relative_to(ROOT).as_posix())
+                                              for p in sorted((ROOT / "benchmarks").rglob("*.py"))])
+def test_no_module_imports_another_by_string(path):
+    found = string_imports(path.read_text())
+    assert not found, f"{path.relative_to(ROOT)}: import by string (write an ordinary import):\n" + "\n".join(found)
+
+
+# -- the public methods of the base classes are never overridden ---------------------------------
+def never_override() -> set[str]:
+    """The methods docs/backends.md lists under "Never override", as the base classes define them."""
+    text = (ROOT / "docs" / "backends.md").read_text()
+    section = text.split("## Never override", 1)[1].split("\n## ", 1)[0]
+    first_paragraph = section.split("\n\n")[1]  # after the heading's own line
+    documented = set(re.findall(r"`(\w+)`", first_paragraph))
+    defined = {name for cls in BASE_CLASSES for name in vars(cls)}
+    return documented & defined
+
+
+NEVER = never_override()
+
+
+def overrides(cls: type) -> list[str]:
+    """``Class.method`` for every never-override method a class outside robot_hal defines again."""
+    bases = [b for b in cls.__mro__ if b.__module__.startswith("robot_hal.")]
+    return [f"{c.__name__}.{name}" for c in cls.__mro__ if not c.__module__.startswith("robot_hal.")
+            for name in vars(c) if name in NEVER and any(name in vars(b) for b in bases)]
+
+
+def backend_classes() -> list:
+    import importlib
+    import importlib.util
+    import inspect
+    out = {}
+    for path in sorted((ROOT / "backends").rglob("*.py")):
+        rel = path.relative_to(ROOT).with_suffix("")
+        name = ".".join(rel.parts[:-1] if rel.name == "__init__" else rel.parts)
+        if rel.name == "__main__" or importlib.util.find_spec(name) is None:
+            continue
+        module = importlib.import_module(name)
+        for cls in vars(module).values():
+            if inspect.isclass(cls) and issubclass(cls, BASE_CLASSES) and cls.__module__ == name:
+                out[f"{name}.{cls.__name__}"] = cls
+    return [pytest.param(cls, id=key) for key, cls in sorted(out.items())]
+
+
+def test_the_never_override_list_is_read():
+    assert {"capture", "set_velocity", "command", "disable", "stop"} <= NEVER
+
+
+def test_the_override_walker_finds_an_override():
+    class Bad(devices.StereoHead):
+        def capture(self):
+            return None
+    assert overrides(Bad) == ["Bad.capture"]
+
+
+@pytest.mark.parametrize("cls", backend_classes())
+def test_no_backend_overrides_a_public_method(cls):
+    found = overrides(cls)
+    assert not found, f"{', '.join(found)}: a public method of the base class redefined (override its hook)"
+
+
+def test_every_room_of_the_learner_is_under_its_contract():
+    """A new folder or module of devlearn/ is the learner's unless it is the app: the contract must
+    name it, or it could import a backend unseen."""
+    config = configparser.ConfigParser()
+    config.read(ROOT / ".importlinter")
+    sources = set(config["importlinter:contract:learner"]["source_modules"].split())
+    rooms = {f"devlearn.{p.stem}" for p in (ROOT / "devlearn").iterdir()
+             if (p.is_dir() and (p / "__init__.py").exists()) or (p.suffix == ".py" and not p.stem.startswith("__"))}
+    assert rooms - {"devlearn.app"} == sources

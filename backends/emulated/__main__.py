@@ -1,6 +1,6 @@
 """Serve an emulated servo chain on a pty from its own process, for other programs to open.
 
-    python -m backends.emulated.dynamixel [--config config/emulated.toml] [--no-sleep]
+    python -m backends.emulated [--config config/emulated.toml] [--no-sleep]
 
 prints ``port /dev/pts/N`` and serves until SIGINT or SIGTERM; then point anything at that port,
 e.g. ``devlearn doctor --backend emulated --port /dev/pts/N`` or
@@ -22,7 +22,7 @@ from devlearn_config import shipped
 def main(argv: list[str] | None = None) -> int:
     default = shipped("emulated.toml")
     parser = argparse.ArgumentParser(
-        prog="python -m backends.emulated.dynamixel", description=__doc__.splitlines()[0]
+        prog="python -m backends.emulated", description=__doc__.splitlines()[0]
     )
     parser.add_argument(
         "--config", type=Path, default=default, help="robot TOML whose [serial] servos to emulate"

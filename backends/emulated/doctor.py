@@ -16,7 +16,7 @@ from backends.serial.doctor import diagnose as diagnose_bus
 
 def diagnose(config_path: Path | str | None = None, *, port: str | None = None, **options) -> DoctorReport:
     """The emulated robot's bus, as the doctor sees a real one; ``port``: an emulator already serving
-    elsewhere (``python -m backends.emulated.dynamixel``) instead of a fresh one. Options as
+    elsewhere (``python -m backends.emulated``) instead of a fresh one. Options as
     ``backends.serial.doctor.diagnose``."""
     path = Path(config_path) if config_path is not None else DEFAULT_CONFIG
     if port is not None:

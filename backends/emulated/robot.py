@@ -96,6 +96,18 @@ class EmulatedRobot(SerialRobot):
     backend = "emulated"
     default_config = DEFAULT_CONFIG
 
+    @classmethod
+    def diagnose(cls, config: Path | None = None, **options):
+        from backends.emulated.doctor import diagnose
+
+        return diagnose(config, **options)
+
+    @classmethod
+    def servo_calibrator(cls):
+        from backends.emulated.servo_calibrator import EmulatedServoCalibrator
+
+        return EmulatedServoCalibrator()
+
     def __init__(
         self,
         description: RobotDescription,

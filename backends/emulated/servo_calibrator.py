@@ -9,13 +9,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from backends.serial.dynamixel.calibration import RAD_PER_TICK, TICKS_PER_REV, ServoCalibration
-from backends.serial.servo_calibrator import (  # noqa: F401 - the same API as the serial backend's
-    JOINTS,
-    calibrate,
-    default_output,
-    previous_calibration,
-    write_calibration,
-)
+from backends.serial.servo_calibrator import JOINTS, ServoCalibrator
 from robot_hal import ConfigError
 from robot_hal.configfile import read_toml
 
@@ -98,3 +92,10 @@ def scripted_operator(robot, answers_path: Path, joints: tuple[str, ...]) -> Scr
              for n, a in answers.items()}
     ranges = {n: (float(a["lower"]), float(a["upper"])) for n, a in answers.items()}
     return ScriptedEmulatorOperator(robot.emulator, truth, ranges)
+
+
+class EmulatedServoCalibrator(ServoCalibrator):
+    """The serial backend's tool, and an operator scripted from an answers file for the emulated servos."""
+
+    def scripted_operator(self, robot, answers_path: Path, joints: tuple[str, ...]) -> ScriptedEmulatorOperator:
+        return scripted_operator(robot, answers_path, joints)

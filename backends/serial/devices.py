@@ -68,13 +68,8 @@ class SerialHead(StereoHead):
     def _write_goals(self, goals: dict[str, float]) -> None:
         self.chain.write_goals(goals)
 
-    def _capture(self):
-        images = self.cameras.grab(self.chain.positions(self.names))
-        return images.left, images.right, images.stamp_left, images.stamp_right
-
-    def capture(self) -> StereoFrame:
+    def _capture(self) -> StereoFrame:
         """Both images with the head state read closest in time: one read before, one after the grab."""
-        self.lifecycle.require_connected("head.capture")
         before = self.chain.state()
         images = self.cameras.grab({n: before.positions[n] for n in self.names})
         after = self.chain.state() if abs(before.stamp - images.stamp) > 1e-3 else before

@@ -145,11 +145,9 @@ def _check_bus(report: DoctorReport, config: SerialConfig, scan_bauds: bool) -> 
 
 def _check_can(report: DoctorReport, data: dict, config_path: Path, listen_s: float | None) -> None:
     """The ODrive nodes, as ``backends.serial.odrive`` hears them (read only: it sends nothing)."""
-    import importlib
-
+    from backends.serial import odrive as can_backend
     from robot_hal.configfile import build
 
-    can_backend = importlib.import_module("backends.serial.odrive")
     can_config = build(can_backend.CanConfig, data.get("can", {}), source=str(config_path), key="can")
     report.can_checked = True
     try:

@@ -7,7 +7,6 @@ how to build the wheels and the playground) and builds none of them from a mode 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import logging
 import math
 from collections.abc import Callable, Iterator, Mapping
@@ -124,7 +123,7 @@ def odrive_wheels(can_table: dict | None, source: str) -> WheelsBuilder:
     if can_table is None:
         raise ConfigError(f'{source}: can: missing table (serial.wheels = "odrive" needs it)')
     try:
-        can_backend = importlib.import_module("backends.serial.odrive")
+        from backends.serial import odrive as can_backend
     except ImportError as e:
         raise HalError(f'serial.wheels = "odrive" needs backends.serial.odrive and python-can ({e})') from e
     config = build(can_backend.CanConfig, can_table, source=source, key="can")
@@ -145,6 +144,18 @@ class SerialRobot(Robot):
     backend = "serial"
     # None: the real robot has no shipped description; it needs its own robot.toml.
     default_config = None
+
+    @classmethod
+    def diagnose(cls, config: Path | None = None, **options):
+        from backends.serial.doctor import diagnose  # the tools are imported only when asked for
+
+        return diagnose(config, **options)
+
+    @classmethod
+    def servo_calibrator(cls):
+        from backends.serial.servo_calibrator import ServoCalibrator
+
+        return ServoCalibrator()
 
     def __init__(
         self,

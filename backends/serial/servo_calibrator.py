@@ -14,8 +14,8 @@ cross it. Other warnings: a reversed direction (sign -1, which the file records)
 differs from the previous calibration, a range that does not cover the joint limits of ``[robot]``.
 
 The interactive flow (the prompts, a person at the terminal) is ``calibration.servo_cli``'s; it gets
-this module through ``robot_hal.backend_tool(backend, "servo_calibrator")`` and passes the words of
-each prompt (``hints``) and an ``Operator``.
+a ``ServoCalibrator`` through the registry entry (``robot_class(backend).servo_calibrator()``) and
+passes the words of each prompt (``hints``) and an ``Operator``.
 """
 
 from __future__ import annotations
@@ -254,3 +254,15 @@ def calibrate(robot, operator: Operator, hints: Mapping[str, tuple[str, str]], j
                                 on_joint=on_joint, progress=progress)
     finally:
         robot.close()  # torque off again, whatever happened
+
+
+class ServoCalibrator:
+    """The serial backend's servo-calibration tool, as ``SerialRobot.servo_calibrator()`` hands it out."""
+
+    default_output = staticmethod(default_output)
+    calibrate = staticmethod(calibrate)
+    write_calibration = staticmethod(write_calibration)
+
+    def scripted_operator(self, robot, answers_path: Path, joints: tuple[str, ...]) -> Operator:
+        raise ConfigError(f"--answers {answers_path}: scripted answers move emulated servos; use --backend "
+                          f"emulated, not {robot.backend}")

@@ -8,8 +8,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-import numpy as np
-
 from backends.sim.camera_noise import NoisyStereo
 from backends.sim.cameras import StereoRenderer
 from backends.sim.world import FINGER_JOINTS, WHEEL_JOINTS, World
@@ -18,6 +16,7 @@ from robot_hal import (
     JointSpec,
     SafetyCounters,
     StereoCameraModel,
+    StereoFrame,
     StereoHead,
     TactileReading,
     WheelBase,
@@ -80,7 +79,8 @@ class SimHead(_TorqueLimit, StereoHead):
         self._effort, self._goals = {}, {}
         self.world = world
         self._model = model
-        self._renderer = StereoRenderer(world, model, world.config.camera_near, world.config.camera_far)
+        # The ideal pinhole images; the sensors add what a real camera adds (benchmarks time both).
+        self.renderer = StereoRenderer(world, model, world.config.camera_near, world.config.camera_far)
         self.sensors = NoisyStereo(world, model)  # a checkpoint keeps its RNG (SimRobot.world_state)
 
     @property
@@ -96,11 +96,12 @@ class SimHead(_TorqueLimit, StereoHead):
             self.world.servo(name, q, force * self._effort.get(name, 1.0), self.specs[name].max_velocity)
         self._goals.update(goals)
 
-    def _capture(self) -> tuple[np.ndarray, np.ndarray, float, float]:
-        # Both eyes see the same physics instant, so both carry the same stamp.
+    def _capture(self) -> StereoFrame:
+        # Both eyes see the same physics instant, the head's too: nothing moves while they render.
+        head = self._read_positions()
         stamp = self.clock.now()
-        left, right = self.sensors.apply(*self._renderer.render())
-        return left, right, stamp, stamp
+        left, right = self.sensors.apply(*self.renderer.render())
+        return StereoFrame(left, right, stamp, stamp, head)
 
     def torque_off(self) -> None:
         self.world.limp(self.names)

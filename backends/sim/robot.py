@@ -42,6 +42,11 @@ class SimRobot(Robot):
         urdf = self.config.urdf
         self.urdf = urdf if urdf.is_absolute() else Path(__file__).resolve().parent / urdf
 
+    def calibration_board(self, cols: int, rows: int, square: float):
+        from backends.sim.calibration_board import CalibrationBoard  # imported only for a calibration
+
+        return CalibrationBoard(self, cols, rows, square)
+
     @classmethod
     def from_config(cls, path: Path | None = None, *, seed: int = 0, gui: bool = False,
                     **options) -> SimRobot:

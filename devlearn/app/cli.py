@@ -1,34 +1,56 @@
 """``devlearn``: the command line. Without a subcommand it plays the whole curriculum.
 
 Subcommands live in ``devlearn/app/<name>.py`` (and ``calibration.cli``), each with
-``add_arguments(parser)`` and ``run(args) -> int``, imported only when chosen.
+``add_arguments(parser)`` and ``run(args) -> int``, imported only when chosen (``command_module``).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import logging
 import math
 import os
 import signal
 import sys
+from types import ModuleType
 
 from threadpoolctl import threadpool_limits
 
 from devlearn.errors import LearningError, UsageError
 from robot_hal import ConfigError, HalError
 
-# name -> (module, one-line help)
-COMMANDS: dict[str, tuple[str, str]] = {
-    "run": ("devlearn.app.run", "play the whole curriculum (the default when no command is given)"),
-    "check": ("devlearn.app.check", "connect to a robot and run the HAL conformance checker"),
-    "evaluate": ("devlearn.app.evaluate", "play new games with a trained run's skills"),
-    "view": ("devlearn.app.view", "open a run's Rerun recording in the viewer (or say how, without a display)"),
-    "doctor": ("devlearn.app.doctor", "diagnose the servo bus and CAN nodes of a physical robot"),
-    "calibrate": ("calibration.cli", "calibrate the stereo cameras or the servos"),
-    "experiment": ("devlearn.app.experiment", "run a grid of runs on Ray and report them (mean +- std over runs)"),
+# name -> one-line help
+COMMANDS: dict[str, str] = {
+    "run": "play the whole curriculum (the default when no command is given)",
+    "check": "connect to a robot and run the HAL conformance checker",
+    "evaluate": "play new games with a trained run's skills",
+    "view": "open a run's Rerun recording in the viewer (or say how, without a display)",
+    "doctor": "diagnose the servo bus and CAN nodes of a physical robot",
+    "calibrate": "calibrate the stereo cameras or the servos",
+    "experiment": "run a grid of runs on Ray and report them (mean +- std over runs)",
 }
+
+
+def command_module(command: str) -> ModuleType:
+    """The module of one command, imported only now: each pulls in what it alone needs."""
+    match command:
+        case "run":
+            from devlearn.app import run as module
+        case "check":
+            from devlearn.app import check as module
+        case "evaluate":
+            from devlearn.app import evaluate as module
+        case "view":
+            from devlearn.app import view as module
+        case "doctor":
+            from devlearn.app import doctor as module
+        case "calibrate":
+            from calibration import cli as module
+        case "experiment":
+            from devlearn.app import experiment as module
+        case _:
+            raise KeyError(command)
+    return module
 
 
 class Terminated(BaseException):
@@ -56,12 +78,12 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser(command: str) -> argparse.ArgumentParser:
-    module_name, help_text = COMMANDS[command]
+    help_text = COMMANDS[command]
     prog = "devlearn" if command == "run" else f"devlearn {command}"
-    epilog = "commands:\n" + "\n".join(f"  {n:<10} {h}" for n, (_, h) in COMMANDS.items()) if command == "run" else None
+    epilog = "commands:\n" + "\n".join(f"  {n:<10} {h}" for n, h in COMMANDS.items()) if command == "run" else None
     parser = _Parser(prog=prog, description=help_text, epilog=epilog,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    importlib.import_module(module_name).add_arguments(parser)
+    command_module(command).add_arguments(parser)
     return parser
 
 

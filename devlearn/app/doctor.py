@@ -9,6 +9,7 @@ from rich.console import Console
 from rich.table import Table
 
 from devlearn.app.options import add_robot_arguments
+from robot_hal import robot_class
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,18 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    # The backend's doctor, imported only when asked for (the one place devlearn names a backend module).
-    if args.backend == "serial":
-        from backends.serial.doctor import diagnose
-    elif args.backend == "emulated":
-        from backends.emulated.doctor import diagnose
-    else:
-        print(f"devlearn doctor: the {args.backend!r} backend has no bus to examine "
-              "(use --backend serial --config ROBOT.toml, or --backend emulated)")
-        return 2
-
+    # The backend's own doctor, through its registry entry (a backend without a bus refuses: exit 2).
+    report = robot_class(args.backend).diagnose(args.config, port=args.port, scan_bauds=not args.no_baud_scan)
     console = Console()
-    report = diagnose(args.config, port=args.port, scan_bauds=not args.no_baud_scan)
 
     ports = Table(title="serial ports")
     for col in ("device", "description", "hardware id", "latency timer"):

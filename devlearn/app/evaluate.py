@@ -10,7 +10,6 @@ import numpy as np
 from rich.console import Console
 
 from devlearn.app.options import robot_options
-from devlearn.app.run import read_run_config, saved_robot_path
 from devlearn.errors import UsageError
 from devlearn.learning.curriculum import Curriculum, RunSpec
 from devlearn.learning.evaluation import evaluate
@@ -18,6 +17,7 @@ from devlearn.learning.skills import learn_toy_appearance
 from devlearn.recording.progress import ProgressSink
 from devlearn.recording.telemetry import NullSink, counts_in_words
 from devlearn.runs.checkpoint import CheckpointError, write_json_atomic
+from devlearn.runs.folder import read_run_config, saved_robot_path
 from robot_hal import create_robot
 
 MAX_TRIALS = 100_000

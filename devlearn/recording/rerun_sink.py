@@ -1,4 +1,5 @@
-"""The Rerun telemetry sink: the only module of devlearn that imports rerun (rerun-sdk 0.41).
+"""The Rerun telemetry sink: records into Rerun entities (rerun-sdk 0.41). Where they go (file, viewer,
+server) is ``rerun_link``'s; these two are the only modules of devlearn that import rerun.
 
 Entity layout (docs/recording.md has the full table; the default blueprint shows every part):
 
@@ -20,14 +21,10 @@ from __future__ import annotations
 
 import math
 import os
-import socket
 import subprocess
-import sys
-import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal
-from urllib.parse import urlparse
+from typing import Any
 
 import cv2
 import numpy as np
@@ -39,13 +36,16 @@ import rerun as rr  # noqa: E402 - after the log filter, which the native core r
 import rerun.blueprint as rrb  # noqa: E402
 from rerun.urdf import UrdfTree  # noqa: E402
 
+from devlearn.recording.dead_reckoning import DeadReckoning  # noqa: E402
+from devlearn.recording.rerun_link import (  # noqa: E402
+    Mode,
+    RerunLink,
+    RerunSinkError,
+    warn_on_stderr,
+)
 from devlearn.recording.telemetry import Level, Sink  # noqa: E402
 from robot_hal import StereoFrame  # noqa: E402
 
-Mode = Literal["save", "spawn", "connect", "serve"]
-MODES = ("save", "spawn", "connect", "serve")
-DEFAULT_PORT = 9876
-DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
 # JPEG quality of the stored images. Standard (not optimised) Huffman tables on purpose: they are the
 # same in every image, so the file's own compression removes them; optimised ones made it 15 % bigger.
 DEFAULT_JPEG_QUALITY = 55
@@ -63,10 +63,6 @@ GRASP_POINT = (0.17, 0.0, 0.0)
 HAND_JOINT = "wrist"
 # HAL wheel names -> URDF wheel joints (m1 front left, m2 front right).
 WHEEL_JOINTS = {"m1": "front_left_wheel_joint", "m2": "front_right_wheel_joint"}
-
-
-class RerunSinkError(RuntimeError):
-    """The Rerun sink could not be opened (no display for the viewer, a bad path, ...)."""
 
 
 def default_blueprint(show_truth: bool = False) -> rrb.Blueprint:
@@ -108,25 +104,6 @@ def default_blueprint(show_truth: bool = False) -> rrb.Blueprint:
     )
 
 
-def _has_display() -> bool:
-    if sys.platform in ("darwin", "win32"):
-        return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def _reachable(host: str, port: int, timeout: float) -> str | None:
-    """None if something accepts TCP connections at host:port, else why not."""
-    try:
-        with socket.create_connection((host, port), timeout=timeout):
-            return None
-    except OSError as exc:
-        return exc.strerror or str(exc)
-
-
-def _warn(text: str) -> None:
-    print(f"devlearn: warning: {text}", file=sys.stderr, flush=True)
-
-
 class RerunSink(Sink):
     """Telemetry into a Rerun recording.
 
@@ -155,26 +132,18 @@ class RerunSink(Sink):
         jpeg_quality: int | None = DEFAULT_JPEG_QUALITY,
         connect_timeout: float = 2.0,
         flush_timeout: float = 10.0,
-        warn: Callable[[str], None] = _warn,
+        warn: Callable[[str], None] = warn_on_stderr,
     ) -> None:
-        if mode not in MODES:
-            raise ValueError(f"rerun sink: mode must be save, spawn, connect or serve, got {mode!r}")
+        self.link = RerunLink(mode, path, url, bind, connect_timeout, flush_timeout, warn)  # checks the mode
         if image_every < 1:
             raise ValueError(f"rerun sink: image_every must be >= 1, got {image_every}")
         if jpeg_quality is not None and not 1 <= jpeg_quality <= 100:
             raise ValueError(f"rerun sink: jpeg_quality must be in 1..100, got {jpeg_quality}")
-        if mode == "save" and path is None:
-            raise ValueError("rerun sink: mode 'save' needs a path for the .rrd file")
-        self.mode = mode
         self.image_every = int(image_every)
         self.jpeg_quality = jpeg_quality
-        self.flush_timeout = float(flush_timeout)
         self.warn = warn
         self.joint_map = {**WHEEL_JOINTS, **(joint_map or {})}
         self.unknown_joints: set[str] = set()
-        self.path = Path(path) if path is not None else None
-        self.url: str | None = None  # where a viewer connects (serve) or what we stream to (connect, spawn)
-        self.viewer: subprocess.Popen | None = None  # the viewer process of spawn mode
         self._urdf: UrdfTree | None = None
         self._closed = False
         self._stereo_count = 0
@@ -185,71 +154,27 @@ class RerunSink(Sink):
         self._last: dict[str, float | np.ndarray] = {}
         self._camera = None  # StereoCameraModel, from describe_robot
         self._oracle = None
-        self._wheel = (0.04, 0.2)  # radius, track (m)
-        self._odometry: dict[str, float] | None = None
-        self._pose = np.zeros(3)  # x, y, yaw from dead reckoning
+        self._chassis: DeadReckoning | None = None  # from describe_robot, when the robot has wheels described
         bp = blueprint if blueprint is not None else default_blueprint()
         # Chunks of a few seconds: each chunk carries its own schema, so the batcher's default of
         # milliseconds made a recording mostly overhead (9 MB instead of 1.3 MB for the tiny run).
         self.rec = rr.RecordingStream(app_id, batcher_config=rr.ChunkBatcherConfig(
             flush_tick=BATCH_SECONDS, flush_num_bytes=4 << 20, flush_num_rows=100_000))
         self.rec.set_log_time_enabled(False)  # the wall clock of each record: sim_time says more, for less
-        sinks: list[Any] = []
-        if self.path is not None:
-            try:
-                self.path.parent.mkdir(parents=True, exist_ok=True)
-            except OSError as exc:
-                raise RerunSinkError(f"rerun: cannot write {self.path}: {exc.strerror or exc}") from None
-            sinks.append(rr.FileSink(str(self.path)))
-        if mode == "serve":
-            host, port = bind or ("127.0.0.1", DEFAULT_PORT)
-            if _reachable(host, port, 0.2) is None:
-                raise RerunSinkError(f"rerun serve: {host}:{port} is already in use; pick another with "
-                                     "--rerun-bind HOST:PORT")
-            sinks.append(rr.GrpcServerSink(bind_ip=host, port=port))
-            shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
-            self.url = f"rerun+http://{shown}:{port}/proxy"
-        elif mode == "spawn":
-            if not _has_display():
-                raise RerunSinkError(
-                    "rerun spawn: no display to open the viewer on (DISPLAY/WAYLAND_DISPLAY unset); "
-                    "use --rerun serve and connect a viewer from another machine, or --rerun save")
-            port = (bind or ("127.0.0.1", DEFAULT_PORT))[1]
-            self.url = f"rerun+http://127.0.0.1:{port}/proxy"
-            if _reachable("127.0.0.1", port, 0.2) is not None:  # no viewer there yet: start one on loopback
-                self.viewer = subprocess.Popen(
-                    [sys.executable, "-m", "rerun", "--bind", "127.0.0.1", "--port", str(port),
-                     "--expect-data-soon"],
-                    stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                    start_new_session=True)
-                deadline = time.monotonic() + max(connect_timeout, 10.0)
-                while (_reachable("127.0.0.1", port, 0.2) is not None and time.monotonic() < deadline
-                       and self.viewer.poll() is None):  # a viewer that could not start does not listen
-                    time.sleep(0.1)
-            self._add_grpc(sinks, self.url, connect_timeout)
-        elif mode == "connect":
-            self.url = url or DEFAULT_URL
-            self._add_grpc(sinks, self.url, connect_timeout)
-        if not sinks:
-            raise RerunSinkError(f"rerun {mode}: nothing to record to (no file, and the viewer is unreachable)")
-        try:
-            self.rec.set_sinks(*sinks, default_blueprint=bp)
-        except Exception as exc:  # the SDK raises plain RuntimeErrors from its native core
-            raise RerunSinkError(f"rerun {mode} failed: {exc}; try --rerun save") from exc
+        self.link.open(self.rec, bp)
         for eye in ("left", "right"):  # how detections look, once: an outline, so the toy stays visible
             self.rec.log(f"camera/{eye}/ball", rr.Boxes2D.from_fields(colors=[255, 230, 0], radii=0.6, draw_order=20.0),
                          static=True)
 
-    def _add_grpc(self, sinks: list, url: str, timeout: float) -> None:
-        parsed = urlparse(url)
-        if parsed.scheme not in ("rerun", "rerun+http", "rerun+https") or not parsed.hostname:
-            raise RerunSinkError(f"rerun connect {url}: expected rerun+http://HOST:PORT/proxy")
-        port = parsed.port or (443 if parsed.scheme == "rerun+https" else DEFAULT_PORT)
-        why = _reachable(parsed.hostname, port, timeout)
-        if why is not None:
-            self.warn(f"rerun viewer at {url} unreachable ({why}); recording to the file only")
-            return
-        sinks.append(rr.GrpcSink(url))
+    @property
+    def url(self) -> str | None:
+        """Where a viewer connects (serve) or what the recording streams to (connect, spawn)."""
+        return self.link.url
+
+    @property
+    def viewer(self) -> subprocess.Popen | None:
+        """The viewer process spawn mode started, if it had to."""
+        return self.link.viewer
 
     # ----- timelines ----------------------------------------------------------------------------
     def set_time(self, sim_s: float, step: int) -> None:  # noqa: ARG002 - step is the caller's counter
@@ -273,7 +198,7 @@ class RerunSink(Sink):
             self.log_robot_model(robot.urdf)
         desc = getattr(robot, "description", None)
         if desc is not None:
-            self._wheel = (float(desc.wheel_radius), float(desc.track))
+            self._chassis = DeadReckoning(desc.wheel_radius, desc.track)
         self._camera = robot.head.camera_model
         self._oracle = robot.oracle
         if self._oracle is not None:  # the oracle's base frame is on the floor
@@ -282,7 +207,7 @@ class RerunSink(Sink):
         self.rec.log("world/floor", rr.Boxes3D(half_sizes=[[1.0, 1.0, 0.002]], centers=[[0.5, 0, -0.002]],
                                                colors=[[200, 196, 184]], fill_mode="solid"), static=True)
         # The URDF root is the wheel axle, a wheel radius above the robot's footprint on the floor.
-        self.rec.log("world/chassis/axle", rr.Transform3D(translation=[0, 0, self._wheel[0]],
+        self.rec.log("world/chassis/axle", rr.Transform3D(translation=[0, 0, desc.wheel_radius if desc else 0.0],
                                                           parent_frame=FOOTPRINT, child_frame="base_link"), static=True)
         self._log_chassis()
         half = self._camera.baseline / 2
@@ -293,27 +218,24 @@ class RerunSink(Sink):
                 parent_frame=CAMERA_LINK, child_frame=f"tf#/camera/{eye}"), static=True)
 
     def _log_chassis(self) -> None:
-        if not self._changed("world/chassis", self._pose):
+        pose = self._chassis.pose if self._chassis is not None else np.zeros(3)
+        if not self._changed("world/chassis", pose):
             return
-        x, y, yaw = self._pose
+        x, y, yaw = pose
         self.rec.log("world/chassis", rr.Transform3D(
             translation=[x, y, 0.0], rotation=rr.RotationAxisAngle(axis=[0, 0, 1], radians=yaw),
             parent_frame="tf#/world", child_frame=FOOTPRINT))
 
     def log_chassis_reset(self) -> None:
-        self._pose = np.zeros(3)
+        if self._chassis is not None:
+            self._chassis.reset()
         self._log_chassis()
 
     def log_odometry(self, positions: Mapping[str, float]) -> None:
         """Wheel angles (rad, HAL names): the wheels turn in 3-D and the chassis moves by dead reckoning."""
         left, right = (float(positions[n]) for n in WHEEL_JOINTS)
-        if self._odometry is not None:
-            radius, track = self._wheel
-            dl = (left - self._odometry["m1"]) * radius
-            dr = (right - self._odometry["m2"]) * radius
-            heading = self._pose[2] + (dr - dl) / (2 * track)
-            self._pose += [(dl + dr) / 2 * math.cos(heading), (dl + dr) / 2 * math.sin(heading), (dr - dl) / track]
-        self._odometry = {"m1": left, "m2": right}
+        if self._chassis is not None:
+            self._chassis.update({"m1": left, "m2": right})
         self._log_chassis()
         self.log_robot_pose({"m1": left, "m2": right})
 
@@ -481,32 +403,7 @@ class RerunSink(Sink):
         if self._closed:
             return
         self._closed = True
-        try:
-            self.rec.flush(timeout_sec=self.flush_timeout)
-        except Exception as exc:
-            self.warn(f"rerun: the live stream failed at the final flush (limit {self.flush_timeout:g} s): "
-                      f"{_one_line(exc)}; the file is complete, the viewer may miss the last records")
-        try:
-            self.rec.disconnect()
-        except Exception as exc:
-            self.warn(f"rerun: disconnect failed ({_one_line(exc)})")
-        if self.path is not None and self.path.is_file():
-            self._compact()
-
-    def _compact(self) -> None:
-        """Merge the file's many small chunks (a few seconds each) into few: 3-4x smaller, and a
-        viewer loads it faster. Kept as written if Rerun's optimizer fails or takes too long."""
-        tmp = self.path.with_name(self.path.name + ".compact")
-        try:
-            subprocess.run([sys.executable, "-m", "rerun", "rrd", "optimize", str(self.path), "-o", str(tmp)],
-                           stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                           check=True, timeout=max(60.0, self.flush_timeout))
-            os.replace(tmp, self.path)
-        except (OSError, subprocess.SubprocessError) as exc:
-            tmp.unlink(missing_ok=True)
-            self.warn(f"rerun: could not compact {self.path} ({_one_line(exc)}); it is kept as written")
-
-
+        self.link.close(self.rec)
 def _joint_pose(joint: Any, value: float) -> np.ndarray:
     """4x4 pose of a joint's child link in its parent link (URDF origin, then the motion)."""
     pose = np.eye(4)
@@ -529,10 +426,6 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 def _rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return (_axis_angle(np.array([0.0, 0, 1]), yaw) @ _axis_angle(np.array([0.0, 1, 0]), pitch)
             @ _axis_angle(np.array([1.0, 0, 0]), roll))
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def _fmt(v: Any) -> str:

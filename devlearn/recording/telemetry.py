@@ -1,8 +1,8 @@
 """The sink the learner emits records to (visualisation as a subscriber).
 
 Learning code calls a :class:`Sink`; :class:`NullSink` drops everything, :class:`MemorySink`
-keeps every call for tests, and ``devlearn.recording.rerun_sink.RerunSink`` (the only module importing
-rerun) turns the records into a Rerun recording. Paths are "/"-separated entity-like names,
+keeps every call for tests, and ``devlearn.recording.rerun_sink.RerunSink`` (with ``rerun_link``,
+the only modules importing rerun) turns the records into a Rerun recording. Paths are "/"-separated entity-like names,
 e.g. ``"train/R1/mae"``.
 """
 

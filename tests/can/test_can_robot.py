@@ -33,7 +33,7 @@ class _Head(_Joints, robot_hal.StereoHead):
     def _capture(self):
         image = np.zeros((24, 32, 3), np.uint8)
         t = self.clock.now()
-        return image, image.copy(), t, t
+        return robot_hal.StereoFrame(image, image.copy(), t, t, self._read_positions())
 
 
 class _Arm(_Joints, robot_hal.Arm):

@@ -110,7 +110,7 @@ def test_image_thinning_and_jpeg(tmp_path):
 def test_spawn_without_display_says_use_save(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    monkeypatch.setattr("devlearn.recording.rerun_sink.sys.platform", "linux")
+    monkeypatch.setattr("devlearn.recording.rerun_link.sys.platform", "linux")
     with pytest.raises(RerunSinkError) as info:
         RerunSink("spawn")
     msg = str(info.value)
@@ -179,7 +179,7 @@ def _listening_addresses(port: int) -> set[str]:
 @pytest.mark.skipif(not Path("/proc/net/tcp").exists(), reason="reads Linux's socket table")
 def test_serve_listens_on_loopback_only_by_default_and_writes_the_file(tmp_path, monkeypatch):
     port = _free_port()
-    monkeypatch.setattr("devlearn.recording.rerun_sink.DEFAULT_PORT", port)
+    monkeypatch.setattr("devlearn.recording.rerun_link.DEFAULT_PORT", port)
     sink = RerunSink("serve", path=tmp_path / "s.rrd")
     try:
         assert sink.url == f"rerun+http://127.0.0.1:{port}/proxy"
@@ -255,9 +255,9 @@ def test_spawn_starts_the_viewer_on_loopback(tmp_path, monkeypatch):
             return 1  # exited at once, as a viewer without a display does
 
     port = _free_port()
-    monkeypatch.setattr("devlearn.recording.rerun_sink._has_display", lambda: True)
-    monkeypatch.setattr("devlearn.recording.rerun_sink.subprocess.Popen", FakeViewer)
-    monkeypatch.setattr("devlearn.recording.rerun_sink.DEFAULT_PORT", port)
+    monkeypatch.setattr("devlearn.recording.rerun_link.has_display", lambda: True)
+    monkeypatch.setattr("devlearn.recording.rerun_link.subprocess.Popen", FakeViewer)
+    monkeypatch.setattr("devlearn.recording.rerun_link.DEFAULT_PORT", port)
     warnings = []
     sink = RerunSink("spawn", path=tmp_path / "v.rrd", warn=warnings.append, connect_timeout=0.2)
     monkeypatch.undo()  # close() runs Rerun's compactor as a real process

@@ -148,7 +148,7 @@ def odrive_config(tmp_path, channel: str):
     return path
 
 
-def test_doctor_includes_can_nodes_through_backends_can(tmp_path, monkeypatch):
+def test_doctor_includes_can_nodes_through_the_odrive_driver(tmp_path, monkeypatch):
     """The seam, with a test double standing in for backends.serial.odrive."""
     import sys
     import types
@@ -191,6 +191,9 @@ def test_doctor_includes_can_nodes_through_backends_can(tmp_path, monkeypatch):
     fake.hints = hints
     fake.OdriveWheelBase = lambda config, specs, clock, lifecycle, counters, deadman_s: None
     monkeypatch.setitem(sys.modules, "backends.serial.odrive", fake)
+    import backends.serial
+
+    monkeypatch.setattr(backends.serial, "odrive", fake, raising=False)  # `from backends.serial import odrive`
     report = diagnose_emulated(odrive_config(tmp_path, "unused"))
     assert report.can_checked and [n.node_id for n in report.can_nodes] == [0, 1]
     assert len(report.servos) == 6 and all(s.found for s in report.servos)
@@ -217,7 +220,7 @@ def test_emulator_in_its_own_process_serves_doctor_and_robot(tmp_path):
 
     root = Path(__file__).resolve().parents[2]
     env = {**os.environ, "PYTHONPATH": str(root)}
-    proc = subprocess.Popen([sys.executable, "-m", "backends.emulated.dynamixel"], cwd=root, env=env,
+    proc = subprocess.Popen([sys.executable, "-m", "backends.emulated"], cwd=root, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
         line = proc.stdout.readline().split()

@@ -161,7 +161,7 @@ def test_painted_floor_is_the_rendered_floor_pixel_for_pixel(fresh):
     from backends.sim import cameras
 
     robot = fresh
-    world, renderer = robot.world, robot.head._renderer
+    world, renderer = robot.world, robot.head.renderer
     robot.playground.scatter(3, robot.playground.regions["reach"])
     robot.playground.scatter(3, robot.playground.regions["beyond_reach"])
     rng = np.random.default_rng(3)

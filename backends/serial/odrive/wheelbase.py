@@ -32,7 +32,7 @@ from __future__ import annotations
 import logging
 import math
 import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 
 import can
 
@@ -73,8 +73,8 @@ class OdriveWheelBase(WheelBase):
         # Motor turns per radian of wheel rotation, sign included: the one unit-conversion seam.
         self._turns_per_rad = {m.name: config.gear_ratio * m.direction / (2 * math.pi)
                                for m in config.motors.values()}
-        # Serialises everything that sends velocities: the caller's commands and the supervisor's stops.
-        self._lock = threading.RLock()
+        # The base's _lock serialises everything that sends velocities: the caller's commands and the
+        # supervisor's stops (which take it too).
         self._bus: can.BusABC | None = None
         self._notifier: can.Notifier | None = None
         self._tracker: NodeTracker | None = None
@@ -204,14 +204,6 @@ class OdriveWheelBase(WheelBase):
         return [node_status(tracker, self.config, n, now) for n in self.config.node_ids]
 
     # -- HAL hooks --------------------------------------------------------------------------------
-    def set_velocity(self, velocities: Mapping[str, float]):
-        with self._lock:
-            return super().set_velocity(velocities)
-
-    def _service(self) -> None:
-        with self._lock:  # the owner's control loop may call it too; one deadman stop, counted once
-            super()._service()
-
     def _write_velocities(self, velocities: dict[str, float]) -> None:
         with self._lock:
             moving = any(v != 0.0 for v in velocities.values())
