@@ -89,22 +89,25 @@ class Robot(ABC):
         self.lifecycle.state = "enabled"
 
     def disable(self) -> None:
-        """Stop the wheels, then torque off. Both are attempted even if one fails; the first error is
-        raised. A Ctrl-C or SIGTERM arriving meanwhile takes effect only once both are done."""
+        """Stop the wheels, then torque off. Both are attempted whatever either raises (a
+        KeyboardInterrupt or SystemExit too); the first error is raised. A Ctrl-C or SIGTERM arriving
+        meanwhile takes effect only once both are done."""
         if self.lifecycle.state == "closed":
             return
         first: BaseException | None = None
         with signals_held():
+            # BaseException: signals_held covers the main thread's signals only; a KeyboardInterrupt
+            # raised another way (a driver's callback, a test) must not leave the servos torqued.
             try:
                 self.base.stop()
-            except Exception as e:  # noqa: BLE001 - torque must go off even if the wheels failed
+            except BaseException as e:  # noqa: BLE001 - torque must go off even if the wheels failed
                 first = e
-                log.error("disable: stopping wheels failed: %s", e)
+                log.error("disable: stopping wheels failed: %r", e)
             try:
                 self._disable()
-            except Exception as e:  # noqa: BLE001
+            except BaseException as e:  # noqa: BLE001 - re-raised below
                 first = first or e
-                log.error("disable: torque off failed: %s", e)
+                log.error("disable: torque off failed: %r", e)
             self.lifecycle.state = "connected"
         if first is not None:
             raise first

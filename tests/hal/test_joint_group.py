@@ -77,6 +77,48 @@ def test_exit_disables_on_exception():
     assert r.base.velocity == {"m1": 0.0, "m2": 0.0}
 
 
+
+def interrupt_after(call):
+    """``call`` does its work, then a KeyboardInterrupt arrives (not a signal: signals_held cannot hold it)."""
+    def interrupted(*args, **kwargs):
+        call(*args, **kwargs)
+        raise KeyboardInterrupt
+    return interrupted
+
+
+@pytest.mark.parametrize("step", ["wheel stop", "torque off", "both"])
+def test_disable_turns_torque_off_and_stops_the_wheels_whatever_interrupts_it(step):
+    r = MemoryRobot.from_config()
+    r.connect()
+    r.enable()
+    r.base.set_velocity({"m1": 2.0, "m2": 2.0})
+    if step in ("wheel stop", "both"):
+        r.base._write_velocities = interrupt_after(r.base._write_velocities)
+    if step in ("torque off", "both"):
+        r._disable = interrupt_after(r._disable)
+    with pytest.raises(KeyboardInterrupt):
+        r.disable()
+    assert not r.torque and r.state == "connected"
+    assert r.base.velocity == {"m1": 0.0, "m2": 0.0}
+
+
+def test_disable_raises_the_first_of_two_failures():
+    r = MemoryRobot.from_config()
+    r.connect()
+    r.enable()
+
+    def refused(_velocities):
+        raise RuntimeError("wheel bus down")
+
+    def exiting():
+        raise SystemExit(3)
+
+    r.base._write_velocities, r._disable = refused, exiting
+    with pytest.raises(RuntimeError, match="wheel bus down"):
+        r.disable()
+    assert r.state == "connected"
+
+
 def test_drive_turns_wheels_by_increment(robot):
     result = robot.base.drive({"m1": 3.0, "m2": -1.5})
     assert result.reached
