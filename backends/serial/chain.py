@@ -107,9 +107,9 @@ class PositionChain:
             lost = cal.id in self.bus.lost
             try:
                 self.bus.write(cal.id, "torque_enable", 0, check_alert=False, retries=0 if lost else None)
-            except Exception as e:  # noqa: BLE001 - the other servos must still go limp
+            except BaseException as e:  # noqa: BLE001 - the other servos must still go limp, even on Ctrl-C
                 log.error("torque off: %s", e)
-                if not lost:
+                if not lost or not isinstance(e, Exception):  # an interrupt is never dropped
                     errors.append(e)
         self._cache = None
         return errors

@@ -209,13 +209,15 @@ class DynamixelWheels(WheelBase):
                 # Clearing the watchdog first lets a servo whose watchdog fired accept the zero goal.
                 self.bus.write(dxl_id, "bus_watchdog", 0, check_alert=False, retries=retries)
                 self.bus.write(dxl_id, "goal_velocity", 0, check_alert=False, retries=retries)
-            except Exception as e:  # noqa: BLE001 - torque off must still be tried
+            except BaseException as e:  # noqa: BLE001 - torque off must still be tried, even on Ctrl-C
                 log.debug("wheel %d: zero velocity refused (%s)", dxl_id, e)
+                if not isinstance(e, Exception):  # an interrupt is raised once all are limp
+                    errors.append(e)
             try:
                 self.bus.write(dxl_id, "torque_enable", 0, check_alert=False, retries=retries)
-            except Exception as e:  # noqa: BLE001
+            except BaseException as e:  # noqa: BLE001 - the other wheel must still go limp
                 log.error("torque off: %s", e)
-                if not lost:
+                if not lost or not isinstance(e, Exception):
                     errors.append(e)
         return errors
 

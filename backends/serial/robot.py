@@ -388,7 +388,7 @@ class SerialRobot(Robot):
         else:
             try:
                 _call(self.base, "disable")
-            except Exception as e:  # noqa: BLE001 - the servos must still go limp
+            except BaseException as e:  # noqa: BLE001 - the servos must still go limp, even on Ctrl-C
                 errors.append(e)
         errors += self.chain.torque_off()
         if errors:

@@ -70,9 +70,14 @@ class SimRobot(Robot):
     def _disable(self) -> None:
         if not self.world.connected:
             return
-        self.head.torque_off()
-        self.arm.torque_off()
-        self.base.torque_off()
+        first: BaseException | None = None
+        for part in (self.head, self.arm, self.base):
+            try:
+                part.torque_off()
+            except BaseException as e:  # noqa: BLE001 - the other parts must still go limp, even on Ctrl-C
+                first = first or e
+        if first is not None:
+            raise first
 
     def _close(self) -> None:
         self.world.close()

@@ -130,3 +130,52 @@ def test_the_bus_refuses_values_beyond_a_register():
     from backends.serial.bus import encode
 
     assert encode(ct.BY_NAME["goal_position"], -5, "servo 1") == 2**32 - 5  # signed registers take negatives
+
+
+@pytest.mark.parametrize("interrupted", [2, 7])  # an arm servo (the chain's loop), a wheel (the wheels' loop)
+def test_an_interrupt_on_one_servo_still_turns_the_others_off(interrupted, monkeypatch):
+    robot = EmulatedRobot.from_config()
+    robot.connect()
+    robot.enable()
+    robot.base.set_velocity({"m1": 1.0, "m2": 1.0})
+    real = robot.bus.write
+
+    def write(dxl_id, field, value, **options):
+        if (dxl_id, field, value) == (interrupted, "torque_enable", 0):
+            raise KeyboardInterrupt  # not a signal, so signals_held cannot defer it
+        real(dxl_id, field, value, **options)
+
+    monkeypatch.setattr(robot.bus, "write", write)
+    with pytest.raises(KeyboardInterrupt):
+        robot.disable()
+    monkeypatch.undo()
+    try:
+        after = torque(robot.emulator)
+        assert after.pop(interrupted) == 1
+        assert set(after.values()) == {0}
+        snap = robot.emulator.snapshot()
+        assert snap[7]["goal_velocity"] == 0 and snap[8]["goal_velocity"] == 0
+    finally:
+        robot.close()
+
+
+def test_an_interrupt_in_one_sim_part_still_turns_the_others_off():
+    """SimRobot._disable on stand-ins: a KeyboardInterrupt in the head's torque off skips neither arm nor wheels."""
+    from types import SimpleNamespace
+
+    from backends.sim import SimRobot
+
+    limp = []
+
+    def part(name, fails=False):
+        def torque_off():
+            if fails:
+                raise KeyboardInterrupt
+            limp.append(name)
+        return SimpleNamespace(torque_off=torque_off)
+
+    robot = SimpleNamespace(world=SimpleNamespace(connected=True), head=part("head", fails=True),
+                            arm=part("arm"), base=part("base"))
+    with pytest.raises(KeyboardInterrupt):
+        SimRobot._disable(robot)
+    assert limp == ["arm", "base"]
