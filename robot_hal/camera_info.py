@@ -19,11 +19,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .configfile import read_text
+from .configfile import describe, read_text
 from .errors import ConfigError
 from .types import CameraModel, StereoCameraModel
 
 _IDENTITY3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+# Largest image side a file may give (pixels): beyond any camera here (8K is 7680 wide); a typo of
+# 100000x100000 would otherwise reach OpenCV as a 100+ GB rectification map.
+MAX_IMAGE_SIDE = 8192
 
 
 @dataclass(frozen=True)
@@ -186,10 +189,11 @@ def parse_camera_info(text: str, source: str = "<camera_info>") -> CameraInfo:
             raise ConfigError(f"{source}: {key}: missing")
         return doc[key]
 
-    def integer(key: str) -> int:
+    def side(key: str) -> int:
         value = get(key)
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise ConfigError(f"{source}: {key}: expected a positive integer, got {value!r}")
+        if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_IMAGE_SIDE:
+            raise ConfigError(f"{source}: {key}: expected a positive integer of at most {MAX_IMAGE_SIDE} "
+                              f"pixels, got {describe(value)}")
         return value
 
     def matrix(key: str, shape: tuple[int, int] | None) -> tuple[float, ...]:
@@ -224,5 +228,5 @@ def parse_camera_info(text: str, source: str = "<camera_info>") -> CameraInfo:
             raise ConfigError(f"{source}: {key}: the focal lengths (data[0], data[{fy}]) must be positive, "
                               f"got {values[0]} and {values[fy]}")
     name = doc.get("camera_name")
-    return CameraInfo(integer("image_width"), integer("image_height"), "" if name is None else str(name),
+    return CameraInfo(side("image_width"), side("image_height"), "" if name is None else str(name),
                       k, d, r, p, model)

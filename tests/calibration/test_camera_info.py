@@ -117,6 +117,26 @@ def test_errors_name_file_and_key_in_one_line(old, new, message):
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.parametrize(("key", "value"), [("image_width", 100000), ("image_height", 100000),
+                                            ("image_width", 8193), ("image_height", 0), ("image_width", 640.5)])
+def test_an_absurd_image_size_is_one_line_naming_file_and_key(tmp_path, key, value):
+    """Read before any map is made: 100000x100000 would otherwise be an OpenCV allocation error."""
+    info = info_from_model(CameraModel(160, 120, 100.0, 100.0, 79.5, 59.5), "cam")
+    path = write_camera_info(tmp_path / "cam.yaml", info)
+    doc = yaml.safe_load(path.read_text())
+    doc[key] = value
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError) as err:
+        read_camera_info(path)
+    assert str(err.value) == (f"{path}: {key}: expected a positive integer of at most 8192 pixels, "
+                              f"got {value!r}")
+
+
+def test_the_largest_image_size_is_read(tmp_path):
+    info = info_from_model(CameraModel(8192, 8192, 100.0, 100.0, 79.5, 59.5), "cam")
+    assert read_camera_info(write_camera_info(tmp_path / "cam.yaml", info)).width == 8192
+
+
 def test_missing_file(tmp_path):
     with pytest.raises(ConfigError, match=r"left\.yaml: no such file"):
         load_stereo_model(tmp_path)
