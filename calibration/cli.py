@@ -158,6 +158,7 @@ def run_synthetic(args: argparse.Namespace) -> int:
     w, h = _size(args.size)
     if args.pairs < 1 or args.fx <= 0 or args.baseline <= 0:
         raise ConfigError("--pairs, --fx and --baseline must be positive")
+    _require_folder(args.out, "--out")
     distortion = (args.k1, 0.0, 0.0, 0.0, 0.0)
     cam = CameraModel(w, h, args.fx, args.fx, (w - 1) / 2, (h - 1) / 2, distortion)
     rig = StereoRig(cam, cam, args.baseline)
@@ -172,6 +173,14 @@ def run_synthetic(args: argparse.Namespace) -> int:
     print(f"check: devlearn calibrate stereo --left {left} --right {right} --board {board.cols}x{board.rows} "
           f"--square {board.square:g}")
     return 0
+
+
+def _require_folder(path: Path, option: str) -> None:
+    """Refuse a path that exists but is not a folder, before anything is rendered or written."""
+    for part in (path, path / "left", path / "right"):
+        if part.exists() and not part.is_dir():
+            raise ConfigError(f"{option} {path}: {part} is a file, not a folder; give a folder to write "
+                              "left/ and right/ in")
 
 
 def _add_export_sim(targets) -> None:

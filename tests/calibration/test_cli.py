@@ -104,6 +104,21 @@ def test_synthetic_renders_pairs(tmp_path, capsys):
     assert "calibrate stereo --left" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("inside", ["", "left"])
+def test_synthetic_out_that_is_a_file_is_one_line_and_leaves_it_alone(tmp_path, capsys, inside):
+    out = tmp_path / "shots"
+    if inside:
+        out.mkdir()
+    existing = out / inside if inside else out
+    existing.write_text("not a folder\n")
+    assert main(["calibrate", "synthetic", "--out", str(out), "--pairs", "1", "--size", "320x240"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"devlearn: error: --out {out}: {existing} is a file, not a folder; give a folder to write "
+                   "left/ and right/ in"]
+    assert existing.read_text() == "not a folder\n"
+    assert sorted(p.name for p in tmp_path.rglob("*")) == sorted({"shots", inside} - {""})
+
+
 @pytest.mark.parametrize("size", ["60000x60000", "8x8", "640"])
 def test_an_image_size_out_of_range_is_one_line_before_anything_is_allocated(tmp_path, capsys, size):
     assert main(["calibrate", "synthetic", "--out", str(tmp_path / "shots"), "--size", size]) == 2
