@@ -85,7 +85,7 @@ def run_stereo(args: argparse.Namespace) -> int:
     # Imported here so that `devlearn calibrate --help` stays quick.
     from .board import parse_board
     from .report import write_outputs
-    from .stereo import calibrate_folders
+    from .stereo import calibrate_folders, require_two_folders
 
     board = parse_board(args.board, args.square)
     if args.min_pairs < 3:
@@ -101,6 +101,7 @@ def run_stereo(args: argparse.Namespace) -> int:
             raise ConfigError(f"--pairs {args.pairs}: fewer than --min-pairs {args.min_pairs}")
         left = args.left or args.out / "capture" / "left"
         right = args.right or args.out / "capture" / "right"
+        require_two_folders(left, right)  # before the robot moves: the second eye would overwrite the first
         robot = open_robot(args.backend, args.config, parse_resolution(args.resolution), args.seed)
         nominal = capture_to_folders(robot, board, args.pairs, left, right, seed=args.seed,
                                      timeout_s=args.timeout, period_s=args.period)

@@ -35,6 +35,8 @@ MAX_CENTRE_STD = 0.02
 DUPLICATE_PX = 2.0
 # Refuse to write a result whose rectified rows disagree by more than this (px): it is broken.
 UNUSABLE_EPIPOLAR_PX = 5.0
+# Refuse cameras closer than this (m): the same images twice calibrate to a baseline of ~0.
+MIN_BASELINE_M = 0.001
 
 
 @dataclass(frozen=True)
@@ -157,8 +159,16 @@ def _key(path: Path) -> str:
     return str(int(numbers[-1])) if numbers else path.stem
 
 
+def require_two_folders(left_dir: Path | str, right_dir: Path | str) -> None:
+    """One folder given for both cameras (symlinks resolved) would calibrate to a baseline of 0."""
+    if Path(left_dir).resolve() == Path(right_dir).resolve():
+        raise ConfigError(f"{left_dir}, {right_dir}: the left and right images are the same folder; give each "
+                          "camera's own")
+
+
 def pair_images(left_dir: Path | str, right_dir: Path | str) -> tuple[list[ImagePair], list[Rejected]]:
     """Match the files of the two folders by name (or by the number in the name)."""
+    require_two_folders(left_dir, right_dir)
     left_dir, right_dir = Path(left_dir), Path(right_dir)
     lefts, rights = _images(left_dir, "left"), _images(right_dir, "right")
     if not lefts:
@@ -313,6 +323,7 @@ def calibrate(detections: list[Detection], board: Chessboard, image_size: tuple[
                                      f"{np.median(view_err):.2f} px): board moved between shots?"))
         usable = [d for i, d in enumerate(usable) if i not in outliers]
         reject_outliers = False  # one pass: a second would chase noise
+    _require_left_then_right(R, T, source)
     R1, R2, P1, P2, Q, _, _ = cv2.stereoRectify(k1, d1, k2, d2, image_size, R, T.reshape(3, 1),
                                                 flags=cv2.CALIB_ZERO_DISPARITY, alpha=alpha)
     rows_l = [cv2.undistortPoints(p, k1, d1, R=R1, P=P1)[:, 0, 1] for p in pts_l]
@@ -348,6 +359,19 @@ def calibrate(detections: list[Detection], board: Chessboard, image_size: tuple[
     return StereoCalibration(image_size, board, cams[0], cams[1], R, T, rms, R1, R2, P1, P2, Q, epipolar,
                              tuple(d.pair.name for d in usable), tuple(rejected), tuple(warnings),
                              tuple(detections))
+
+
+def _require_left_then_right(R: np.ndarray, T: np.ndarray, source: str) -> None:
+    """The right camera's centre must lie apart from the left one, on its +x side (X_right = R X_left + T)."""
+    where = f"{source}: " if source else ""
+    baseline = float(np.linalg.norm(T))
+    if baseline < MIN_BASELINE_M:
+        raise ConfigError(f"{where}the cameras come out {baseline * 1000:.2f} mm apart: both folders hold the "
+                          "same camera's images")
+    right_x = float((-R.T @ T.reshape(3))[0])  # the right camera's centre, in the left camera's frame
+    if right_x < 0:
+        raise ConfigError(f"{where}the eyes look swapped: the right camera sits {-right_x * 1000:.1f} mm to the "
+                          "left of the left one; give the left camera's images as --left, the right's as --right")
 
 
 def _same_view(a: Detection, b: Detection, tolerance_px: float = DUPLICATE_PX) -> bool:

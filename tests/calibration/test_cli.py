@@ -88,6 +88,49 @@ def test_too_few_pairs_says_how_many_and_why(rendered, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def one_line_exit_2(argv: list[str], capsys) -> str:
+    assert main(["calibrate", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    return err[0]
+
+
+@pytest.mark.parametrize("link", [False, True])
+def test_the_same_folder_for_both_eyes_is_refused_before_anything_is_written(rendered, tmp_path, capsys, link):
+    right = rendered[0]
+    if link:  # another name of the same folder
+        right = tmp_path / "right"
+        right.symlink_to(rendered[0], target_is_directory=True)
+    out = tmp_path / "out"
+    err = one_line_exit_2(stereo_args(rendered[0], right, out), capsys)
+    assert err.endswith("the left and right images are the same folder; give each camera's own")
+    assert not out.exists()
+
+
+def test_a_copy_of_one_eye_as_the_other_is_refused(rendered, tmp_path, capsys):
+    copy = tmp_path / "copy"
+    shutil.copytree(rendered[0], copy)
+    out = tmp_path / "out"
+    err = one_line_exit_2(stereo_args(rendered[0], copy, out), capsys)
+    assert "mm apart: both folders hold the same camera's images" in err
+    assert not out.exists()
+
+
+def test_swapped_eyes_are_refused_before_anything_is_written(rendered, tmp_path, capsys):
+    out = tmp_path / "out"
+    err = one_line_exit_2(stereo_args(rendered[1], rendered[0], out), capsys)
+    assert "the eyes look swapped: the right camera sits 59" in err and "mm to the left of the left one" in err
+    assert not out.exists()
+
+
+def test_capture_into_one_folder_for_both_eyes_is_refused(tmp_path, capsys):
+    shots = tmp_path / "shots"
+    err = one_line_exit_2(["stereo", "--capture", "--left", str(shots), "--right", str(shots), "--board", "9x6",
+                           "--square", "0.025", "--out", str(tmp_path / "out")], capsys)
+    assert "the same folder" in err
+    assert not shots.exists() and not (tmp_path / "out").exists()
+
+
 def test_devlearn_cli_turns_config_errors_into_exit_2(rendered, tmp_path, capsys):
     code = main(["calibrate", *stereo_args(*rendered, tmp_path, board="nine")])
     assert code == 2
