@@ -5,6 +5,7 @@ the poses the prompts ask for: how the calibration is tested without a person.""
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from backends.serial.servo_calibrator import (  # noqa: F401 - the same API as t
     write_calibration,
 )
 from robot_hal import ConfigError
-from robot_hal.configfile import read_toml
+from robot_hal.configfile import describe, read_toml
 
 
 class ScriptedEmulatorOperator:
@@ -70,6 +71,30 @@ class ScriptedEmulatorOperator:
             self._path(joint, lower, 0.0, sample)
 
 
+ANSWER_KEYS = ("zero_ticks", "sign", "lower", "upper")
+
+
+def _is_number(value: object) -> bool:
+    # A bool is an int to Python, but true is no tick count.
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _answer(path: Path, name: str, entry: Mapping) -> dict:
+    """One joint's answers, checked: ticks a whole number (int() would cut 2047.5 to 2047 unseen), sign
+    +1 or -1, the range finite radians."""
+    zero, sign = entry["zero_ticks"], entry["sign"]
+    if not _is_number(zero) or zero != int(zero):
+        raise ConfigError(f"{path}: {name}.zero_ticks: expected a whole number of ticks, got {describe(zero)}")
+    if not _is_number(sign) or sign not in (1, -1):
+        raise ConfigError(f"{path}: {name}.sign: expected +1 or -1, got {describe(sign)}")
+    for key in ("lower", "upper"):
+        if not _is_number(entry[key]):
+            raise ConfigError(f"{path}: {name}.{key}: expected a finite number of radians, got "
+                              f"{describe(entry[key])}")
+    return {"zero_ticks": int(zero), "sign": int(sign), "lower": float(entry["lower"]),
+            "upper": float(entry["upper"])}
+
+
 def read_answers(path: Path) -> tuple[dict[str, dict], str]:
     """A scripted-answers file (JSON or TOML): joint -> {zero_ticks, sign, lower, upper} (rad) of the truth."""
     try:
@@ -78,14 +103,20 @@ def read_answers(path: Path) -> tuple[dict[str, dict], str]:
         raise ConfigError(f"{path}: no such answers file") from None
     except json.JSONDecodeError as e:
         raise ConfigError(f"{path}: not valid JSON ({e})") from None
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: (top level): expected an object of joint -> answers, got {describe(data)}")
     unknown = sorted(set(data) - set(JOINTS))
     if unknown:
         raise ConfigError(f"{path}: {unknown[0]}: unknown joint (expected {', '.join(JOINTS)})")
+    answers = {}
     for name, entry in data.items():
-        missing = [k for k in ("zero_ticks", "sign", "lower", "upper") if k not in entry]
+        if not isinstance(entry, Mapping):
+            raise ConfigError(f"{path}: {name}: expected an object of {', '.join(ANSWER_KEYS)}, got {describe(entry)}")
+        missing = [k for k in ANSWER_KEYS if k not in entry]
         if missing:
             raise ConfigError(f"{path}: {name}.{missing[0]}: missing")
-    return data, str(path)
+        answers[name] = _answer(path, name, entry)
+    return answers, str(path)
 
 
 def scripted_operator(robot, answers_path: Path, joints: tuple[str, ...]) -> ScriptedEmulatorOperator:

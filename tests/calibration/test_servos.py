@@ -213,6 +213,38 @@ def test_mistakes_are_one_line_exit_2(argv, message, capsys):
     assert message in err and "\n" not in err
 
 
+@pytest.mark.parametrize(("change", "message"), [
+    ({"sign": 0}, "pan.sign: expected +1 or -1, got 0"),
+    ({"sign": True}, "pan.sign: expected +1 or -1, got True"),
+    ({"zero_ticks": 2047.5}, "pan.zero_ticks: expected a whole number of ticks, got 2047.5"),
+    ({"zero_ticks": "abc"}, "pan.zero_ticks: expected a whole number of ticks, got 'abc'"),
+    ({"zero_ticks": math.nan}, "pan.zero_ticks: expected a whole number of ticks, got nan"),
+    ({"upper": "abc"}, "pan.upper: expected a finite number of radians, got 'abc'"),
+    (5, "pan: expected an object of zero_ticks, sign, lower, upper, got 5"),
+])
+def test_a_bad_answer_is_one_line_naming_joint_and_value(tmp_path, capsys, change, message):
+    path, _ = answers(tmp_path)
+    data = json.loads(path.read_text())
+    data["pan"] = {**data["pan"], **change} if isinstance(change, dict) else change
+    path.write_text(json.dumps(data))  # NaN as JSON's NaN, which json reads back
+    out = tmp_path / "servos.json"
+    assert main(["calibrate", "servos", "--backend", "emulated", "--answers", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"devlearn: error: {path}: {message}"]
+    assert not out.exists()
+
+
+def test_whole_ticks_written_as_floats_are_accepted(tmp_path):
+    from backends.emulated.servo_calibrator import read_answers
+
+    path, _ = answers(tmp_path)
+    data = json.loads(path.read_text())
+    data["pan"].update(zero_ticks=1900.0, sign=-1.0)
+    path.write_text(json.dumps(data))
+    pan = read_answers(path)[0]["pan"]
+    assert (pan["zero_ticks"], pan["sign"]) == (1900, -1) and isinstance(pan["zero_ticks"], int)
+
+
 def real_config(tmp_path):
     """config/emulated.toml as a real robot's: the serial backend, a port that does not exist."""
     config = tmp_path / "real.toml"
