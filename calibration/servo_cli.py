@@ -99,6 +99,14 @@ def _joints(text: str) -> tuple[str, ...]:
     return tuple(n for n in JOINTS if n in names)
 
 
+def _refuse_the_config(out: Path, config: Path) -> None:
+    # resolve() follows symlinks and tidies ./ and ..; samefile also catches a hard link.
+    same = out.resolve() == config.resolve() or (out.exists() and config.exists() and out.samefile(config))
+    if same:
+        raise ConfigError(f"{out}: is the robot config {config}; the calibration goes in a file of its own "
+                          "(--out FILE)")
+
+
 def run_servos(args: argparse.Namespace) -> int:
     if args.backend == "sim":
         raise ConfigError("calibrate servos: --backend sim has no servos to calibrate; use --backend serial "
@@ -113,6 +121,8 @@ def run_servos(args: argparse.Namespace) -> int:
     # replaced by the defaults for the session (the connect writes the servos' position limits with it).
     robot = create_robot(args.backend, path, calibrating=True)
     out = args.out or api.default_output(robot, path)
+    _refuse_the_config(out, path)
+    api.check_output(out, robot.config.servos)
     operator = (api.scripted_operator(robot, args.answers, joints) if args.answers is not None
                 else TerminalOperator())
     print(f"servo calibration of {robot.name} on {robot.bus.port_name or 'the emulated bus'}: torque is off on "

@@ -13,6 +13,7 @@ from backends.serial.calibration import RAD_PER_TICK, TICKS_PER_REV, ServoCalibr
 from backends.serial.servo_calibrator import (  # noqa: F401 - the same API as the serial backend's
     JOINTS,
     calibrate,
+    check_output,
     default_output,
     previous_calibration,
     write_calibration,

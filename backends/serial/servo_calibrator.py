@@ -22,15 +22,16 @@ from __future__ import annotations
 
 import math
 import statistics
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
 from robot_hal import ARM_JOINTS, HEAD_JOINTS, ConfigError, JointSpec
+from robot_hal.configfile import read_json, read_toml
 
 from . import tables as ct
-from .calibration import RAD_PER_TICK, TICKS_PER_REV, ServoCalibration, save_calibration
+from .calibration import FILE_KEYS, RAD_PER_TICK, TICKS_PER_REV, ServoCalibration, save_calibration
 
 JOINTS = HEAD_JOINTS + ARM_JOINTS
 # The positive move must change the reading by at least this much to tell the direction (~3.5 deg).
@@ -187,6 +188,31 @@ def calibrate_servos(reader: TickReader, operator: Operator, ids: Mapping[str, i
         records[name], calibrations[name] = record, cal
         warnings += notes
     return ServoCalibrationResult(calibrations, records, tuple(warnings))
+
+
+def check_output(path: Path, servos: Collection[str]) -> None:
+    """Refuse, before the first prompt, an output that exists and is not a servo calibration file.
+
+    A file counts as one this tool wrote by its shape, not by a marker key: a non-empty table of the
+    robot's servo names (``servos``) -> tables of only the calibration keys (id, sign, zero_ticks,
+    min_ticks, max_ticks), which is all ``write_calibration`` writes. A marker would need the reader
+    to skip it and would make the files written before it (and hand-written ones, which the format
+    allows) look foreign; the shape already tells them from a robot TOML, an answers file, anything else.
+    """
+    if not path.exists() and not path.is_symlink():
+        return
+    foreign = ConfigError(f"{path}: exists and is not a servo calibration file; refusing to overwrite it "
+                          "(give another --out, or remove it)")
+    if not path.is_file():
+        raise foreign
+    try:
+        data = read_json(path) if path.suffix.lower() == ".json" else read_toml(path)
+    except ConfigError:
+        raise foreign from None
+    if not isinstance(data, Mapping) or not data or not all(
+            name in servos and isinstance(entry, Mapping) and set(entry) <= set(FILE_KEYS)
+            for name, entry in data.items()):
+        raise foreign
 
 
 def write_calibration(path: Path, calibrations: Mapping[str, ServoCalibration]) -> Path:

@@ -245,6 +245,52 @@ def test_whole_ticks_written_as_floats_are_accepted(tmp_path):
     assert (pan["zero_ticks"], pan["sign"]) == (1900, -1) and isinstance(pan["zero_ticks"], int)
 
 
+@pytest.mark.parametrize("how", ["same path", "symlink", "dotted"])
+def test_out_the_robot_config_is_refused_and_left_alone(tmp_path, capsys, how):
+    path, _ = answers(tmp_path)
+    config = emulated_config(tmp_path, None)
+    before = config.read_text()
+    out = {"same path": config, "symlink": tmp_path / "link.toml", "dotted": tmp_path / "." / "robot.toml"}[how]
+    if how == "symlink":
+        out.symlink_to(config)
+    assert main(["calibrate", "servos", "--backend", "emulated", "--config", str(config), "--answers", str(path),
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"devlearn: error: {out}: is the robot config {config}; the calibration goes in a file of its "
+                   "own (--out FILE)"]
+    assert config.read_text() == before
+
+
+@pytest.mark.parametrize(("name", "text"), [
+    ("notes.json", '{"pan": {"id": 5, "comment": "a key no calibration has"}}'),
+    ("notes.json", "[1, 2]"),
+    ("empty.toml", ""),
+    ("other.toml", DEFAULT_CONFIG.read_text()),  # a robot TOML under another name
+    ("readme.txt", "not TOML at all ["),
+])
+def test_an_existing_out_that_is_not_a_servo_calibration_is_not_overwritten(tmp_path, capsys, name, text):
+    path, _ = answers(tmp_path)
+    out = tmp_path / name
+    out.write_text(text)
+    assert main(["calibrate", "servos", "--backend", "emulated", "--answers", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"devlearn: error: {out}: exists and is not a servo calibration file; refusing to overwrite it "
+                   "(give another --out, or remove it)"]
+    assert out.read_text() == text
+
+
+@pytest.mark.parametrize("name", ["servos.json", "servos.toml"])
+def test_a_calibration_the_tool_wrote_is_overwritten(tmp_path, name):
+    path, _ = answers(tmp_path)
+    out = tmp_path / name
+    argv = ["servos", "--backend", "emulated", "--answers", str(path), "--out", str(out), "--joints", "pan"]
+    assert run(argv) == 0
+    first = out.read_text()
+    out.write_text(first.replace("1900", "1901"))
+    assert run(argv) == 0
+    assert out.read_text() == first
+
+
 def real_config(tmp_path):
     """config/emulated.toml as a real robot's: the serial backend, a port that does not exist."""
     config = tmp_path / "real.toml"
