@@ -85,7 +85,7 @@ def run_stereo(args: argparse.Namespace) -> int:
     # Imported here so that `devlearn calibrate --help` stays quick.
     from calibration.board import parse_board
     from calibration.report import write_outputs
-    from calibration.stereo import calibrate_folders
+    from calibration.stereo import calibrate_folders, require_two_folders
 
     board = parse_board(args.board, args.square)
     if args.min_pairs < 3:
@@ -101,6 +101,7 @@ def run_stereo(args: argparse.Namespace) -> int:
             raise ConfigError(f"--pairs {args.pairs}: fewer than --min-pairs {args.min_pairs}")
         left = args.left or args.out / "capture" / "left"
         right = args.right or args.out / "capture" / "right"
+        require_two_folders(left, right)  # before the robot moves: the second eye would overwrite the first
         robot = open_robot(args.backend, args.config, parse_resolution(args.resolution), args.seed)
         nominal = capture_to_folders(robot, board, args.pairs, left, right, seed=args.seed,
                                      timeout_s=args.timeout, period_s=args.period)
@@ -158,6 +159,7 @@ def run_synthetic(args: argparse.Namespace) -> int:
     w, h = _size(args.size)
     if args.pairs < 1 or args.fx <= 0 or args.baseline <= 0:
         raise ConfigError("--pairs, --fx and --baseline must be positive")
+    _require_folder(args.out, "--out")
     distortion = (args.k1, 0.0, 0.0, 0.0, 0.0)
     cam = CameraModel(w, h, args.fx, args.fx, (w - 1) / 2, (h - 1) / 2, distortion)
     rig = StereoRig(cam, cam, args.baseline)
@@ -172,6 +174,14 @@ def run_synthetic(args: argparse.Namespace) -> int:
     print(f"check: devlearn calibrate stereo --left {left} --right {right} --board {board.cols}x{board.rows} "
           f"--square {board.square:g}")
     return 0
+
+
+def _require_folder(path: Path, option: str) -> None:
+    """Refuse a path that exists but is not a folder, before anything is rendered or written."""
+    for part in (path, path / "left", path / "right"):
+        if part.exists() and not part.is_dir():
+            raise ConfigError(f"{option} {path}: {part} is a file, not a folder; give a folder to write "
+                              "left/ and right/ in")
 
 
 def _add_export_sim(targets) -> None:

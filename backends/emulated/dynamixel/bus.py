@@ -121,7 +121,7 @@ class DxlBusEmulator:
             raise ValueError(f"emulator: time_scale must be positive, got {time_scale}")
         self.clock = clock
         self.time_scale = float(time_scale)
-        # Host-driven time (dxl_emulator.clock.HostClock): each transaction advances the clock by its
+        # Host-driven time (backends.emulated.clock.HostClock): each transaction advances the clock by its
         # modelled wire time instead of sleeping it.
         self.advance = advance
         self.bytes_handled = 0  # bytes from the host read and acted on since start()
