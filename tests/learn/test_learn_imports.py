@@ -1,4 +1,5 @@
-"""The learner's building blocks depend only on robot_hal; rerun is confined to one module."""
+"""The learner depends only on robot_hal (the contracts in .importlinter check that too, this is the
+quick AST form), and rerun is confined to the two recording modules that write Rerun files."""
 
 import ast
 from pathlib import Path
@@ -6,11 +7,12 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2] / "devlearn"
-MODULES = ["rbf", "lcas", "vision", "telemetry", "checkpoint", "rerun_sink"]
+RERUN_MODULES = {"recording/rerun_sink.py", "recording/rerun_link.py"}
+MODULES = sorted(p.relative_to(ROOT).as_posix() for p in ROOT.rglob("*.py") if not p.is_relative_to(ROOT / "app"))
 
 
 def imported(module: str) -> set[str]:
-    tree = ast.parse((ROOT / f"{module}.py").read_text())
+    tree = ast.parse((ROOT / module).read_text())
     names = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -20,12 +22,15 @@ def imported(module: str) -> set[str]:
     return names
 
 
+def test_the_rooms_are_found():
+    assert {"learning/rbf.py", "learning/lcas.py", "perception/vision.py", "runs/checkpoint.py"} <= set(MODULES)
+
+
 @pytest.mark.parametrize("module", MODULES)
 def test_no_backend_imports(module):
-    assert "backends" not in imported(module)
-    assert "tests" not in imported(module)
+    assert not {"backends", "calibration", "tests"} & imported(module)
 
 
-@pytest.mark.parametrize("module", [m for m in MODULES if m != "rerun_sink"])
-def test_only_rerun_sink_imports_rerun(module):
+@pytest.mark.parametrize("module", [m for m in MODULES if m not in RERUN_MODULES])
+def test_only_the_recording_imports_rerun(module):
     assert "rerun" not in imported(module)
