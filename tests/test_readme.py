@@ -50,3 +50,15 @@ def test_every_listed_command_exists_and_has_help(command, capsys):
         main([command, "--help"])
     assert done.value.code == 0
     assert "usage:" in capsys.readouterr().out
+
+
+def test_the_map_names_folders_that_exist():
+    """The "Where things are" map: every path it names is there, and every backend folder is in it."""
+    section = README.split("## Where things are", 1)[1].split("```", 2)[1]
+    top = "robot_hal|backends|devlearn|calibration|config|experiments|benchmarks|tests|docs"
+    named = set(re.findall(rf"(?<![\w/])((?:{top})/(?:\w+/)*(?:\w+\.py)?)", section))
+    assert {"backends/sim/", "backends/serial/", "backends/emulated/", "devlearn/app/"} <= named
+    for path in named:
+        assert (ROOT / path).exists(), f"README's map names {path}, which does not exist"
+    backends = {f"backends/{p.name}/" for p in (ROOT / "backends").iterdir() if (p / "__init__.py").is_file()}
+    assert backends <= named, f"backend folders missing from the map: {sorted(backends - named)}"
