@@ -1,8 +1,10 @@
 """The learner's parameters: typed, frozen, validated, loaded from a profile TOML.
 
-``config/profiles/default.toml`` holds every key but the HSV window of ``vision.appearance =
-"window"``; ``quick.toml`` and ``paper.toml`` override some of them (``extends = "default"``).
-``--profile`` takes one of those names or a path to a TOML file.
+The defaults of these dataclasses are the ``default`` profile, each value with its reason beside it:
+this project measured them to work best. A profile file says only what it changes
+(``config/profiles/quick.toml``, ``paper.toml``; ``default.toml`` changes nothing), optionally on
+top of another profile (``extends = "quick"``). ``--profile`` takes a shipped name or a TOML path.
+Angles are in radians; "normalised" means scaled to [0, 1].
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from robot_hal import ConfigError, JointSpec, configfile
 from robot_hal.configfile import bounds
 
 PROFILES_DIR = shipped("profiles")
+DEFAULT_NAME = "default"
 HSV_MAX = (179, 255, 255)  # OpenCV's 8-bit HSV
 # A profile's name becomes part of a run folder's name: a plain name, no path.
 PROFILE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
@@ -32,7 +35,7 @@ class LcasConfig:
     eps: float = field(default=0.5, metadata=bounds(gt=0))
     phi: float = field(default=0.02, metadata=bounds(gt=0))
     # A stage that has not saturated after this many epochs ends unsaturated (and says so).
-    max_epochs: int = field(default=500, metadata=bounds(ge=1))
+    max_epochs: int = field(default=400, metadata=bounds(ge=1))
     # Restart the scene to a canonical state (toys away, chassis on its mark, joints home) after every
     # stage, so that a run resumed from a checkpoint repeats the uninterrupted run exactly. Off by
     # default: on quick seeds 0-9 it raised near-body R1 error from 0.0117 to 0.0169 (docs/robustness.md).
@@ -78,7 +81,8 @@ class VisionConfig:
 
 @dataclass(frozen=True)
 class FixationConfig:
-    # Resolutions the visual-resolution constraint is lifted through, lowest first; the last must be native.
+    # Resolutions the visual-resolution constraint is lifted through, lowest first; the last must be
+    # native. Not lower than 40x30: the toy is ~1 px wide at 20x15.
     levels: tuple[tuple[int, int], ...] = ((40, 30), (80, 60), (160, 120))
     # Before any look: how much repeated looks are expected to jitter (image widths), and how many
     # looks' worth of weight that expectation has against the jitter actually measured. A colour
@@ -137,14 +141,16 @@ class TrackingConfig:
 
 @dataclass(frozen=True)
 class RbfConfig:
-    # Paper: centres = 2 x input dimensions, width sqrt(5); other profiles may choose better values.
-    centres: int = field(default=60, metadata=bounds(ge=1))
-    width: float = field(default=0.2, metadata=bounds(gt=0))
+    # Paper: centres = 2 x input dimensions, width sqrt(5). R1's defaults (R2's are LearnerConfig.r2):
+    # the near-body toys fill a thin slab of the visual space, which a width of 0.3 blurs (test error
+    # 0.027 against 0.022 at 0.15).
+    centres: int = field(default=40, metadata=bounds(ge=1))
+    width: float = field(default=0.15, metadata=bounds(gt=0))
     learning_rate: float = field(default=0.5, metadata=bounds(gt=0))
     momentum: float = field(default=0.0, metadata=bounds(ge=0, lt=1))
-    # "cg" (conjugate gradient) is full-batch and sets its own step: learning_rate, momentum and
-    # lr_scale then do not apply, and batch_size must be 0.
-    optimizer: Literal["gd", "adam", "cg"] = "gd"
+    # "cg" (conjugate-gradient back-propagation, devlearn/learning/rbf.py says why) is full-batch and
+    # sets its own step: learning_rate, momentum and lr_scale then do not apply, and batch_size must be 0.
+    optimizer: Literal["gd", "adam", "cg"] = "cg"
     lr_scale: Literal["none", "lipschitz"] = "none"
     # Samples per gradient step; 0 = one full-batch step per epoch.
     batch_size: int = field(default=0, metadata=bounds(ge=0))
@@ -175,10 +181,10 @@ class BabbleConfig:
 @dataclass(frozen=True)
 class GraspConfig:
     # Pre-grasp: the arm first goes this much higher in elbow angle (rad), then down onto the toy.
-    approach_elbow: float = -0.35
+    approach_elbow: float = -0.3
     # Gripper value that is wide open, and the lift (elbow change, rad) after closing.
     open_gripper: float = 1.0
-    lift_elbow: float = -0.5
+    lift_elbow: float = -0.4
     # Putting a toy down, the wrist folds toward the floor with this fraction of its torque: it stops
     # where the toy meets the floor instead of pushing the robot away, and that stop is the floor.
     floor_effort: float = field(default=0.1, metadata=bounds(gt=0, le=1))
@@ -194,8 +200,8 @@ class GraspConfig:
 
 @dataclass(frozen=True)
 class MobileConfig:
-    train_walks: int = field(default=120, metadata=bounds(ge=4))
-    test_walks: int = field(default=30, metadata=bounds(ge=2))
+    train_walks: int = field(default=150, metadata=bounds(ge=4))
+    test_walks: int = field(default=40, metadata=bounds(ge=2))
     # D: most steps one random walk may take (paper: 7).
     max_steps: int = field(default=7, metadata=bounds(ge=1))
     # One random step: mean wheel turn forward and the spread of each wheel around it (rad).
@@ -219,8 +225,8 @@ class EvaluationConfig:
 @dataclass(frozen=True)
 class RecordingConfig:
     # The .rrd keeps one stereo image pair in image_every (the detections every time): images are most
-    # of a recording's size (57 kB an eye a frame at 160x120) and of what recording costs.
-    image_every: int = field(default=1, metadata=bounds(ge=1))
+    # of a recording's size and of what recording costs (docs/recording.md has the figures).
+    image_every: int = field(default=2, metadata=bounds(ge=1))
 
 
 @dataclass(frozen=True)
@@ -251,10 +257,18 @@ class LearnerConfig:
     fixation: FixationConfig = FixationConfig()
     saccade: SaccadeConfig = SaccadeConfig()
     tracking: TrackingConfig = TrackingConfig()
-    hand_eye: BabbleConfig = BabbleConfig()
-    near_body: BabbleConfig = BabbleConfig()
+    # Hand-eye: shoulder and elbow babble, the wrist fixed at wrist_fixed, a toy in the gripper.
+    hand_eye: BabbleConfig = BabbleConfig(
+        train_samples=500, test_samples=150, candidates=8,
+        ranges={"shoulder": (-0.75, 0.75), "elbow": (-0.75, 0.15)})
+    # Near-body: every arm joint free; the pool is re-collected by putting the toy down and picking it
+    # up again. The wrist starts at the low end of its range and folds down, at most to the high end,
+    # until the toy meets the floor. Below elbow -0.17 the held toy cannot reach the floor.
+    near_body: BabbleConfig = BabbleConfig(
+        train_samples=600, test_samples=200, candidates=8,
+        ranges={"shoulder": (-0.75, 0.75), "elbow": (-0.16, 0.1), "wrist": (0.3, 1.9)})
     r1: RbfConfig = RbfConfig()
-    r2: RbfConfig = RbfConfig(centres=30, width=0.25)
+    r2: RbfConfig = RbfConfig(centres=30, width=0.3)
     grasp: GraspConfig = GraspConfig()
     mobile: MobileConfig = MobileConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
@@ -309,7 +323,9 @@ def load_profile(profile: str, overrides: Mapping | None = None) -> LearnerConfi
     data.setdefault("profile", path.stem)
     if overrides:
         data = configfile.merge(data, overrides)
-    return configfile.build(LearnerConfig, data, source=str(path))
+    # On top of the defaults, which are the default profile: a nested table keeps what it leaves out.
+    defaults = configfile.to_plain(LearnerConfig(DEFAULT_NAME))
+    return configfile.build(LearnerConfig, configfile.merge(defaults, data), source=str(path))
 
 
 def check_fits_robot(cfg: LearnerConfig, arm: Mapping[str, JointSpec], native: tuple[int, int]) -> None:

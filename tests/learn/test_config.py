@@ -44,3 +44,17 @@ def test_a_relative_extends_is_found_beside_the_file_not_in_the_working_folder(t
     monkeypatch.chdir(elsewhere)
     cfg = load_profile(str(tmp_path / "child.toml"))
     assert cfg.wrist_fixed == 0.25 and cfg.hand_eye.train_samples == 60
+
+
+def test_the_dataclass_defaults_are_the_default_profile():
+    """One default, not two: default.toml sets no key, and a profile file that names no parent gets
+    the default profile for everything it leaves out."""
+    import tomllib
+
+    from devlearn.runs.profile import PROFILES_DIR, LearnerConfig, load_profile
+
+    assert tomllib.loads((PROFILES_DIR / "default.toml").read_text()) == {}
+    assert load_profile("default") == LearnerConfig("default")
+    for name in ("quick", "paper"):
+        text = (PROFILES_DIR / f"{name}.toml").read_text()
+        assert 'extends = "default"' in text, f"{name}.toml should say what it changes from default"
