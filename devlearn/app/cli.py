@@ -7,9 +7,11 @@ Subcommands live in ``devlearn/app/<name>.py`` (and ``calibration.cli``), each w
 from __future__ import annotations
 
 import argparse
+import difflib
 import logging
 import math
 import os
+import re
 import signal
 import sys
 from types import ModuleType
@@ -17,6 +19,7 @@ from types import ModuleType
 from threadpoolctl import threadpool_limits
 
 from devlearn.errors import LearningError, UsageError
+from devlearn.runs.provenance import provenance
 from robot_hal import ConfigError, HalError
 
 # name -> one-line help
@@ -61,11 +64,35 @@ def _on_sigterm(signum, frame):  # noqa: ARG001
     raise Terminated()
 
 
+class _Version(argparse.Action):
+    """``--version``: the version and, in a checkout, the commit (asked of git only when wanted)."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, help="print the version and commit, then exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        p = provenance()
+        print(f"devlearn {p['version']}" + (f" (commit {p['commit']})" if p["commit"] else ""))
+        parser.exit(0)
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse that reports a usage error in one line (exit 2) instead of usage + error."""
 
     def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: error: {message}{self._did_you_mean(message)} (see {self.prog} --help)\n")
+
+    def _did_you_mean(self, message: str) -> str:
+        """For a mistyped option, the closest one this command has."""
+        unknown = re.match(r"unrecognized arguments: (.*)", message)
+        if unknown is None:
+            return ""
+        options = [o for action in self._actions for o in action.option_strings]
+        for word in unknown.group(1).split():
+            close = difflib.get_close_matches(word.split("=")[0], options, n=1, cutoff=0.6) if word[:1] == "-" else []
+            if close:
+                return f" (did you mean {close[0]}?)"
+        return ""
 
     def _get_value(self, action, arg_string):
         # Every number option of every command: finite, and a seed is one numpy accepts.
@@ -83,6 +110,8 @@ def build_parser(command: str) -> argparse.ArgumentParser:
     epilog = "commands:\n" + "\n".join(f"  {n:<10} {h}" for n, h in COMMANDS.items()) if command == "run" else None
     parser = _Parser(prog=prog, description=help_text, epilog=epilog,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    if command == "run":
+        parser.add_argument("--version", action=_Version)
     command_module(command).add_arguments(parser)
     return parser
 
@@ -108,6 +137,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     one_compute_thread()
+    if argv and argv[0][:1] != "-" and argv[0] not in COMMANDS:  # `devlearn` itself takes no positional
+        close = difflib.get_close_matches(argv[0], COMMANDS, n=1, cutoff=0.5)
+        hint = f"did you mean {close[0]}?" if close else f"commands: {', '.join(COMMANDS)}"
+        print(f"devlearn: error: unknown command {argv[0]!r} ({hint})", file=sys.stderr)
+        return 2
     command = argv.pop(0) if argv and argv[0] in COMMANDS else "run"
     parser = build_parser(command)
     args = parser.parse_args(argv)  # exits 2 with a one-line usage error on bad options

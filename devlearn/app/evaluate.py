@@ -9,15 +9,16 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 
-from devlearn.app.options import robot_options
+from devlearn.app.options import add_set_argument, robot_options
 from devlearn.errors import UsageError
 from devlearn.learning.curriculum import Curriculum, RunSpec
 from devlearn.learning.evaluation import evaluate
 from devlearn.learning.skills import learn_toy_appearance
 from devlearn.recording.progress import ProgressSink
 from devlearn.recording.telemetry import NullSink, counts_in_words
-from devlearn.runs.checkpoint import CheckpointError, write_json_atomic
+from devlearn.runs.checkpoint import CheckpointError, config_fingerprint, write_json_atomic
 from devlearn.runs.folder import read_run_config, saved_robot_path
+from devlearn.runs.profile import apply_settings
 from robot_hal import create_robot
 
 MAX_TRIALS = 100_000
@@ -32,6 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the fixation filter on or off (default: as the run learned); writes "
                              "evaluation-s<seed>-tracking-<on|off>.json, to compare the same games")
     parser.add_argument("--gui", action="store_true", help="sim only: open the PyBullet window")
+    add_set_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -42,7 +44,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--trials {args.trials}: expected 1..{MAX_TRIALS}")
     if args.tracking is not None:
         cfg = replace(cfg, tracking=replace(cfg.tracking, enabled=args.tracking == "on"))
-    out_path = args.run / f"evaluation-s{seed}{'' if args.tracking is None else '-tracking-' + args.tracking}.json"
+    # The skills play with the settings; the networks stay the run's (a key they depend on fails restore).
+    cfg, settings = apply_settings(cfg, args.set)
+    tag = "-set-" + config_fingerprint(settings)[:8] if settings else ""
+    out_path = args.run / f"evaluation-s{seed}{'' if args.tracking is None else '-tracking-' + args.tracking}{tag}.json"
     if out_path.exists():  # an evaluation is never overwritten: another seed plays other games
         raise UsageError(f"--run {args.run}: {out_path.name} exists already (choose another --seed)")
     robot_path = saved_robot_path(saved, args.run, "--run")
@@ -70,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         finally:
             if progress is not None:
                 progress.close()
-    out = {"seed": seed, "tracking": cfg.tracking.enabled, "evaluation": result}
+    out = {"seed": seed, "tracking": cfg.tracking.enabled, "set": settings, "evaluation": result}
     write_json_atomic(out_path, out)
     for name, ev in result.items():
         print(f"{name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.1%}, "

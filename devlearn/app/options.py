@@ -20,3 +20,9 @@ def add_robot_arguments(parser: argparse.ArgumentParser, default_backend: str | 
 def robot_options(args: argparse.Namespace) -> dict:
     """Backend options from the shared arguments; only what the user set, so backends keep defaults."""
     return {"gui": True} if getattr(args, "gui", False) else {}
+
+
+def add_set_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="change one profile key, e.g. --set lcas.phi=0.03 (repeatable; the keys of "
+                             "devlearn/runs/profile.py, as an experiment spec's [overrides] names them)")

@@ -11,7 +11,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from devlearn.app.options import add_robot_arguments, robot_options
+from devlearn.app.options import add_robot_arguments, add_set_argument, robot_options
 from devlearn.errors import UsageError
 from devlearn.learning.curriculum import Curriculum, RunSpec
 from devlearn.learning.stages import CURRICULA
@@ -26,7 +26,7 @@ from devlearn.runs.folder import (
     robot_file_data,
     saved_robot_path,
 )
-from devlearn.runs.profile import LearnerConfig, check_fits_robot, load_profile
+from devlearn.runs.profile import LearnerConfig, apply_settings, check_fits_robot, load_profile, parse_setting
 from devlearn.runs.provenance import provenance
 from robot_hal import ConfigError, configfile, create_robot, robot_class
 
@@ -49,6 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "freed with wrist and gripper, so R1 learns without the hand-eye stage (Fig. 9)")
     parser.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                         help="continue a run from its last checkpoint, without redoing finished stages")
+    add_set_argument(parser)
     parser.set_defaults(func=run)
 
 
@@ -133,7 +134,7 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
     any option given must agree with what the run used)."""
     if args.resume is None:
         args.backend = args.backend or "sim"
-        cfg = load_profile(args.profile or "default")
+        cfg, _ = apply_settings(load_profile(args.profile or "default"), args.set)
         robot_path = args.config or robot_class(args.backend).default_config
         robot_path = robot_path.resolve() if robot_path else None  # --resume works from any folder
         robot_data = robot_file_data(robot_path)
@@ -145,7 +146,7 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
         check_new_run_folder(run_dir)
         spec = RunSpec(args.backend, seed, configfile.to_plain(cfg), robot_data, args.curriculum or "developmental")
         return spec, run_dir, cfg, robot_path
-    for option, value in (("--config", args.config), ("--out", args.out)):
+    for option, value in (("--config", args.config), ("--out", args.out), ("--set", args.set or None)):
         if value is not None:
             raise UsageError(f"--resume {args.resume}: {option} cannot change a run (it uses its own config "
                              "and folder); leave it out")
@@ -178,6 +179,7 @@ def run(args: argparse.Namespace) -> int:
         make_run_folder(run_dir)
         write_json_atomic(run_dir / CONFIG_FILE, {**spec.as_dict(),
                                                   "robot_config": str(robot_path) if robot_path else None,
+                                                  "set": dict(parse_setting(t) for t in args.set),
                                                   "fingerprint": fingerprint, "devlearn": provenance()})
     console = Console(stderr=True)
     progress = ProgressSink(console, cfg)

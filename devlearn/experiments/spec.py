@@ -22,13 +22,13 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, get_args, get_origin, get_type_hints
+from typing import Any, get_origin
 
 from devlearn_experiments import shipped
 
 from devlearn.learning.stages import CURRICULA
 from devlearn.runs.checkpoint import config_fingerprint
-from devlearn.runs.profile import LearnerConfig, load_profile
+from devlearn.runs.profile import load_profile, nest, profile_key_type
 from robot_hal import ConfigError, backend_names, configfile
 
 SPEC_KEYS = ("name", "backend", "profile", "seeds", "curricula", "record", "overrides")
@@ -88,34 +88,10 @@ def _fail(path: Path, key: str, msg: str) -> ConfigError:
 
 def _field_type(path: Path, dotted: str) -> Any:
     """The declared type of a profile key (``lcas.phi`` -> float); an unknown key fails here."""
-    tp: Any = LearnerConfig
-    walked = []
-    for part in dotted.split("."):
-        walked.append(part)
-        if dataclasses.is_dataclass(tp):
-            fields = {f.name for f in dataclasses.fields(tp)} - {"profile"}
-            if part not in fields:
-                raise _fail(path, f"overrides.{dotted}",
-                            f"unknown profile key {'.'.join(walked)!r} (expected one of: {', '.join(sorted(fields))})")
-            tp = get_type_hints(tp)[part]
-        elif get_origin(tp) in (dict, Mapping):
-            tp = get_args(tp)[1]
-        else:
-            raise _fail(path, f"overrides.{dotted}", f"{'.'.join(walked[:-1])!r} has no keys below it")
-    if dataclasses.is_dataclass(tp):
-        raise _fail(path, f"overrides.{dotted}", "names a whole table; override its keys one by one")
-    return tp
-
-
-def _nest(dotted: dict) -> dict:
-    out: dict = {}
-    for key, value in dotted.items():
-        *parents, leaf = key.split(".")
-        node = out
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[leaf] = value
-    return out
+    try:
+        return profile_key_type(dotted)
+    except ValueError as e:
+        raise _fail(path, f"overrides.{dotted}", str(e)) from None
 
 
 def _value_text(v: Any) -> str:
@@ -213,7 +189,7 @@ def load_spec(given: str | Path) -> Spec:
         point = dict(zip(swept, values, strict=True))
         overrides = {**fixed, **point}
         try:
-            cfg = load_profile(profile, _nest(overrides))
+            cfg = load_profile(profile, nest(overrides))
         except ConfigError as e:
             where = f" (with {', '.join(f'{k} = {v!r}' for k, v in point.items())})" if point else ""
             raise ConfigError(f"{path}: profile {data['profile']!r}{where}: {e}") from None

@@ -167,6 +167,10 @@ class RerunSink(Sink):
                          static=True)
 
     @property
+    def mode(self) -> str:
+        return self.link.mode
+
+    @property
     def url(self) -> str | None:
         """Where a viewer connects (serve) or what the recording streams to (connect, spawn)."""
         return self.link.url

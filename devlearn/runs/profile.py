@@ -9,12 +9,15 @@ Angles are in radians; "normalised" means scaled to [0, 1].
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
 import re
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from devlearn_config import shipped
 
@@ -348,3 +351,78 @@ def check_fits_robot(cfg: LearnerConfig, arm: Mapping[str, JointSpec], native: t
     wrist = arm.get("wrist")
     if wrist is not None and not wrist.lower <= cfg.wrist_fixed <= wrist.upper:
         raise ValueError(f"wrist_fixed: {cfg.wrist_fixed} outside the wrist's limits [{wrist.lower}, {wrist.upper}]")
+
+
+# -- one key at a time: --set KEY=VALUE and an experiment spec's [overrides] ----------------------
+def profile_keys(tp: Any = None, prefix: str = "") -> list[str]:
+    """Every dotted key a profile may set (``lcas.phi``, ``r1.centres``, ...)."""
+    tp = LearnerConfig if tp is None else tp
+    out = []
+    for f in dataclasses.fields(tp):
+        if f.name == "profile":
+            continue
+        hint = get_type_hints(tp)[f.name]
+        out += profile_keys(hint, f"{prefix}{f.name}.") if dataclasses.is_dataclass(hint) else [prefix + f.name]
+    return out
+
+
+def profile_key_type(dotted: str) -> Any:
+    """The declared type of a profile key (``lcas.phi`` -> float). An unknown key raises ValueError
+    naming the closest valid keys; a key below a table of names (``hand_eye.ranges.elbow``) is allowed."""
+    tp: Any = LearnerConfig
+    walked: list[str] = []
+    for part in dotted.split("."):
+        walked.append(part)
+        if dataclasses.is_dataclass(tp):
+            if part not in {f.name for f in dataclasses.fields(tp)} - {"profile"}:
+                close = difflib.get_close_matches(dotted, profile_keys(), n=3, cutoff=0.6)
+                hint = f"did you mean {' or '.join(close)}?" if close else "see devlearn/runs/profile.py for the keys"
+                raise ValueError(f"unknown profile key {'.'.join(walked)!r} ({hint})")
+            tp = get_type_hints(tp)[part]
+        elif get_origin(tp) in (dict, Mapping):
+            tp = get_args(tp)[1]
+        else:
+            raise ValueError(f"{'.'.join(walked[:-1])!r} has no keys below it")
+    if dataclasses.is_dataclass(tp):
+        raise ValueError("names a whole table; set its keys one by one")
+    return tp
+
+
+def nest(dotted: Mapping[str, Any]) -> dict:
+    """``{"lcas.phi": 0.03}`` -> ``{"lcas": {"phi": 0.03}}``, the shape a profile file has."""
+    out: dict = {}
+    for key, value in dotted.items():
+        *parents, leaf = key.split(".")
+        node = out
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return out
+
+
+def parse_setting(text: str) -> tuple[str, Any]:
+    """``--set KEY=VALUE``: the key checked against the profile's keys, the value read as a TOML value
+    (``0.03``, ``true``, ``[1, 2]``, ``"gd"``) or, when it is not one, as a plain string (``gd``)."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"--set {text}: expected KEY=VALUE, e.g. --set lcas.phi=0.03")
+    try:
+        profile_key_type(key)
+    except ValueError as e:
+        raise ConfigError(f"--set {text}: {e}") from None
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return key, value
+
+
+def apply_settings(cfg: LearnerConfig, settings: list[str]) -> tuple[LearnerConfig, dict]:
+    """``cfg`` with each ``--set KEY=VALUE`` applied in order (a later one wins), validated exactly
+    as a profile file is; and the settings as ``{dotted key: value}``, for the run's config.json."""
+    dotted = dict(parse_setting(s) for s in settings)
+    if not dotted:
+        return cfg, {}
+    data = configfile.merge(configfile.to_plain(cfg), nest(dotted))
+    return configfile.build(LearnerConfig, data, source="--set"), dotted
