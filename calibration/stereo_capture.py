@@ -44,7 +44,7 @@ def open_robot(backend: str, config: Path | None, resolution: tuple[int, int] | 
         # Same field of view and baseline, more pixels: the ideal model scales exactly (CameraModel.scaled).
         path = Path(config) if config is not None else robot_class("sim").default_config
         width, height = resolution or SIM_CAPTURE_RESOLUTION
-        data = configfile.read_toml(path)
+        data = configfile.read_robot_toml(path)
         camera = {**data.get("robot", {}).get("camera", {}), "width": width, "height": height}
         data = configfile.merge(data, {"robot": {"camera": camera}})
         with tempfile.TemporaryDirectory(prefix="devlearn-capture-") as tmp:

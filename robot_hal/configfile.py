@@ -64,6 +64,35 @@ def read_toml(path: Path | str) -> dict:
         raise ConfigError(f"{path}: not valid TOML (nested too deeply)") from None
 
 
+SHIPPED_PREFIX = "devlearn:"
+
+
+def read_robot_toml(path: Path | str) -> dict:
+    """A robot TOML with its ``extends`` resolved: the file named there (``"devlearn:robot.toml"`` for a
+    shipped description, else a path relative to this file) is read first and this file's tables merged
+    over it, key by key. So the sim's and the emulated robot's configs say only how they differ from
+    the one robot description; a file without ``extends`` stands alone."""
+    path = Path(path)
+    data = read_toml(path)
+    seen, current = {path.resolve()}, path
+    while "extends" in data:
+        ref = data.pop("extends")
+        if not isinstance(ref, str) or not ref:
+            raise ConfigError(f"{current}: extends: expected the path of a robot TOML or \"devlearn:NAME.toml\"")
+        if ref.startswith(SHIPPED_PREFIX):
+            from devlearn_config import shipped  # shipped data, the one package every layer may read
+
+            base = shipped(ref[len(SHIPPED_PREFIX):])
+        else:
+            base = current.parent / ref
+        if base.resolve() in seen:
+            raise ConfigError(f"{path}: extends: a cycle through {base}")
+        seen.add(base.resolve())
+        data = merge(read_toml(base), data)  # the base's own extends, if any, is resolved next
+        current = base
+    return data
+
+
 def _no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict:
     out = {}
     for key, value in pairs:
@@ -87,8 +116,8 @@ def read_json(path: Path | str) -> Any:
 
 
 def load(cls: type[T], path: Path | str, section: str | None = None) -> T:
-    """Read ``path`` (optionally one top-level table of it) into ``cls``."""
-    data: Any = read_toml(path)
+    """Read a robot TOML ``path`` (its ``extends`` resolved; optionally one top-level table) into ``cls``."""
+    data: Any = read_robot_toml(path)
     if section is not None:
         if section not in data:
             raise ConfigError(f"{path}: {section}: missing table")

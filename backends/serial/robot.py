@@ -38,7 +38,7 @@ from robot_hal import (
     WallClock,
     WheelBase,
 )
-from robot_hal.configfile import build, read_toml
+from robot_hal.configfile import build, read_robot_toml
 from robot_hal.signals import signals_held
 
 log = logging.getLogger("backends.serial")
@@ -55,7 +55,7 @@ PlaygroundBuilder = Callable[["SerialRobot"], Playground]
 def load_config(path: Path) -> tuple[RobotDescription, SerialConfig, dict]:
     """The ``[robot]`` and ``[serial]`` tables of a robot TOML, and the raw file (for ``[can]`` and the
     tables of other factories). Relative paths in ``[serial]`` are made relative to the file."""
-    data = read_toml(path)
+    data = read_robot_toml(path)
     for table in ("robot", "serial"):
         if table not in data:
             raise ConfigError(f"{path}: {table}: missing table")

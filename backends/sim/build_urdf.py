@@ -3,7 +3,8 @@ inertias computed from their masses. The URDF file is what ships; edit the geome
 ``python -m backends.sim.build_urdf`` (``--check`` fails when the shipped file is out of date).
 
 Frames: base_link's origin is the midpoint of the driven front axle, x forward, y left, z up; the
-axle is one wheel radius (0.04 m) above the floor. tests/sim/ik.py restates the arm's lengths.
+axle is one wheel radius (``wheel_radius`` of config/robot.toml) above the floor. tests/sim/ik.py
+restates the arm's lengths.
 """
 
 from __future__ import annotations
@@ -13,9 +14,15 @@ import math
 import sys
 from pathlib import Path
 
+from devlearn_config import shipped
+
+from robot_hal.configfile import read_robot_toml
+
 URDF_PATH = Path(__file__).resolve().parent / "robot.urdf"
 
-WHEEL_RADIUS, TRACK = 0.04, 0.2
+# The wheels as the robot description has them (config/robot.toml), the one place they are written.
+_BODY = read_robot_toml(shipped("robot.toml"))["robot"]
+WHEEL_RADIUS, TRACK = float(_BODY["wheel_radius"]), float(_BODY["track"])
 HALF_PI = math.pi / 2
 MATERIALS = {"chassis": (0.25, 0.27, 0.3, 1), "wheel": (0.08, 0.08, 0.08, 1), "arm": (0.2, 0.35, 0.75, 1),
              "hand": (0.85, 0.85, 0.88, 1), "finger": (0.75, 0.15, 0.15, 1), "head": (0.3, 0.3, 0.32, 1),

@@ -13,7 +13,7 @@ from pathlib import Path
 from devlearn_config import shipped
 
 from robot_hal import ConfigError, RobotDescription
-from robot_hal.configfile import bounds, build, load, read_toml
+from robot_hal.configfile import bounds, build, read_robot_toml
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 DEFAULT_CONFIG = shipped("sim.toml")
@@ -108,8 +108,10 @@ class SimConfig:
 def load_config(path: Path | None = None) -> tuple[RobotDescription, SimConfig, Path]:
     """The robot description and the sim parameters of one TOML file (None: config/sim.toml)."""
     path = Path(path) if path is not None else DEFAULT_CONFIG
-    description = load(RobotDescription, path, section="robot")
-    data = read_toml(path)
+    data = read_robot_toml(path)
+    if "robot" not in data:
+        raise ConfigError(f"{path}: robot: missing table")
+    description = build(RobotDescription, data["robot"], source=str(path), key="robot")
     sim = build(SimConfig, data.get("sim", {}), source=str(path), key="sim")
     if not sim.urdf_path.is_file():
         raise ConfigError(f"{path}: sim.urdf: no such file {sim.urdf_path}")

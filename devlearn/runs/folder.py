@@ -48,7 +48,7 @@ def check_seed(seed: int, what: str = "--seed") -> None:
 
 
 def robot_file_data(robot_path: Path | None) -> dict:
-    return configfile.read_toml(robot_path) if robot_path else {}
+    return configfile.read_robot_toml(robot_path) if robot_path else {}
 
 
 def saved_robot_path(saved: dict, run_dir: Path, option: str) -> Path | None:

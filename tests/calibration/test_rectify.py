@@ -9,6 +9,7 @@ import dataclasses
 import cv2
 import numpy as np
 import pytest
+import tomli_w
 
 from backends.emulated import DEFAULT_CONFIG, EmulatedRobot, load_config
 from backends.serial.cameras import CameraSource, StereoImages
@@ -18,6 +19,7 @@ from calibration.board import find_corners
 from calibration.report import write_outputs
 from robot_hal import ConfigError
 from robot_hal.camera_info import load_stereo_model
+from robot_hal.configfile import read_robot_toml
 
 from .conftest import BOARD
 
@@ -49,6 +51,11 @@ def stereo_dir(calibrated, tmp_path_factory):
     return out
 
 
+def standalone(path) -> str:
+    """A robot TOML with its ``extends`` resolved: one file whose keys a test can edit as text."""
+    return tomli_w.dumps(read_robot_toml(path))
+
+
 def bus_only(text: str, cameras: str) -> str:
     """config/emulated.toml without the twin, its [serial.cameras] kind line replaced by ``cameras``."""
     text = text.replace('world = "twin"', 'world = "none"')
@@ -56,7 +63,7 @@ def bus_only(text: str, cameras: str) -> str:
 
 
 def serial_robot(tmp_path, stereo_dir, width=640, height=480, cameras=None) -> EmulatedRobot:
-    text = bus_only(DEFAULT_CONFIG.read_text(), f'kind = "static-test-double"\ncalibration = "{stereo_dir}"')
+    text = bus_only(standalone(DEFAULT_CONFIG), f'kind = "static-test-double"\ncalibration = "{stereo_dir}"')
     text = text.replace("width = 160\nheight = 120", f"width = {width}\nheight = {height}")
     path = tmp_path / "robot.toml"
     path.write_text(text)
@@ -129,7 +136,7 @@ def test_size_mismatch_and_missing_folder_are_one_line_errors(stereo_dir, tmp_pa
 def test_relative_calibration_folder_is_from_the_config_file(stereo_dir, tmp_path):
     link = tmp_path / "cams"
     link.symlink_to(stereo_dir)
-    text = bus_only(DEFAULT_CONFIG.read_text(), 'kind = "static-test-double"\ncalibration = "cams"')
+    text = bus_only(standalone(DEFAULT_CONFIG), 'kind = "static-test-double"\ncalibration = "cams"')
     path = tmp_path / "robot.toml"
     path.write_text(text)
     _, config, _, _ = load_config(path)

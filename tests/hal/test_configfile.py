@@ -5,6 +5,7 @@ from pathlib import Path
 from typing import Literal
 
 import pytest
+import tomli_w
 
 from robot_hal import ConfigError, RobotDescription, configfile
 from robot_hal.configfile import bounds
@@ -26,8 +27,8 @@ class Outer:
     inner: Inner = Inner()
 
 
-def write(tmp_path: Path, text: str) -> Path:
-    p = tmp_path / "c.toml"
+def write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
+    p = tmp_path / name
     p.write_text(text)
     return p
 
@@ -61,11 +62,16 @@ def test_unreadable_and_malformed_files(tmp_path):
         configfile.load(Outer, write(tmp_path, "name = \n"))
 
 
+def standalone(path) -> str:
+    """A robot TOML with its ``extends`` resolved, as one file whose keys a test can edit as text."""
+    return tomli_w.dumps(configfile.read_robot_toml(path))
+
+
 def test_robot_description_rules(tmp_path):
     desc = configfile.load(RobotDescription, SIM, "robot")
     assert tuple(desc.arm) == ("shoulder", "elbow", "wrist", "gripper")
     assert desc.arm["elbow"].name == "elbow"  # name filled from the table key
-    text = re.sub(r"(\[robot\.arm\.elbow\]\nlower = )[-0-9.]+", r"\g<1>9.0", SIM.read_text())
+    text = re.sub(r"(\[robot\.arm\.elbow\]\nlower = )[-0-9.]+", r"\g<1>9.0", standalone(SIM))
     with pytest.raises(ConfigError, match=r"robot\.arm\.elbow: joint elbow: lower \(9\.0\) must be below upper"):
         configfile.load(RobotDescription, write(tmp_path, text), "robot")
 
@@ -126,8 +132,33 @@ def test_every_number_has_an_upper_bound(tmp_path, text):
     ("lower", "-1000.0", ">= -100.0"),
 ])
 def test_joint_limits_have_physical_ceilings(tmp_path, key, value, expected):
-    text = re.sub(rf"(\[robot\.arm\.elbow\][^\[]*?\n{key} = )[-0-9.e]+", rf"\g<1>{value}", SIM.read_text())
-    assert text != SIM.read_text()
+    text = re.sub(rf"(\[robot\.arm\.elbow\][^\[]*?\n{key} = )[-0-9.e]+", rf"\g<1>{value}", standalone(SIM))
+    assert text != standalone(SIM)
     with pytest.raises(ConfigError) as err:
         configfile.load(RobotDescription, write(tmp_path, text), "robot")
     assert f"robot.arm.elbow.{key}" in str(err.value) and expected in str(err.value)
+
+
+def test_a_robot_file_extends_one_description(tmp_path):
+    """sim.toml and emulated.toml say only how they differ from config/robot.toml; a chain of
+    extends resolves from each file's own folder; a cycle or a bad reference is one error."""
+    base = configfile.read_robot_toml(SIM.with_name("robot.toml"))
+    sim = configfile.read_robot_toml(SIM)
+    assert "extends" not in sim and sim["robot"]["name"] == "devlearn-sim"
+    assert sim["robot"]["arm"] == base["robot"]["arm"] and "sim" in sim
+    emulated = configfile.read_robot_toml(SIM.with_name("emulated.toml"))
+    assert emulated["robot"]["wheels"]["m1"]["max_velocity"] == 4.0 and emulated["robot"]["arm"] == base["robot"]["arm"]
+    (tmp_path / "sub").mkdir()
+    write(tmp_path / "sub", 'extends = "devlearn:sim.toml"\n[robot.camera]\nwidth = 96\n', "mine.toml")
+    top = write(tmp_path, 'extends = "sub/mine.toml"\n[robot]\nname = "top"\n', "top.toml")
+    data = configfile.read_robot_toml(top)
+    assert data["robot"]["name"] == "top" and data["robot"]["camera"]["width"] == 96
+    assert data["robot"]["camera"]["height"] == base["robot"]["camera"]["height"] and "sim" in data
+    write(tmp_path, 'extends = "b.toml"\n', "a.toml")
+    write(tmp_path, 'extends = "a.toml"\n', "b.toml")
+    with pytest.raises(ConfigError, match="extends: a cycle"):
+        configfile.read_robot_toml(tmp_path / "a.toml")
+    with pytest.raises(ConfigError, match="extends: expected the path"):
+        configfile.read_robot_toml(write(tmp_path, "extends = 3\n", "c.toml"))
+    with pytest.raises(ConfigError, match="no such file"):
+        configfile.read_robot_toml(write(tmp_path, 'extends = "missing.toml"\n', "d.toml"))

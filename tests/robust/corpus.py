@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+from robot_hal import configfile
 
 ROOT = Path(__file__).resolve().parents[2]
 SIM_TOML = ROOT / "config" / "sim.toml"
@@ -161,7 +162,7 @@ ROBOT_RULES = {
 def _robot_case(dotted: str, value, entry: str) -> Setup:
     def setup(tmp: Path) -> list[str]:
         path = tmp / "bad-robot.toml"
-        data = set_path(tomllib.loads(SIM_TOML.read_text()), dotted, value)
+        data = set_path(configfile.read_robot_toml(SIM_TOML), dotted, value)
         path.write_text(dump_toml(data))
         if entry == "check":
             return ["check", "--config", str(path)]
@@ -519,11 +520,11 @@ def _robot_file_changed(tmp: Path) -> list[str]:
     run = tmp / "run"
     make_run_folder(run)
     robot = tmp / "robot.toml"
-    robot.write_text(SIM_TOML.read_text())
+    robot.write_text(dump_toml(configfile.read_robot_toml(SIM_TOML)))
     data = json.loads((run / "config.json").read_text())
     data["robot_config"] = str(robot)
     (run / "config.json").write_text(json.dumps(data))
-    robot.write_text(SIM_TOML.read_text().replace("max_step = 0.6", "max_step = 0.5"))
+    robot.write_text(robot.read_text().replace("max_step = 0.6", "max_step = 0.5", 1))
     return ["--resume", str(run), "--rerun", "off"]
 
 

@@ -8,9 +8,11 @@ import math
 import cv2
 import numpy as np
 import pytest
+import tomli_w
 
 from backends.sim import DEFAULT_CONFIG
 from robot_hal import Region
+from robot_hal.configfile import read_robot_toml
 
 from .helpers import ideal_robot, project, yellow_mask
 
@@ -61,7 +63,8 @@ def test_balls_appear_where_the_camera_model_projects_them(fresh):
 
 
 def test_projection_holds_at_another_resolution(tmp_path):
-    text = DEFAULT_CONFIG.read_text().replace("width = 160\nheight = 120", "width = 96\nheight = 72")
+    text = tomli_w.dumps(read_robot_toml(DEFAULT_CONFIG))
+    text = text.replace("width = 160\nheight = 120", "width = 96\nheight = 72")
     assert "width = 96" in text
     config = tmp_path / "small.toml"
     config.write_text(text)
