@@ -1,6 +1,6 @@
 """Where benchmarks publish: each writes one section, ``docs/results/<name>.md``, stamped with the
-command that wrote it and the commit, machine and date; ``docs/results.md`` is rebuilt from the
-sections every time, so no figure in it is typed by hand."""
+command that wrote it and the commit, machine and date; ``docs/results.md`` is rebuilt every time
+as the index of the sections (a link and a stamp each), so no figure is written twice."""
 
 from __future__ import annotations
 
@@ -19,9 +19,9 @@ SECTIONS = ROOT / "docs" / "results"
 INDEX = ROOT / "docs" / "results.md"
 HEADER = """# Results
 
-Generated: every section below is written by the script it names (under `benchmarks/`), stamped with
-the commit, machine and date it was measured on; nothing here is typed by hand.
-Rerun a script to refresh its section. The machine here is a shared 2-core VM, so speed figures are
+Generated: every page linked below is written by the script it names (under `benchmarks/`), stamped
+with the commit, machine and date it was measured on; nothing in them is typed by hand, except where a
+page says so. Rerun a script to refresh its page. The machine here is a shared 2-core VM, so speed figures are
 given as ratios measured side by side in one run wherever the comparison allows it.
 """
 
@@ -41,7 +41,11 @@ def publish(name: str, title: str, body: str, argv: Sequence[str] | None = None)
         script = script.resolve().relative_to(ROOT)
     except ValueError:
         pass
-    command = shlex.join([*([] if script.suffix == ".sh" else ["python"]), str(script), *argv[1:]])
+    if script.suffix == ".py" and script.parent.name == "benchmarks":  # run as a module of the package
+        runner = ["python", "-m", f"benchmarks.{script.stem}"]
+    else:
+        runner = [*([] if script.suffix == ".sh" else ["python"]), str(script)]
+    command = shlex.join([*runner, *argv[1:]])
     SECTIONS.mkdir(parents=True, exist_ok=True)
     path = SECTIONS / f"{name}.md"
     path.write_text(f"## {title}\n\n_Written by `{command}`; {stamp()}._\n\n{body.strip()}\n")
@@ -50,8 +54,12 @@ def publish(name: str, title: str, body: str, argv: Sequence[str] | None = None)
 
 
 def rebuild_index() -> None:
-    """docs/results.md: the header and every section, its relative links (figures beside the
-    section) re-rooted at docs/."""
-    relative_link = re.compile(r"\]\((?![a-z]+:|/|#)")
-    parts = [HEADER] + [relative_link.sub("](results/", s.read_text()) for s in sorted(SECTIONS.glob("*.md"))]
-    INDEX.write_text("\n".join(parts))
+    """docs/results.md: the header and one line per page: its title, a link, and how it was made."""
+    lines = [HEADER]
+    for page in sorted(SECTIONS.glob("*.md")):
+        text = page.read_text()
+        title = re.search(r"^#+ (.+)$", text, flags=re.M)
+        made = re.search(r"^_(.+?)_\s*$", text, flags=re.M | re.S)
+        made_line = " ".join(made.group(1).split()) if made else ""
+        lines.append(f"- [{title.group(1) if title else page.stem}](results/{page.name}): {made_line}")
+    INDEX.write_text("\n".join(lines) + "\n")
