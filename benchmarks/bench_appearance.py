@@ -50,7 +50,8 @@ def hits(detector: BallDetector, frame, truth) -> bool:
 
 
 def trial(hue_deg: float, brightness: float, placements: int, seed: int) -> dict:
-    description, config, _ = load_config(None)
+    loaded = load_config(None)
+    description, config = loaded.description, loaded.sim
     rgb = colorsys.hsv_to_rgb(hue_deg / 360, 1.0, 1.0)
     config = dataclasses.replace(config, toy_color=rgb, toy_color_seeded=False, camera_brightness=brightness)
     robot = SimRobot(description, config, seed=seed)

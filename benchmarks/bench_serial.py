@@ -48,7 +48,8 @@ def protocol_minimum(data_bytes: int, goal_bytes: int = 4, servos: int = SERVOS)
 def run(seconds: float, sleep: bool = True) -> dict:
     """One measurement; ``sleep=False`` keeps the wire-time bookkeeping but not the waiting, which
     leaves the CPU cost of driver and emulator alone."""
-    description, config, emulator, _ = load_config(DEFAULT_CONFIG)
+    loaded = load_config(DEFAULT_CONFIG)
+    description, config, emulator = loaded.description, loaded.serial, loaded.emulator
     # Real time (no speed-up) and no rendering: the bus alone, as on the physical robot.
     emulator = dataclasses.replace(emulator, clock="wall", wire_time=True, sleep=sleep, time_scale=1.0, world="none")
     config = dataclasses.replace(config, cameras=dataclasses.replace(config.cameras, kind="static-test-double"))

@@ -35,7 +35,8 @@ def main(argv: list[str] | None = None) -> int:
     from backends.emulated.clock import ScaledClock
     from backends.serial import servo_calibration
 
-    description, config, emulator, _ = load_config(args.config)
+    loaded = load_config(args.config)
+    description, config, emulator = loaded.description, loaded.serial, loaded.emulator
     calibration = servo_calibration(description, config)
     # Wall time, whatever the config's time_scale: the programs that open this port (doctor, a
     # SerialRobot given port=...) run on the wall clock.

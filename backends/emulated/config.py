@@ -11,7 +11,7 @@ from typing import Literal
 from backends.serial import SerialConfig
 from backends.serial import load_config as load_serial
 from robot_hal import ConfigError, RobotDescription
-from robot_hal.configfile import bounds, build
+from robot_hal.configfile import bounds, build, read_robot_toml
 
 
 @dataclass(frozen=True)
@@ -70,13 +70,27 @@ class EmulatorConfig:
     faults: EmulatorFaultConfig = EmulatorFaultConfig()
 
 
-def load_config(path: Path) -> tuple[RobotDescription, SerialConfig, EmulatorConfig, dict]:
+@dataclass(frozen=True)
+class EmulatedRobotConfig:
+    """An emulated robot's TOML, read: what the driver reads of it (``backends.serial.load_config``)
+    and the ``[emulator]`` table."""
+
+    description: RobotDescription
+    serial: SerialConfig
+    emulator: EmulatorConfig
+    source: Path
+    can_table: dict | None = None
+    sim_table: dict | None = None
+
+
+def load_config(path: Path) -> EmulatedRobotConfig:
     """The driver's tables (backends.serial.load_config) and the ``[emulator]`` table of one file."""
-    description, serial, data = load_serial(path)
-    if data.get("backend", "emulated") != "emulated":
-        raise ConfigError(f"{path}: is a config of the {data['backend']!r} backend, not of the emulated robot "
-                          f"(use --backend {data['backend']})")
+    driver = load_serial(path)
+    data = read_robot_toml(path)  # again, for the [emulator] table, which only this backend types
+    if driver.backend not in (None, "emulated"):
+        raise ConfigError(f"{path}: is a config of the {driver.backend!r} backend, not of the emulated robot "
+                          f"(use --backend {driver.backend})")
     emulator = build(EmulatorConfig, data.get("emulator", {}), source=str(path), key="emulator")
     if emulator.final_state is not None and not emulator.final_state.is_absolute():
         emulator = dataclasses.replace(emulator, final_state=(path.parent / emulator.final_state).resolve())
-    return description, serial, emulator, data
+    return EmulatedRobotConfig(driver.description, driver.serial, emulator, path, driver.can_table, driver.sim_table)

@@ -21,9 +21,11 @@ def diagnose(config_path: Path | str | None = None, *, port: str | None = None, 
     path = Path(config_path) if config_path is not None else DEFAULT_CONFIG
     if port is not None:
         return diagnose_bus(path, port=port, **options)
-    description, serial, emulator, data = load_config(path)
+    loaded = load_config(path)
+    description, serial = loaded.description, loaded.serial
     with contextlib.ExitStack() as stack:
-        emu = stack.enter_context(emulated_bus(description, serial, emulator, servo_calibration(description, serial)))
+        emu = stack.enter_context(emulated_bus(description, serial, loaded.emulator,
+                                               servo_calibration(description, serial)))
         if serial.wheels == "odrive":  # the doctor listens to them on the wall
-            stack.enter_context(can_nodes.emulated_nodes(data.get("can"), None, (), str(path)))
+            stack.enter_context(can_nodes.emulated_nodes(loaded.can_table, None, (), str(path)))
         return diagnose_bus(path, port=emu.port, emulated=True, **options)

@@ -211,13 +211,13 @@ class EmulatedRobot(SerialRobot):
         caretaker's requests without a twin), ``raw_cameras`` (no rectification), ``calibrating`` (a
         servo calibration's session: the config's calibration file need not exist yet)."""
         path = Path(path) if path is not None else DEFAULT_CONFIG
-        description, config, emulator, data = load_config(path)
+        loaded = load_config(path)
         options.pop("gui", None)  # a sim option the shared CLI arguments may pass
         unknown = set(options) - {"clock", "cameras", "prompt", "raw_cameras", "calibrating"}
         if unknown:
             raise ConfigError(f"emulated backend: unknown option {sorted(unknown)[0]!r}")
-        return cls(description, config, emulator, can_table=data.get("can"), sim_table=data.get("sim"), seed=seed,
-                   source=str(path), **options)
+        return cls(loaded.description, loaded.serial, loaded.emulator, can_table=loaded.can_table,
+                   sim_table=loaded.sim_table, seed=seed, source=str(path), **options)
 
     @property
     def oracle(self):

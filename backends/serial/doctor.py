@@ -107,7 +107,8 @@ def diagnose(
     if config_path is None:
         raise ConfigError(NO_CONFIG)
     config_path = Path(config_path)
-    _, config, data = load_config(config_path)
+    loaded = load_config(config_path)
+    config = loaded.serial
     report = DoctorReport(config_path, port or config.port, config.baud_rate, emulated)
     timers = latency_timers(sysfs)
     report.ports = [
@@ -117,7 +118,7 @@ def diagnose(
     _check_latency(report, timers)
     _check_bus(report, config, scan_bauds)
     if config.wheels == "odrive":
-        _check_can(report, data, config_path, can_listen_s)
+        _check_can(report, loaded.can_table or {}, config_path, can_listen_s)
     return report
 
 
@@ -143,12 +144,12 @@ def _check_bus(report: DoctorReport, config: SerialConfig, scan_bauds: bool) -> 
         handler.closePort()
 
 
-def _check_can(report: DoctorReport, data: dict, config_path: Path, listen_s: float | None) -> None:
+def _check_can(report: DoctorReport, can_table: dict, config_path: Path, listen_s: float | None) -> None:
     """The ODrive nodes, as ``backends.serial.odrive`` hears them (read only: it sends nothing)."""
     from backends.serial import odrive as can_backend
     from robot_hal.configfile import build
 
-    can_config = build(can_backend.CanConfig, data.get("can", {}), source=str(config_path), key="can")
+    can_config = build(can_backend.CanConfig, can_table, source=str(config_path), key="can")
     report.can_checked = True
     try:
         report.can_nodes = list(can_backend.probe_nodes(can_config, listen_s))

@@ -11,6 +11,7 @@ import logging
 import math
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 from backends.serial.cameras import CameraSource, OpenCVStereoSource, StaticCameraSource
@@ -52,9 +53,23 @@ WheelsBuilder = Callable[["SerialRobot"], WheelBase]
 PlaygroundBuilder = Callable[["SerialRobot"], Playground]
 
 
-def load_config(path: Path) -> tuple[RobotDescription, SerialConfig, dict]:
-    """The ``[robot]`` and ``[serial]`` tables of a robot TOML, and the raw file (for ``[can]`` and the
-    tables of other factories). Relative paths in ``[serial]`` are made relative to the file."""
+@dataclass(frozen=True)
+class SerialRobotConfig:
+    """A robot TOML of the servo bus, read: the body, the driver's ``[serial]`` table, and the tables
+    that other parts type when they are used (``[can]`` by the ODrive driver, only for ODrive wheels;
+    ``[sim]`` by the emulated robot's twin)."""
+
+    description: RobotDescription
+    serial: SerialConfig
+    backend: str | None  # the file's own ``backend`` key, if it has one
+    source: Path
+    can_table: dict | None = None
+    sim_table: dict | None = None
+
+
+def load_config(path: Path) -> SerialRobotConfig:
+    """The ``[robot]`` and ``[serial]`` tables of a robot TOML, and its ``[can]`` and ``[sim]`` tables
+    untyped. Relative paths in ``[serial]`` are made relative to the file."""
     data = read_robot_toml(path)
     for table in ("robot", "serial"):
         if table not in data:
@@ -67,7 +82,7 @@ def load_config(path: Path) -> tuple[RobotDescription, SerialConfig, dict]:
     if stereo is not None and not stereo.is_absolute():
         cameras = dataclasses.replace(config.cameras, calibration=(path.parent / stereo).resolve())
         config = dataclasses.replace(config, cameras=cameras)
-    return description, config, data
+    return SerialRobotConfig(description, config, data.get("backend"), path, data.get("can"), data.get("sim"))
 
 
 def servo_calibration(description: RobotDescription, config: SerialConfig,
@@ -216,10 +231,11 @@ class SerialRobot(Robot):
         if path is None:
             raise ConfigError(NO_CONFIG)
         path = Path(path)
-        description, config, data = load_config(path)
-        if data.get("backend", "serial") != "serial":
-            raise ConfigError(f"{path}: is a config of the {data['backend']!r} backend (use --backend "
-                              f"{data['backend']}), not of the real robot")
+        loaded = load_config(path)
+        description, config = loaded.description, loaded.serial
+        if loaded.backend not in (None, "serial"):
+            raise ConfigError(f"{path}: is a config of the {loaded.backend!r} backend (use --backend "
+                              f"{loaded.backend}), not of the real robot")
         options.pop("gui", None)  # a sim option the shared CLI arguments may pass
         unknown = set(options) - {"port", "clock", "cameras", "prompt", "raw_cameras", "calibrating"}
         if unknown:
@@ -235,7 +251,7 @@ class SerialRobot(Robot):
             clock=clock,
             cameras=cameras,
             camera_model=model,
-            wheels=wheels_for(config, data.get("can"), str(path)),
+            wheels=wheels_for(config, loaded.can_table, str(path)),
             playground=lambda robot: OperatorPlayground(description.regions, prompt, parts=robot),
             calibration=servo_calibration(description, config, bool(options.get("calibrating"))),
         )

@@ -105,7 +105,16 @@ class SimConfig:
         return self.urdf if self.urdf.is_absolute() else PACKAGE_DIR / self.urdf
 
 
-def load_config(path: Path | None = None) -> tuple[RobotDescription, SimConfig, Path]:
+@dataclass(frozen=True)
+class SimRobotConfig:
+    """A sim robot TOML, read: the body (``[robot]``), the simulator (``[sim]``) and the file."""
+
+    description: RobotDescription
+    sim: SimConfig
+    source: Path
+
+
+def load_config(path: Path | None = None) -> SimRobotConfig:
     """The robot description and the sim parameters of one TOML file (None: config/sim.toml)."""
     path = Path(path) if path is not None else DEFAULT_CONFIG
     data = read_robot_toml(path)
@@ -115,4 +124,4 @@ def load_config(path: Path | None = None) -> tuple[RobotDescription, SimConfig, 
     sim = build(SimConfig, data.get("sim", {}), source=str(path), key="sim")
     if not sim.urdf_path.is_file():
         raise ConfigError(f"{path}: sim.urdf: no such file {sim.urdf_path}")
-    return description, sim, path
+    return SimRobotConfig(description, sim, path)

@@ -54,8 +54,8 @@ class SimRobot(Robot):
         description, ``[sim]`` this backend's SimConfig."""
         if options:
             raise TypeError(f"SimRobot.from_config: unknown options {', '.join(sorted(options))}")
-        description, config, source = load_config(path)
-        return cls(description, config, seed=seed, gui=gui, source=source)
+        loaded = load_config(path)
+        return cls(loaded.description, loaded.sim, seed=seed, gui=gui, source=loaded.source)
 
     @property
     def oracle(self) -> SimOracle:

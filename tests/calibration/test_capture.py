@@ -48,7 +48,7 @@ def test_sim_capture_recovers_the_ideal_camera_model(captured):
 
     captured, _ = captured
 
-    description, _, _ = load_config(None)
+    description = load_config(None).description
     truth = description.camera.model().left.scaled(320, 240)
     baseline = description.camera.model().baseline
     left, right = read_camera_info(captured / "left.yaml"), read_camera_info(captured / "right.yaml")

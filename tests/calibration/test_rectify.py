@@ -67,8 +67,9 @@ def serial_robot(tmp_path, stereo_dir, width=640, height=480, cameras=None) -> E
     text = text.replace("width = 160\nheight = 120", f"width = {width}\nheight = {height}")
     path = tmp_path / "robot.toml"
     path.write_text(text)
-    description, config, emulator, data = load_config(path)
-    return EmulatedRobot(description, config, emulator, can_table=data.get("can"), cameras=cameras)
+    loaded = load_config(path)
+    description, config, emulator = loaded.description, loaded.serial, loaded.emulator
+    return EmulatedRobot(description, config, emulator, can_table=loaded.can_table, cameras=cameras)
 
 
 def row_error(left: np.ndarray, right: np.ndarray) -> float:
@@ -109,7 +110,7 @@ def test_sim_export_gives_identity_maps_and_the_same_model(tmp_path, capsys):
 
     assert run(["export-sim", "--out", str(tmp_path / "sim")]) == 0
     assert "wrote" in capsys.readouterr().out
-    description, _, _ = load_sim(None)
+    description = load_sim(None).description
     ideal = description.camera.model()
     rectifier = StereoRectifier(tmp_path / "sim")
     assert rectifier.model.left == ideal.left and rectifier.model.right == ideal.right
@@ -139,6 +140,6 @@ def test_relative_calibration_folder_is_from_the_config_file(stereo_dir, tmp_pat
     text = bus_only(standalone(DEFAULT_CONFIG), 'kind = "static-test-double"\ncalibration = "cams"')
     path = tmp_path / "robot.toml"
     path.write_text(text)
-    _, config, _, _ = load_config(path)
+    config = load_config(path).serial
     assert config.cameras.calibration == link.resolve()
     assert dataclasses.replace(config.cameras, calibration=None).calibration is None

@@ -27,7 +27,8 @@ TRUTH = {
 
 def answers(tmp_path, truth=TRUTH, margin=0.1) -> tuple:
     """An answers file: each joint can physically move a little beyond its [robot] limits."""
-    description, config, _, _ = load_config(DEFAULT_CONFIG)
+    loaded = load_config(DEFAULT_CONFIG)
+    description, config = loaded.description, loaded.serial
     specs = {**description.head, **description.arm}
     data = {n: {"zero_ticks": z, "sign": s, "lower": specs[n].lower - margin, "upper": specs[n].upper + margin}
             for n, (z, s) in truth.items()}
@@ -99,7 +100,8 @@ def test_toml_output_reads_back_and_wheels_are_kept(tmp_path):
     out = tmp_path / "servos.toml"
     assert run(["servos", "--backend", "emulated", "--config", str(config), "--answers", str(path),
                 "--out", str(out), "--joints", "pan,elbow"]) == 0
-    description, serial, _, _ = load_config(emulated_config(tmp_path, "servos.toml"))
+    loaded = load_config(emulated_config(tmp_path, "servos.toml"))
+    description, serial = loaded.description, loaded.serial
     from backends.serial.robot import servo_calibration
 
     cal = servo_calibration(description, serial)
@@ -126,7 +128,7 @@ def test_torque_stays_off_and_goes_off_on_an_interrupt(tmp_path):
             sample()
             raise KeyboardInterrupt
 
-    description, config, _, _ = load_config(DEFAULT_CONFIG)
+    description = load_config(DEFAULT_CONFIG).description
     specs = {**description.head, **description.arm}
     operator = Interrupting()
     with pytest.raises(KeyboardInterrupt):

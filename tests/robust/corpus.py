@@ -251,7 +251,8 @@ def _written_calibration(edit: Callable[[dict], object]) -> Callable[[Path], Non
         from backends.emulated import load_config
         from backends.serial import save_calibration, servo_calibration
 
-        description, serial, _, _ = load_config(EMULATED_TOML)
+        loaded = load_config(EMULATED_TOML)
+        description, serial = loaded.description, loaded.serial
         save_calibration(path, servo_calibration(description, serial))
         data = json.loads(path.read_text())
         edit(data)  # in place

@@ -139,7 +139,8 @@ def test_a_frozen_camera_is_a_device_fault():
             left = np.full_like(stuck, self.grabs % 200) if self.right_only else stuck
             return StereoImages(left, stuck, self.clock.now(), self.clock.now())
 
-    description, config, emulator, _ = load_config(DEFAULT_CONFIG)
+    loaded = load_config(DEFAULT_CONFIG)
+    description, config, emulator = loaded.description, loaded.serial, loaded.emulator
     for right_only, name in ((False, "left and right cameras"), (True, "right camera")):
         robot = EmulatedRobot(description, config, dataclasses.replace(emulator, world="none"))
         robot.head.cameras = FrozenCamera(160, 120, robot.clock, right_only)

@@ -15,7 +15,7 @@ from devlearn.app.cli import main
 
 
 def config_servos(baud_code: int = 3, skip: tuple[int, ...] = ()) -> list[ServoSpec]:
-    _, config, _, _ = load_config(DEFAULT_CONFIG)
+    config = load_config(DEFAULT_CONFIG).serial
     return [ServoSpec(s.id, s.model, baud_code) for s in config.servos.values() if s.id not in skip]
 
 

@@ -26,10 +26,11 @@ class Terminated(BaseException):
 
 
 def make_robot(clock=None, **serial_changes) -> EmulatedRobot:
-    description, config, emulator, data = load_config(DEFAULT_CONFIG)
+    loaded = load_config(DEFAULT_CONFIG)
+    description, config, emulator = loaded.description, loaded.serial, loaded.emulator
     if serial_changes:
         config = dataclasses.replace(config, **serial_changes)
-    return EmulatedRobot(description, config, emulator, can_table=data.get("can"), clock=clock)
+    return EmulatedRobot(description, config, emulator, can_table=loaded.can_table, clock=clock)
 
 
 def torque(robot: EmulatedRobot) -> dict[int, int]:
@@ -234,7 +235,7 @@ def test_the_physical_template_drives_an_external_emulator():
     from robot_hal import WallClock
 
     example = DEFAULT_CONFIG.parent / "robot.example.toml"
-    _, config, _ = load_real(example)
+    config = load_real(example).serial
     assert config.port == "/dev/ttyUSB0" and config.cameras.kind == "opencv"
     servos = [ServoSpec(s.id, s.model, config.baud_code) for s in config.servos.values()]
     with DxlBusEmulator(servos) as emu:
@@ -260,7 +261,7 @@ def test_toml_calibration_file(tmp_path):
     assert shoulder.zero_ticks == 2048 and shoulder.min_ticks == shoulder.to_ticks(lower - 0.05)
 
 
-def test_odrive_wheels_come_from_backends_can(monkeypatch):
+def test_odrive_wheels_come_from_the_odrive_driver(monkeypatch):
     """wheels = "odrive" imports backends.serial.odrive lazily and builds its OdriveWheelBase from [can]."""
     import sys
     import types
@@ -308,8 +309,12 @@ def test_odrive_wheels_come_from_backends_can(monkeypatch):
     fake = types.ModuleType("backends.serial.odrive")
     fake.CanConfig, fake.OdriveWheelBase = FakeCanConfig, FakeOdriveWheelBase
     monkeypatch.setitem(sys.modules, "backends.serial.odrive", fake)
+    import backends.serial
+
+    monkeypatch.setattr(backends.serial, "odrive", fake, raising=False)  # `from backends.serial import odrive`
     monkeypatch.setattr(can_nodes, "emulated_nodes", lambda *args: NoNodes())
-    description, config, emulator, _ = load_config(DEFAULT_CONFIG)
+    loaded = load_config(DEFAULT_CONFIG)
+    description, config, emulator = loaded.description, loaded.serial, loaded.emulator
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
     config = dataclasses.replace(config, wheels="odrive", servos=servos)
     with pytest.raises(ConfigError, match="can: missing table"):
@@ -372,7 +377,8 @@ def odrive_robot(clock: str = "host", time_scale: float = 1.0, events=()) -> Emu
     """Servos on the emulated Dynamixel bus, wheels on the ODrive nodes the robot emulates on CAN."""
     from backends.emulated.config import FaultEvent
 
-    description, config, emulator, _ = load_config(DEFAULT_CONFIG)
+    loaded = load_config(DEFAULT_CONFIG)
+    description, config, emulator = loaded.description, loaded.serial, loaded.emulator
     servos = {n: s for n, s in config.servos.items() if n not in ("m1", "m2")}
     faults = dataclasses.replace(emulator.faults, events=tuple(FaultEvent(**e) for e in events))
     emulator = dataclasses.replace(emulator, clock=clock, time_scale=time_scale, faults=faults)
@@ -461,10 +467,11 @@ def test_disable_turns_torque_off_and_stops_the_wheels_enable_restores():
 
 def test_final_state_file_scheduled_unplug_and_diagnostics(tmp_path):
     final = tmp_path / "final.json"
-    description, config, emulator, data = load_config(DEFAULT_CONFIG)
+    loaded = load_config(DEFAULT_CONFIG)
+    description, config, emulator = loaded.description, loaded.serial, loaded.emulator
     faults = dataclasses.replace(emulator.faults, unplug_id=3, unplug_after_s=3.0)
     emulator = dataclasses.replace(emulator, final_state=final, faults=faults)
-    robot = EmulatedRobot(description, config, emulator, sim_table=data.get("sim"))
+    robot = EmulatedRobot(description, config, emulator, sim_table=loaded.sim_table)
     with pytest.raises(HalConnectionError, match=r"servo 3 \(wrist\)"):
         with robot:
             deadline = robot.clock.now() + 6.0

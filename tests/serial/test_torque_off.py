@@ -23,7 +23,7 @@ TORQUE = ct.BY_NAME["torque_enable"].address
 def killed_run(tmp_path):
     """The servo bus as a SIGKILLed run left it: every servo torqued, the wheels turning; and the
     real robot's factory pointed at it (config/emulated.toml read as a robot.toml)."""
-    _, config, _, _ = load_config(DEFAULT_CONFIG)
+    config = load_config(DEFAULT_CONFIG).serial
     with DxlBusEmulator([ServoSpec(s.id, s.model, config.baud_code) for s in config.servos.values()]) as emu:
         now = emu.clock()
         for servo in emu.chain:

@@ -139,9 +139,10 @@ def test_wall_clock_mode_runs_servos_and_clock_together():
 
     from backends.emulated import load_config
 
-    description, config, emulator, data = load_config(DEFAULT_CONFIG)
+    loaded = load_config(DEFAULT_CONFIG)
+    description, config, emulator = loaded.description, loaded.serial, loaded.emulator
     emulator = dataclasses.replace(emulator, clock="wall", time_scale=10.0)
-    with EmulatedRobot(description, config, emulator, sim_table=data.get("sim")) as robot:
+    with EmulatedRobot(description, config, emulator, sim_table=loaded.sim_table) as robot:
         assert robot.clock.scale == 10.0 == robot.emulator.time_scale
         robot.arm.move({"shoulder": -0.5}, timeout=3.0)
         wall, t0 = time.monotonic(), robot.clock.now()
@@ -159,7 +160,8 @@ def test_operator_playground_holds_still_prompts_and_closes_on_the_toy():
     from backends.emulated import load_config
     from backends.serial.devices import OperatorPlayground
 
-    description, config, emulator, _ = load_config(DEFAULT_CONFIG)
+    loaded = load_config(DEFAULT_CONFIG)
+    description, config, emulator = loaded.description, loaded.serial, loaded.emulator
     robot = EmulatedRobot(description, config, dataclasses.replace(emulator, world="none"))
     asked = []
 

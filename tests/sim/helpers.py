@@ -23,7 +23,8 @@ YELLOW_TOYS = {"toy_color_seeded": False, "distractor": False}
 def ideal_robot(config: Path | None = None, seed: int = 0) -> SimRobot:
     """A sim robot whose cameras deliver the renderer's pixels as drawn: for tests of what the
     renderer draws where (the camera model, the floor, the board), not of what a camera adds."""
-    description, sim, path = load_config(config)
+    loaded = load_config(config)
+    description, sim, path = loaded.description, loaded.sim, loaded.source
     return SimRobot(description, dataclasses.replace(sim, **IDEAL_CAMERAS, **YELLOW_TOYS), seed=seed, source=path)
 
 

@@ -20,7 +20,7 @@ def hue_deg(rgb) -> float:
 
 
 def test_seeded_toy_hues_spread_over_the_circle_away_from_the_robots_colours():
-    _, config, _ = load_config(None)
+    config = load_config(None).sim
     hues = [hue_deg(toy_colors(config, seed)[0]) for seed in range(40)]
     assert len({round(h) for h in hues}) > 30
     assert max(hues) - min(hues) > 250
