@@ -68,7 +68,7 @@ SHIPPED_PREFIX = "devlearn:"
 
 
 def read_robot_toml(path: Path | str) -> dict:
-    """A robot TOML with its ``extends`` resolved: the file named there (``"devlearn:robot.toml"`` for a
+    """A robot TOML with its ``extends`` resolved: the file named there (``"devlearn:body.toml"`` for a
     shipped description, else a path relative to this file) is read first and this file's tables merged
     over it, key by key. So the sim's and the emulated robot's configs say only how they differ from
     the one robot description; a file without ``extends`` stands alone."""

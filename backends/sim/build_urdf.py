@@ -3,7 +3,7 @@ inertias computed from their masses. The URDF file is what ships; edit the geome
 ``python -m backends.sim.build_urdf`` (``--check`` fails when the shipped file is out of date).
 
 Frames: base_link's origin is the midpoint of the driven front axle, x forward, y left, z up; the
-axle is one wheel radius (``wheel_radius`` of config/robot.toml) above the floor. tests/sim/ik.py
+axle is one wheel radius (``wheel_radius`` of config/body.toml) above the floor. tests/sim/ik.py
 restates the arm's lengths.
 """
 
@@ -20,8 +20,8 @@ from robot_hal.configfile import read_robot_toml
 
 URDF_PATH = Path(__file__).resolve().parent / "robot.urdf"
 
-# The wheels as the robot description has them (config/robot.toml), the one place they are written.
-_BODY = read_robot_toml(shipped("robot.toml"))["robot"]
+# The wheels as the robot description has them (config/body.toml), the one place they are written.
+_BODY = read_robot_toml(shipped("body.toml"))["robot"]
 WHEEL_RADIUS, TRACK = float(_BODY["wheel_radius"]), float(_BODY["track"])
 HALF_PI = math.pi / 2
 MATERIALS = {"chassis": (0.25, 0.27, 0.3, 1), "wheel": (0.08, 0.08, 0.08, 1), "arm": (0.2, 0.35, 0.75, 1),

@@ -140,9 +140,9 @@ def test_joint_limits_have_physical_ceilings(tmp_path, key, value, expected):
 
 
 def test_a_robot_file_extends_one_description(tmp_path):
-    """sim.toml and emulated.toml say only how they differ from config/robot.toml; a chain of
+    """sim.toml and emulated.toml say only how they differ from config/body.toml; a chain of
     extends resolves from each file's own folder; a cycle or a bad reference is one error."""
-    base = configfile.read_robot_toml(SIM.with_name("robot.toml"))
+    base = configfile.read_robot_toml(SIM.with_name("body.toml"))
     sim = configfile.read_robot_toml(SIM)
     assert "extends" not in sim and sim["robot"]["name"] == "devlearn-sim"
     assert sim["robot"]["arm"] == base["robot"]["arm"] and "sim" in sim
