@@ -58,6 +58,13 @@ class Robot(ABC):
         raise ConfigError(f"calibrate servos: --backend {cls.backend} has no servos to calibrate; use --backend serial "
                           "(the real robot) or --backend emulated")
 
+    @classmethod
+    def motor_setup(cls):
+        """``devlearn setup-motors``: the backend's tool that gives each servo its id and the bus's
+        baud rate, an object with ``session(config, port)`` and ``wiring(session, ask)``."""
+        raise ConfigError(f"setup-motors: --backend {cls.backend} has no servos to set up; use --backend serial "
+                          "(the real robot) or --backend emulated")
+
     def calibration_board(self, cols: int, rows: int, square: float):
         """A printed chessboard placed in view of the cameras, for ``calibrate stereo --capture``:
         only a simulation has one to place (``place_in_view(pose)``, ``remove()``)."""

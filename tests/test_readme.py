@@ -43,7 +43,7 @@ def test_the_hal_example_runs_as_written(tmp_path):
     assert "Clamp(joint='shoulder'" in proc.stdout
 
 
-@pytest.mark.parametrize("command", sorted(set(re.findall(r"^\| `devlearn (\w+)", README, flags=re.M))))
+@pytest.mark.parametrize("command", sorted(set(re.findall(r"^\| `devlearn ([\w-]+)", README, flags=re.M))))
 def test_every_listed_command_exists_and_has_help(command, capsys):
     assert command in COMMANDS
     with pytest.raises(SystemExit) as done:

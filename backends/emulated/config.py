@@ -67,6 +67,12 @@ class EmulatorConfig:
     # wheels = "odrive" each node's too, as "odrive <node id>" (axis state, input and present velocity).
     # A relative path is from the config file.
     final_state: Path | None = None
+    # Servos out of the box: every one id 1 at 57600 bit/s, as `devlearn setup-motors` finds new servos.
+    factory_fresh: bool = False
+    # Where the servos keep their id and baud rate between runs, as a real servo's EEPROM keeps them
+    # across power-offs (JSON, joint -> {id, baud_rate}; written by `devlearn setup-motors`, read by
+    # every later run). A relative path is from the config file. None: each run starts afresh.
+    eeprom: Path | None = None
     faults: EmulatorFaultConfig = EmulatorFaultConfig()
 
 
@@ -77,6 +83,8 @@ def load_config(path: Path) -> tuple[RobotDescription, SerialConfig, EmulatorCon
         raise ConfigError(f"{path}: is a config of the {data['backend']!r} backend, not of the emulated robot "
                           f"(use --backend {data['backend']})")
     emulator = build(EmulatorConfig, data.get("emulator", {}), source=str(path), key="emulator")
-    if emulator.final_state is not None and not emulator.final_state.is_absolute():
-        emulator = dataclasses.replace(emulator, final_state=(path.parent / emulator.final_state).resolve())
+    for key in ("final_state", "eeprom"):
+        value = getattr(emulator, key)
+        if value is not None and not value.is_absolute():
+            emulator = dataclasses.replace(emulator, **{key: (path.parent / value).resolve()})
     return description, serial, emulator, data

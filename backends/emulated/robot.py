@@ -19,7 +19,7 @@ from devlearn_config import shipped
 from backends.emulated.cameras import FreezingCameraSource
 from backends.emulated.clock import HostClock, ScaledClock
 from backends.emulated.config import EmulatorConfig, load_config
-from backends.emulated.dynamixel import DxlBusEmulator, Faults, ScheduledFault, ServoSpec
+from backends.emulated.dynamixel import DxlBusEmulator, Faults, ScheduledFault, ServoSpec, eeprom
 from backends.emulated.odrive import wiring as can_nodes
 from backends.serial import SerialConfig, SerialRobot, ServoCalibration, camera_source, servo_calibration
 from backends.serial.cameras import CameraSource
@@ -47,15 +47,18 @@ def emulated_bus(
     """The emulated servo chain a config describes (not started): its servos at their home pose,
     the ``[emulator]`` settings and faults (seeded), on ``clock`` (default: the configured one)."""
     joints = {**description.head, **description.arm}
+    kept = eeprom.load(emulator.eeprom, config) if emulator.eeprom is not None else {}
     specs = []
     for name, servo in config.servos.items():
         # Power-on pose: the home pose, where the robot was left when it was switched off.
         home = joints[name].home if name in joints else 0.0
+        dxl_id, baud_code = (1, 1) if emulator.factory_fresh else (servo.id, config.baud_code)
+        dxl_id, baud_code = kept.get(name, (dxl_id, baud_code))
         specs.append(
             ServoSpec(
-                servo.id,
+                dxl_id,
                 servo.model,
-                config.baud_code,
+                baud_code,
                 position=calibration[name].to_ticks(home),
                 voltage=emulator.voltage,
                 temperature=emulator.temperature,
@@ -107,6 +110,12 @@ class EmulatedRobot(SerialRobot):
         from backends.emulated.servo_calibrator import EmulatedServoCalibrator
 
         return EmulatedServoCalibrator()
+
+    @classmethod
+    def motor_setup(cls):
+        from backends.emulated.motor_setup import EmulatedMotorSetup
+
+        return EmulatedMotorSetup()
 
     def __init__(
         self,

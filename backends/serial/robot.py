@@ -157,6 +157,12 @@ class SerialRobot(Robot):
 
         return ServoCalibrator()
 
+    @classmethod
+    def motor_setup(cls):
+        from backends.serial.motor_setup import MotorSetup
+
+        return MotorSetup()
+
     def __init__(
         self,
         description: RobotDescription,

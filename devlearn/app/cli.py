@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "evaluate": "play new games with a trained run's skills",
     "view": "open a run's Rerun recording in the viewer (or say how, without a display)",
     "doctor": "diagnose the servo bus and CAN nodes of a physical robot",
+    "setup-motors": "give new servos their ids and the bus baud rate, one servo at a time",
     "calibrate": "calibrate the stereo cameras or the servos",
     "experiment": "run a grid of runs on Ray and report them (mean +- std over runs)",
 }
@@ -44,6 +45,8 @@ def command_module(command: str) -> ModuleType:
             from devlearn.app import view as module
         case "doctor":
             from devlearn.app import doctor as module
+        case "setup-motors":
+            from devlearn.app import setup_motors as module
         case "calibrate":
             from calibration import cli as module
         case "experiment":

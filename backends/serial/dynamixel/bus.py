@@ -58,6 +58,8 @@ def port_class() -> type:
     class Port(dynamixel().PortHandler):
         bytes_sent = 0
         reply_allowance_ms = 0.0
+        # How long a broadcast ping listens (ms); None: the SDK's time for 252 ids answering in turn.
+        broadcast_window_ms: float | None = None
 
         def writePort(self, packet):  # noqa: N802 - the SDK's names
             written = super().writePort(packet)
@@ -68,8 +70,8 @@ def port_class() -> type:
             super().setPacketTimeout(packet_length)
             self.packet_timeout += self.reply_allowance_ms
 
-        def setPacketTimeoutMillis(self, msec):  # noqa: N802
-            super().setPacketTimeoutMillis(msec)
+        def setPacketTimeoutMillis(self, msec):  # noqa: N802 - the SDK calls it for a broadcast ping only
+            super().setPacketTimeoutMillis(msec if self.broadcast_window_ms is None else self.broadcast_window_ms)
             self.packet_timeout += self.reply_allowance_ms
 
     return Port
@@ -256,6 +258,34 @@ class ServoBus:
                 port, dxl_id, BY_NAME["firmware_version"].address
             )
         return model, firmware if result == self.sdk.COMM_SUCCESS else 0
+
+    def set_baud_rate(self, rate: int) -> None:
+        """Talk at another bit rate from now on (a bus scan, or servos just moved to a new rate)."""
+        port = self._require_port()
+        # Not the SDK's setBaudRate: it reopens the port, dropping its lock and read timeout.
+        try:
+            port.ser.baudrate = rate
+        except (_serial_errors(), ValueError, OSError) as e:
+            raise HalConnectionError(f"servo bus {self.port_name}: baud rate {rate} not supported ({e})") from e
+        port.baudrate = rate
+        port.tx_time_per_byte = (1000.0 / rate) * 10.0
+        port.clearPort()
+        self.baud_rate = rate
+
+    def broadcast_ping(self, window_s: float | None = None) -> tuple[dict[int, int], bool]:
+        """Every servo that answers at the present bit rate: ({id: model number}, clean). ``clean`` is
+        False when some answers were garbled (two servos sharing an id collide on the wire).
+        ``window_s``: how long to listen (None: the SDK's time for every id to answer in turn)."""
+        with self._io() as port:
+            port.broadcast_window_ms = None if window_s is None else 1e3 * window_s
+            try:
+                found, result = self.packets.broadcastPing(port)
+            finally:
+                port.broadcast_window_ms = None
+        if result not in (self.sdk.COMM_SUCCESS, self.sdk.COMM_RX_TIMEOUT, self.sdk.COMM_RX_CORRUPT):
+            raise HalConnectionError(f"servo bus {self.port_name}: broadcast ping failed "
+                                     f"({self.packets.getTxRxResult(result).strip()})")
+        return {i: model for i, (model, _firmware) in found.items()}, result != self.sdk.COMM_RX_CORRUPT
 
     def read(self, dxl_id: int, field: str, check: bool = True) -> int:
         f = BY_NAME[field]
