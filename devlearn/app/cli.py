@@ -27,6 +27,7 @@ COMMANDS: dict[str, str] = {
     "view": "open a run's Rerun recording in the viewer (or say how, without a display)",
     "doctor": "diagnose the servo bus and CAN nodes of a physical robot",
     "setup-motors": "give new servos their ids and the bus baud rate, one servo at a time",
+    "jog": "move one joint or the wheels in small steps from the keyboard (limits, zero, direction)",
     "calibrate": "calibrate the stereo cameras or the servos",
     "experiment": "run a grid of runs on Ray and report them (mean +- std over runs)",
 }
@@ -47,6 +48,8 @@ def command_module(command: str) -> ModuleType:
             from devlearn.app import doctor as module
         case "setup-motors":
             from devlearn.app import setup_motors as module
+        case "jog":
+            from devlearn.app import jog as module
         case "calibrate":
             from calibration import cli as module
         case "experiment":
