@@ -163,6 +163,14 @@ class SerialRobot(Robot):
 
         return MotorSetup()
 
+    @classmethod
+    def port_finder(cls, lister=None, **options):
+        """``devlearn find-port``: this machine's serial ports and which vanished (``lister``: what lists
+        them, pyserial's by default; ``by_id``: the folder of stable names)."""
+        from backends.serial.ports import PortFinder
+
+        return PortFinder(lister, **options)
+
     def __init__(
         self,
         description: RobotDescription,

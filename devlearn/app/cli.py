@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "evaluate": "play new games with a trained run's skills",
     "view": "open a run's Rerun recording in the viewer (or say how, without a display)",
     "doctor": "diagnose the servo bus and CAN nodes of a physical robot",
+    "find-port": "find which serial port is the servo bus adapter (unplug it and see which vanished)",
     "setup-motors": "give new servos their ids and the bus baud rate, one servo at a time",
     "jog": "move one joint or the wheels in small steps from the keyboard (limits, zero, direction)",
     "calibrate": "calibrate the stereo cameras or the servos",
@@ -46,6 +47,8 @@ def command_module(command: str) -> ModuleType:
             from devlearn.app import view as module
         case "doctor":
             from devlearn.app import doctor as module
+        case "find-port":
+            from devlearn.app import find_port as module
         case "setup-motors":
             from devlearn.app import setup_motors as module
         case "jog":

@@ -93,6 +93,7 @@ def test_a_servo_of_another_model_than_the_config_says_is_refused(tmp_path):
 
 def test_setup_motors_brings_factory_fresh_servos_to_a_bus_that_doctor_passes(tmp_path, monkeypatch, capsys):
     path, eeprom = factory_config(tmp_path)
+    assert main(["find-port", "--list"]) == 0  # the bring-up's first step (the emulator's pty is its own)
     assert main(["doctor", "--backend", "emulated", "--config", str(path), "--no-baud-scan"]) == 1
     capsys.readouterr()
     joints = ("shoulder", "elbow", "wrist", "gripper", "pan", "tilt", "m1", "m2")
