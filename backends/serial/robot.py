@@ -171,6 +171,14 @@ class SerialRobot(Robot):
 
         return PortFinder(lister, **options)
 
+    @classmethod
+    def camera_finder(cls, capture=None, **options):
+        """``devlearn find-cameras``: the cameras OpenCV opens here (``capture``: what opens a device,
+        ``cv2.VideoCapture`` by default; ``dev``, ``indices``: where and how far to look)."""
+        from backends.serial.camera_finder import CameraFinder
+
+        return CameraFinder(capture, **options)
+
     def __init__(
         self,
         description: RobotDescription,

@@ -28,6 +28,7 @@ COMMANDS: dict[str, str] = {
     "doctor": "diagnose the servo bus and CAN nodes of a physical robot",
     "find-port": "find which serial port is the servo bus adapter (unplug it and see which vanished)",
     "setup-motors": "give new servos their ids and the bus baud rate, one servo at a time",
+    "find-cameras": "list the cameras OpenCV can open, save a frame of each, print their [serial.cameras] lines",
     "jog": "move one joint or the wheels in small steps from the keyboard (limits, zero, direction)",
     "calibrate": "calibrate the stereo cameras or the servos",
     "experiment": "run a grid of runs on Ray and report them (mean +- std over runs)",
@@ -51,6 +52,8 @@ def command_module(command: str) -> ModuleType:
             from devlearn.app import find_port as module
         case "setup-motors":
             from devlearn.app import setup_motors as module
+        case "find-cameras":
+            from devlearn.app import find_cameras as module
         case "jog":
             from devlearn.app import jog as module
         case "calibrate":
