@@ -55,6 +55,8 @@ class NodeSnapshot:
 @dataclass
 class _Node:
     node_id: int
+    # The node id in the saved configuration: what the node answers as after a reboot.
+    saved_node_id: int | None = None
     axis_state: int = AxisState.IDLE
     axis_error: int = 0
     control_mode: int = ControlMode.VELOCITY
@@ -69,6 +71,10 @@ class _Node:
     next_heartbeat: float = 0.0
     next_encoder: float = 0.0
     input_log: deque = field(default_factory=lambda: deque(maxlen=2000))
+
+    def __post_init__(self) -> None:
+        if self.saved_node_id is None:
+            self.saved_node_id = self.node_id
 
     def snapshot(self) -> NodeSnapshot:
         return NodeSnapshot(self.node_id, self.axis_state, self.axis_error, self.control_mode,
@@ -260,10 +266,27 @@ class OdriveEmulator:
         elif cmd == Cmd.ESTOP:
             node.axis_error |= odrive.ESTOP_REQUESTED
             node.axis_state = AxisState.IDLE
+        elif cmd == Cmd.SET_AXIS_NODE_ID:
+            new_id = odrive.decode_node_id(msg.data)
+            if not 0 <= new_id <= odrive.MAX_NODE_ID or (new_id in self._nodes and new_id != node_id):
+                log.warning("node %d: Set_Axis_Node_ID %d refused (out of range, or taken: two nodes of one "
+                            "id are not emulated)", node_id, new_id)
+                return
+            del self._nodes[node_id]
+            node.node_id = new_id
+            self._nodes[new_id] = node
         elif cmd == Cmd.REBOOT:
-            fresh = _Node(node_id, next_heartbeat=now, next_encoder=now, watchdog_fed=now)
+            action = odrive.decode_reboot_action(msg.data)
+            if action == odrive.RebootAction.SAVE_CONFIGURATION:
+                node.saved_node_id = node.node_id
+            elif action == odrive.RebootAction.ERASE_CONFIGURATION:
+                log.debug("node %d: erase configuration not emulated (rebooted only)", node_id)
+            # It comes back as its saved configuration says, at rest and idle.
+            fresh = _Node(node.saved_node_id, next_heartbeat=now, next_encoder=now, watchdog_fed=now,
+                          silent=node.silent)
             fresh.input_log = node.input_log
-            self._nodes[node_id] = fresh
+            del self._nodes[node_id]
+            self._nodes[fresh.node_id] = fresh
 
     def _due_messages(self, now: float) -> list[can.Message]:
         out = []

@@ -21,12 +21,23 @@ CMD_MASK = (1 << CMD_BITS) - 1
 class Cmd(IntEnum):
     HEARTBEAT = 0x001
     ESTOP = 0x002
+    SET_AXIS_NODE_ID = 0x006
     SET_AXIS_STATE = 0x007
     GET_ENCODER_ESTIMATES = 0x009
     SET_CONTROLLER_MODE = 0x00B
     SET_INPUT_VEL = 0x00D
     REBOOT = 0x016
     CLEAR_ERRORS = 0x018
+
+
+class RebootAction(IntEnum):
+    """Reboot's optional payload byte (firmware 0.6): what the node does before it restarts. Firmware
+    0.5 takes no payload and only reboots: a node id set there must be saved over USB (odrivetool,
+    ``save_configuration()``)."""
+
+    REBOOT = 0
+    SAVE_CONFIGURATION = 1
+    ERASE_CONFIGURATION = 2
 
 
 class AxisState(IntEnum):
@@ -130,8 +141,20 @@ def clear_errors(node_id: int) -> can.Message:
     return _frame(node_id, Cmd.CLEAR_ERRORS)
 
 
-def reboot(node_id: int) -> can.Message:
-    return _frame(node_id, Cmd.REBOOT)
+def reboot(node_id: int, action: RebootAction | None = None) -> can.Message:
+    return _frame(node_id, Cmd.REBOOT, b"" if action is None else bytes([int(action)]))
+
+
+def set_axis_node_id(node_id: int, new_node_id: int) -> can.Message:
+    """The axis answers as ``new_node_id`` from now on (until a reboot, unless the configuration is saved)."""
+    if not 0 <= new_node_id <= MAX_NODE_ID:
+        raise ValueError(f"ODrive node id {new_node_id} outside 0..{MAX_NODE_ID}")
+    return _frame(node_id, Cmd.SET_AXIS_NODE_ID, struct.pack("<I", new_node_id))
+
+
+def save_configuration(node_id: int) -> can.Message:
+    """Save the configuration (the node id among it) and reboot: Reboot with its save action."""
+    return reboot(node_id, RebootAction.SAVE_CONFIGURATION)
 
 
 def estop(node_id: int) -> can.Message:
@@ -172,6 +195,15 @@ def decode_heartbeat(data: bytes | bytearray) -> Heartbeat:
 
 def decode_encoder_estimates(data: bytes | bytearray) -> EncoderEstimates:
     return EncoderEstimates(*struct.unpack("<ff", _need(data, 8, "Get_Encoder_Estimates")))
+
+
+def decode_node_id(data: bytes | bytearray) -> int:
+    return struct.unpack("<I", _need(data, 4, "Set_Axis_Node_ID"))[0]
+
+
+def decode_reboot_action(data: bytes | bytearray) -> RebootAction:
+    """A Reboot without payload (firmware 0.5) is a plain reboot."""
+    return RebootAction(data[0]) if len(data) else RebootAction.REBOOT
 
 
 def decode_axis_state(data: bytes | bytearray) -> int:
