@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 from pathlib import Path
 
+from backends.emulated import eeprom
 from backends.emulated.config import load_config
 from backends.emulated.odrive import wiring as can_nodes
 from backends.emulated.robot import DEFAULT_CONFIG, emulated_bus
@@ -25,5 +26,6 @@ def diagnose(config_path: Path | str | None = None, *, port: str | None = None, 
     with contextlib.ExitStack() as stack:
         emu = stack.enter_context(emulated_bus(description, serial, emulator, servo_calibration(description, serial)))
         if serial.wheels == "odrive":  # the doctor listens to them on the wall
-            stack.enter_context(can_nodes.emulated_nodes(data.get("can"), None, (), str(path)))
+            nodes = eeprom.power_on_nodes(emulator.eeprom, emulator.factory_fresh)
+            stack.enter_context(can_nodes.emulated_nodes(data.get("can"), None, (), str(path), nodes))
         return diagnose_bus(path, port=emu.port, emulated=True, **options)

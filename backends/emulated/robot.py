@@ -16,10 +16,11 @@ from pathlib import Path
 
 from devlearn_config import shipped
 
+from backends.emulated import eeprom
 from backends.emulated.cameras import FreezingCameraSource
 from backends.emulated.clock import HostClock, ScaledClock
 from backends.emulated.config import EmulatorConfig, load_config
-from backends.emulated.dynamixel import DxlBusEmulator, Faults, ScheduledFault, ServoSpec, eeprom
+from backends.emulated.dynamixel import DxlBusEmulator, Faults, ScheduledFault, ServoSpec
 from backends.emulated.odrive import wiring as can_nodes
 from backends.serial import SerialConfig, SerialRobot, ServoCalibration, camera_source, servo_calibration
 from backends.serial.cameras import CameraSource
@@ -173,7 +174,8 @@ class EmulatedRobot(SerialRobot):
             calibration=calibration,
         )
         # wheels = "odrive": the nodes on CAN, on the same timeline as the servos.
-        self.can_nodes = can_nodes.emulated_nodes(can_table, clock, emulator.faults.events, source) \
+        nodes = eeprom.power_on_nodes(emulator.eeprom, emulator.factory_fresh) if config.wheels == "odrive" else None
+        self.can_nodes = can_nodes.emulated_nodes(can_table, clock, emulator.faults.events, source, nodes) \
             if config.wheels == "odrive" else None
         if isinstance(clock, HostClock):
             clock.settle = self._settle

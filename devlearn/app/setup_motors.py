@@ -24,7 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="serial (the real robot) or emulated (default: serial)")
     parser.add_argument("--port", default=None, help="serial device of the adapter instead of the config's port")
     parser.add_argument("--joints", default=None, metavar="LIST",
-                        help="comma-separated servos to set up (default: every servo of the config, in its order)")
+                        help="comma-separated servos (or ODrive wheels) to set up (default: every one of the config, "
+                             "in its order)")
     parser.set_defaults(func=run)
 
 
@@ -53,7 +54,9 @@ def run(args: argparse.Namespace) -> int:
     if args.config is not None and not args.config.is_file():
         raise ConfigError(f"--config {args.config}: no such file")
     with tool.session(args.config, port=args.port) as session:
-        joints = chosen_joints(args.joints, session.joints)
+        joints = chosen_joints(args.joints, session.joints + session.nodes)
+        nodes = tuple(j for j in joints if j in session.nodes)
+        joints = tuple(j for j in joints if j not in session.nodes)
         wiring = tool.wiring(session, ask)
         rate = session.config.baud_rate
         print(f"setting up {len(joints)} servo(s) on {session.bus.port_name}: each gets its id from "
@@ -65,7 +68,14 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {joint}: found {found}")
             done = session.assign(joint, found)
             print(f"  {joint}: now {done} (read back)")
-        wiring.connect(None, "now connect the whole chain (every servo, daisy-chained) to the adapter")
+        for wheel in nodes:  # ODrive wheels: their node ids on CAN
+            want = session.can_config.motors[wheel].node_id
+            wiring.connect(wheel, f"connect only the {wheel} ODrive to the CAN bus (power on; it becomes node {want})")
+            found = session.find_node(wheel)
+            print(f"  {wheel}: found ODrive node {found}")
+            print(f"  {wheel}: now ODrive node {session.assign_node(wheel, found)} (saved, heard after a reboot)")
+        everything = "every servo, daisy-chained" + (", and every ODrive on CAN" if session.nodes else "")
+        wiring.connect(None, f"now connect the whole chain ({everything}) to the adapter")
         report = session.check_chain()
     for joint, (dxl_id, model) in report.expected.items():
         got = report.models[joint]
@@ -73,5 +83,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {joint:<8} id {dxl_id:<3} {status}")
     for dxl_id, model in report.strangers.items():
         print(f"  servo id {dxl_id} (model {model}) answers but is not in the config: set it up alone")
-    print(f"chain at {report.rate} bit/s: " + ("all servos answer" if report.ok else "problems found"))
+    for wheel, (node_id, heard) in report.nodes.items():
+        print(f"  {wheel:<8} ODrive node {node_id:<3} {'ok' if heard else 'no heartbeat'}")
+    for node_id in report.stray_nodes:
+        print(f"  ODrive node {node_id} is heard but is not in [can.motors]: set it up alone")
+    print(f"chain at {report.rate} bit/s: " + ("all answer" if report.ok else "problems found"))
     return 0 if report.ok else 1

@@ -104,7 +104,7 @@ def test_setup_motors_brings_factory_fresh_servos_to_a_bus_that_doctor_passes(tm
         assert f"connect only the {joint} servo" in out
     assert out.count("found servo id 1 ") == len(joints) and "at 57600 bit/s" in out
     assert "now servo id 8 (XL430-W250) at 1000000 bit/s (read back)" in out
-    assert "all servos answer" in out
+    assert "chain at 1000000 bit/s: all answer" in out
     kept = json.loads(eeprom.read_text())
     assert {j: (e["id"], e["baud_rate"]) for j, e in kept.items()} == {j: (i, 3) for i, j in enumerate(joints, 1)}
     assert main(["doctor", "--backend", "emulated", "--config", str(path)]) == 0
@@ -140,3 +140,39 @@ def test_bad_input_is_one_line_exit_2(argv, message, capsys):
 def test_sim_has_no_motors_to_set_up():
     with pytest.raises(ConfigError, match="setup-motors: --backend sim has no servos"):
         robot_class("sim").motor_setup()
+
+
+def odrive_factory_config(tmp_path, channel: str):
+    """The factory-fresh config with the wheels on two new ODrives (unaddressed: node 63) on virtual CAN."""
+    path, eeprom = factory_config(tmp_path)
+    text = path.read_text().replace('wheels = "dynamixel"', 'wheels = "odrive"')
+    text = "\n".join(line for line in text.splitlines() if not line.startswith(("m1 = {", "m2 = {")))
+    text += (f'\n[can]\ninterface = "virtual"\nchannel = "{channel}"\nbitrate = 250000\n'
+             "[can.motors.m1]\nnode_id = 0\ndirection = 1\n[can.motors.m2]\nnode_id = 1\ndirection = -1\n")
+    path.write_text(text)
+    return path, eeprom
+
+
+def test_setup_motors_gives_new_odrives_their_node_ids(tmp_path, monkeypatch, capsys):
+    path, eeprom = odrive_factory_config(tmp_path, f"setup-motors-{tmp_path.name}")
+    assert main(["doctor", "--backend", "emulated", "--config", str(path), "--no-baud-scan"]) == 1
+    monkeypatch.setattr("sys.stdin", io.StringIO("\n" * 9))  # six servos, two ODrives, the whole chain
+    assert main(["setup-motors", "--backend", "emulated", "--config", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "connect only the m1 ODrive to the CAN bus (power on; it becomes node 0)" in out
+    assert out.count("found ODrive node 63") == 2 and "m2: now ODrive node 1 (saved, heard after a reboot)" in out
+    assert json.loads(eeprom.read_text())["can.motors"] == {"m1": 0, "m2": 1}
+    assert main(["doctor", "--backend", "emulated", "--config", str(path)]) == 0
+    assert "6/6 servos answer; bus OK" in capsys.readouterr().out
+
+
+def test_two_odrives_on_the_bus_are_refused(tmp_path):
+    path, _ = odrive_factory_config(tmp_path, f"setup-motors-{tmp_path.name}")
+    tool = robot_class("emulated").motor_setup()
+    with tool.session(path) as session:
+        wiring = tool.wiring(session, lambda text: None)
+        wiring.connect("m1", "connect only m1")
+        session.assign_node("m1", session.find_node("m1"))
+        wiring.connect(None, "connect both")  # m1 now node 0, m2 still new (63)
+        with pytest.raises(HalConnectionError, match=r"m2: 2 ODrive nodes heard \(ids 0, 63\); connect only one"):
+            session.find_node("m2")

@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from typing import TYPE_CHECKING
 
 from backends.emulated.config import FaultEvent
@@ -17,9 +17,11 @@ if TYPE_CHECKING:
 
 
 def emulated_nodes(can_table: dict | None, clock: object, events: Iterable[FaultEvent],
-                   source: str) -> OdriveEmulator:
-    """The nodes (not started), with the ``can_silent`` events of ``events`` scheduled on them.
-    python-can is imported here, as the serial robot imports it: only when the wheels are ODrives."""
+                   source: str, node_ids: Mapping[str, int] | None = None) -> OdriveEmulator:
+    """The nodes (not started), with the ``can_silent`` events of ``events`` scheduled on them;
+    ``node_ids``: wheel -> the id each node answers as at power-on (default: those of ``[can.motors]``;
+    nodes sharing one are one emulated node). python-can is imported here, as the serial robot
+    imports it: only when the wheels are ODrives."""
     from backends.emulated.odrive import OdriveEmulator
     from backends.serial.odrive import CanConfig
     from backends.serial.odrive.timeline import SchedulingClock
@@ -31,7 +33,8 @@ def emulated_nodes(can_table: dict | None, clock: object, events: Iterable[Fault
         raise ConfigError(f'{source}: can.interface: the emulated robot\'s ODrive nodes are on python-can\'s '
                           f'virtual bus; set interface = "virtual" (got {config.interface!r})')
     scheduling = isinstance(clock, SchedulingClock)
-    nodes = OdriveEmulator(config.channel, config.node_ids, clock=clock if scheduling else None)
+    ids = tuple(dict.fromkeys(node_ids.values())) if node_ids else config.node_ids
+    nodes = OdriveEmulator(config.channel, ids, clock=clock if scheduling else None)
     start = clock.now() if scheduling else time.monotonic()
     for event in events:
         if event.kind != "can_silent":

@@ -36,6 +36,8 @@ def heard_nodes(bus: can.BusABC, listen_s: float = LISTEN_S) -> dict[int, odrive
 
 
 def find_single_node(bus: can.BusABC, what: str, listen_s: float = LISTEN_S) -> int:
+    """The one node heard. Two new nodes of one id are heard as one (their frames are alike): that is
+    why the operator connects one at a time; nodes of different ids are refused."""
     heard = heard_nodes(bus, listen_s)
     if not heard:
         raise HalConnectionError(f"{what}: no ODrive heartbeat on the bus in {listen_s:.2f} s: is it powered, "
