@@ -266,7 +266,10 @@ class EmulatedRobot(SerialRobot):
             if self.can_nodes is not None:
                 self.can_nodes.start()
             self.bus.port_name = self.emulator.port
-            if self.twin is not None:
+            ids = {s.dxl_id for s in self.emulator.chain}
+            # Servos not (yet) at the config's ids (factory_fresh, before setup-motors): the twin has
+            # nothing to play, and the driver's check below names the servos that do not answer.
+            if self.twin is not None and {c.id for c in self.calibration.values()} <= ids:
                 self.twin.attach(self.emulator)
                 # Before every transaction (wheel reads too), the world is brought to now: what the
                 # servos report is what the physics did, however loaded the host is.

@@ -95,7 +95,8 @@ def test_setup_motors_brings_factory_fresh_servos_to_a_bus_that_doctor_passes(tm
     path, eeprom = factory_config(tmp_path)
     assert main(["find-port", "--list"]) == 0  # the bring-up's first step (the emulator's pty is its own)
     assert main(["doctor", "--backend", "emulated", "--config", str(path), "--no-baud-scan"]) == 1
-    capsys.readouterr()
+    assert main(["check", "--backend", "emulated", "--config", str(path)]) == 1
+    assert "no answer from servo 1 (shoulder), 2 (elbow)" in capsys.readouterr().err
     joints = ("shoulder", "elbow", "wrist", "gripper", "pan", "tilt", "m1", "m2")
     monkeypatch.setattr("sys.stdin", io.StringIO("\n" * (len(joints) + 1)))  # Enter at every prompt
     assert main(["setup-motors", "--backend", "emulated", "--config", str(path)]) == 0
@@ -176,3 +177,11 @@ def test_two_odrives_on_the_bus_are_refused(tmp_path):
         wiring.connect(None, "connect both")  # m1 now node 0, m2 still new (63)
         with pytest.raises(HalConnectionError, match=r"m2: 2 ODrive nodes heard \(ids 0, 63\); connect only one"):
             session.find_node("m2")
+
+
+def test_new_servos_under_the_twin_are_one_line_not_a_traceback(tmp_path, capsys):
+    path, _ = factory_config(tmp_path)
+    path.write_text(path.read_text().replace('world = "none"', 'world = "twin"'))
+    assert main(["check", "--backend", "emulated", "--config", str(path)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "HalConnectionError: servo bus" in err and "no answer from servo 1 (shoulder)" in err and "\n" not in err
