@@ -16,6 +16,7 @@ from pathlib import Path
 
 from devlearn_config import shipped
 
+from backends.emulated import eeprom
 from backends.emulated.cameras import FreezingCameraSource
 from backends.emulated.clock import HostClock, ScaledClock
 from backends.emulated.config import EmulatorConfig, load_config
@@ -47,15 +48,18 @@ def emulated_bus(
     """The emulated servo chain a config describes (not started): its servos at their home pose,
     the ``[emulator]`` settings and faults (seeded), on ``clock`` (default: the configured one)."""
     joints = {**description.head, **description.arm}
+    kept = eeprom.load(emulator.eeprom, config) if emulator.eeprom is not None else {}
     specs = []
     for name, servo in config.servos.items():
         # Power-on pose: the home pose, where the robot was left when it was switched off.
         home = joints[name].home if name in joints else 0.0
+        dxl_id, baud_code = (1, 1) if emulator.factory_fresh else (servo.id, config.baud_code)
+        dxl_id, baud_code = kept.get(name, (dxl_id, baud_code))
         specs.append(
             ServoSpec(
-                servo.id,
+                dxl_id,
                 servo.model,
-                config.baud_code,
+                baud_code,
                 position=calibration[name].to_ticks(home),
                 voltage=emulator.voltage,
                 temperature=emulator.temperature,
@@ -107,6 +111,12 @@ class EmulatedRobot(SerialRobot):
         from backends.emulated.servo_calibrator import EmulatedServoCalibrator
 
         return EmulatedServoCalibrator()
+
+    @classmethod
+    def motor_setup(cls):
+        from backends.emulated.motor_setup import EmulatedMotorSetup
+
+        return EmulatedMotorSetup()
 
     def __init__(
         self,
@@ -164,7 +174,8 @@ class EmulatedRobot(SerialRobot):
             calibration=calibration,
         )
         # wheels = "odrive": the nodes on CAN, on the same timeline as the servos.
-        self.can_nodes = can_nodes.emulated_nodes(can_table, clock, emulator.faults.events, source) \
+        nodes = eeprom.power_on_nodes(emulator.eeprom, emulator.factory_fresh) if config.wheels == "odrive" else None
+        self.can_nodes = can_nodes.emulated_nodes(can_table, clock, emulator.faults.events, source, nodes) \
             if config.wheels == "odrive" else None
         if isinstance(clock, HostClock):
             clock.settle = self._settle
@@ -255,7 +266,10 @@ class EmulatedRobot(SerialRobot):
             if self.can_nodes is not None:
                 self.can_nodes.start()
             self.bus.port_name = self.emulator.port
-            if self.twin is not None:
+            ids = {s.dxl_id for s in self.emulator.chain}
+            # Servos not (yet) at the config's ids (factory_fresh, before setup-motors): the twin has
+            # nothing to play, and the driver's check below names the servos that do not answer.
+            if self.twin is not None and {c.id for c in self.calibration.values()} <= ids:
                 self.twin.attach(self.emulator)
                 # Before every transaction (wheel reads too), the world is brought to now: what the
                 # servos report is what the physics did, however loaded the host is.

@@ -172,6 +172,28 @@ class SerialRobot(Robot):
 
         return ServoCalibrator()
 
+    @classmethod
+    def motor_setup(cls):
+        from backends.serial.motor_setup import MotorSetup
+
+        return MotorSetup()
+
+    @classmethod
+    def port_finder(cls, lister=None, **options):
+        """``devlearn find-port``: this machine's serial ports and which vanished (``lister``: what lists
+        them, pyserial's by default; ``by_id``: the folder of stable names)."""
+        from backends.serial.ports import PortFinder
+
+        return PortFinder(lister, **options)
+
+    @classmethod
+    def camera_finder(cls, capture=None, **options):
+        """``devlearn find-cameras``: the cameras OpenCV opens here (``capture``: what opens a device,
+        ``cv2.VideoCapture`` by default; ``dev``, ``indices``: where and how far to look)."""
+        from backends.serial.camera_finder import CameraFinder
+
+        return CameraFinder(capture, **options)
+
     def __init__(
         self,
         description: RobotDescription,
