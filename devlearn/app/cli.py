@@ -28,6 +28,7 @@ COMMANDS: dict[str, str] = {
     "doctor": "diagnose the servo bus and CAN nodes of a physical robot",
     "calibrate": "calibrate the stereo cameras or the servos",
     "experiment": "run a grid of runs on Ray and report them (mean +- std over runs)",
+    "export": "write a run's tries as a dataset for robot-learning tools (LeRobot v2.1)",
 }
 
 
@@ -48,6 +49,8 @@ def command_module(command: str) -> ModuleType:
             from calibration import cli as module
         case "experiment":
             from devlearn.app import experiment as module
+        case "export":
+            from devlearn.app import export as module
         case _:
             raise KeyError(command)
     return module

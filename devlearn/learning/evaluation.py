@@ -37,6 +37,8 @@ def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progre
         for k in range(n):
             learner.sink.begin_try()
             attempts.append(_trial(learner, game))
+            learner.sink.end_try(f"evaluation_{name}", "none", "success" if attempts[-1]["success"]
+                                 else attempts[-1]["reason"], attempts[-1])
             if progress is not None:
                 progress(name, k + 1, n, sum(a["success"] for a in attempts))
         successes = sum(a["success"] for a in attempts)

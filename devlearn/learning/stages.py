@@ -235,6 +235,8 @@ class _ReachStage:
                 raise LearningError(f"{self.pool_name}: only {len(self.pool)} of {target} samples after "
                                    f"{self.tries - 1} tries (misses: {counts_in_words(self.outcomes)})")
             result = self.sample()
+            learner.sink.end_try(self.pool_name, self.constraint.name, *(
+                (result, None) if isinstance(result, str) else ("sample", {"P": result[0], "joints": result[1]})))
             if isinstance(result, str):
                 self.outcomes[result] = self.outcomes.get(result, 0) + 1
                 if not learner.body.arm.tactile().contact:
@@ -367,6 +369,9 @@ class MobileStage:
                 raise LearningError(f"mobile: only {len(pool)} of {target} walks reached a toy in "
                                    f"{self.tries - 1} tries")
             sample = random_walk_sample(learner)
+            learner.sink.end_try("mobile", self.constraint.name, *(
+                ("no toy in reach", None) if sample is None else
+                ("sample", {"PA": sample[0], "MA": sample[1], "P_end": sample[2]})))
             if sample is None:
                 continue
             PA, MA, P_end = sample

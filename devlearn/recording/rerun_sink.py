@@ -19,6 +19,7 @@ Timelines: ``epoch`` (global, increasing across stages; every curve and event ca
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import subprocess
@@ -61,6 +62,7 @@ FOOTPRINT = "base_footprint"  # the chassis pose on the floor (the oracle's base
 # Between the finger pads, in the hand link (the child of the wrist joint).
 GRASP_POINT = (0.17, 0.0, 0.0)
 HAND_JOINT = "wrist"
+TRIES = "tries"  # one record per try: game, constraint, outcome, sample (docs/export.md)
 # HAL wheel names -> URDF wheel joints (m1 front left, m2 front right).
 WHEEL_JOINTS = {"m1": "front_left_wheel_joint", "m2": "front_right_wheel_joint"}
 
@@ -189,6 +191,12 @@ class RerunSink(Sink):
     def begin_try(self) -> None:
         self._try += 1
         self.rec.set_time("try", sequence=self._try)
+
+    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None) -> None:
+        """The try's record on ``tries``, at its last time: what the export reads an episode's fields
+        from. The sample as JSON, exact (floats as Python writes them back)."""
+        self.rec.log(TRIES, rr.AnyValues(game=game, constraint=constraint, outcome=outcome,
+                                         sample=json.dumps(_plain(sample or {}))))
 
     # ----- the robot and its world --------------------------------------------------------------
     def describe_robot(self, robot: Any) -> None:
@@ -426,6 +434,17 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 def _rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return (_axis_angle(np.array([0.0, 0, 1]), yaw) @ _axis_angle(np.array([0.0, 1, 0]), pitch)
             @ _axis_angle(np.array([1.0, 0, 0]), roll))
+
+
+def _plain(v: Any) -> Any:
+    """Numpy values of a try's sample as JSON's numbers and lists."""
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
 
 
 def _fmt(v: Any) -> str:

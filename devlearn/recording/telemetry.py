@@ -25,7 +25,10 @@ class Sink:
 
     ``set_time`` stamps the records that follow with simulation/clock seconds and a step counter;
     ``set_epoch`` with the global epoch (counted across stages, set by the LCAS scheduler) and
-    ``begin_try`` starts the next try (of a sample collection or an evaluation trial).
+    ``begin_try`` starts the next try (of a sample collection or an evaluation trial) and
+    ``end_try`` says how it ended: the game it was part of, the constraint lifted for it, its outcome
+    (``"sample"``, ``"success"`` or why not) and what it gave (the sample's fields, by name), so that
+    the recording holds every try whole (``devlearn export`` reads them back).
     ``log_stereo`` takes a frame and, per eye, the detections drawn on it (a ``(left, right)``
     pair of ``Detection | None`` or lists of them). Joint positions are radians by joint name.
     """
@@ -37,6 +40,9 @@ class Sink:
         pass
 
     def begin_try(self) -> None:
+        pass
+
+    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None) -> None:
         pass
 
     def describe_robot(self, robot: Any) -> None:
@@ -129,6 +135,9 @@ class MemorySink(Sink):
         self.tries += 1
         self._try = self.tries
 
+    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None) -> None:
+        self._add("end_try", game, constraint, outcome, dict(sample or {}))
+
     def log_odometry(self, positions: dict[str, float]) -> None:
         self._add("odometry", dict(positions))
 
@@ -194,6 +203,9 @@ class TeeSink(Sink):
 
     def begin_try(self) -> None:
         self._each("begin_try")
+
+    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None) -> None:
+        self._each("end_try", game, constraint, outcome, sample)
 
     def describe_robot(self, robot: Any) -> None:
         self._each("describe_robot", robot)

@@ -1,5 +1,5 @@
 """The learner depends only on robot_hal (the contracts in .importlinter check that too, this is the
-quick AST form), and rerun is confined to the two recording modules that write Rerun files."""
+quick AST form), and rerun is confined to the recording modules that write and read Rerun files."""
 
 import ast
 from pathlib import Path
@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2] / "devlearn"
-RERUN_MODULES = {"recording/rerun_sink.py", "recording/rerun_link.py"}
+RERUN_MODULES = {"recording/rerun_sink.py", "recording/rerun_link.py", "recording/rerun_tries.py"}
 MODULES = sorted(p.relative_to(ROOT).as_posix() for p in ROOT.rglob("*.py") if not p.is_relative_to(ROOT / "app"))
 
 
