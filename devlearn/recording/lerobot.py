@@ -116,11 +116,17 @@ def _stats(values: np.ndarray) -> dict:
 def _image_stats(jpegs: Sequence[bytes]) -> dict:
     """Per channel (RGB) over every pixel of every frame, scaled to [0, 1], shaped (3, 1, 1) as
     LeRobot keeps image statistics."""
-    pixels = np.concatenate([cv2.imdecode(np.frombuffer(j, np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1].reshape(-1, 3)
-                             for j in jpegs]).astype(np.float64) / 255.0
-    return {"min": pixels.min(0)[:, None, None].tolist(), "max": pixels.max(0)[:, None, None].tolist(),
-            "mean": pixels.mean(0)[:, None, None].tolist(), "std": pixels.std(0)[:, None, None].tolist(),
-            "count": [len(jpegs)]}
+    bgr = np.stack([cv2.imdecode(np.frombuffer(j, np.uint8), cv2.IMREAD_COLOR) for j in jpegs])
+    # One contiguous row per channel, RGB: reducing along rows is 10x faster than down columns.
+    channels = np.ascontiguousarray(bgr.reshape(-1, 3)[:, ::-1].T)
+    mean = channels.mean(axis=1, dtype=np.float64)
+    std = np.sqrt(np.maximum(np.mean(np.square(channels, dtype=np.float32), axis=1, dtype=np.float64) - mean ** 2, 0))
+
+    def shaped(v: np.ndarray) -> list:
+        return (np.asarray(v, dtype=np.float64) / 255.0)[:, None, None].tolist()
+
+    return {"min": shaped(channels.min(axis=1)), "max": shaped(channels.max(axis=1)), "mean": shaped(mean),
+            "std": shaped(std), "count": [len(jpegs)]}
 
 
 def _image_size(jpeg: bytes) -> tuple[int, int]:
