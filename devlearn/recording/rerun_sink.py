@@ -3,8 +3,10 @@ server) is ``rerun_link``'s; these two are the only modules of devlearn that imp
 
 Entity layout (docs/recording.md has the full table; the default blueprint shows every part):
 
-- ``camera/{left,right}``: the eye's pinhole (a frustum in 3-D), its ``image`` (JPEG) and the
-  detections found in that very image, ``ball`` (and ``track`` for a tracking caller).
+- ``camera/{left,right}``: the eye's pinhole (a frustum in 3-D) at its native resolution, hung on
+  its optical frame (``mount``, on the tilt link), its ``image`` (JPEG, always at native size) and
+  the detections found in that very image, ``ball`` (and ``track`` for a tracking caller).
+- ``tries``: one record per try (game, constraint, outcome, sample), what ``devlearn export`` reads.
 - ``robot/...``: the URDF; ``robot/joint_transforms/<joint>`` poses it (wheels included);
   ``world/chassis`` places it by the robot's own dead reckoning; ``world/floor``.
 - ``estimate/toy``: where the learner believes a toy is (the grasp point of R1's arm pose).
@@ -67,6 +69,13 @@ TRIES = "tries"  # one record per try: game, constraint, outcome, sample (docs/e
 WHEEL_JOINTS = {"m1": "front_left_wheel_joint", "m2": "front_right_wheel_joint"}
 
 
+# Where a plot's legend covers no curve: errors and G fall, the last stage's lowest, so the top right
+# stays empty; pool sizes rise from zero, leaving the top left. (The default corner, bottom right, is
+# where falling curves end.)
+FALLING_LEGEND = rrb.PlotLegend(corner=rrb.components.Corner2D.RightTop)
+RISING_LEGEND = rrb.PlotLegend(corner=rrb.components.Corner2D.LeftTop)
+
+
 def default_blueprint(show_truth: bool = False) -> rrb.Blueprint:
     """Cameras on the left; the 3-D world, learning curves and logs on the right; opens on ``epoch``.
     The simulator's truth is hidden unless ``show_truth`` (one click shows it in the viewer)."""
@@ -87,13 +96,13 @@ def default_blueprint(show_truth: bool = False) -> rrb.Blueprint:
             rrb.Vertical(
                 world,
                 rrb.Horizontal(
-                    rrb.TimeSeriesView(origin="networks", name="network error"),
-                    rrb.TimeSeriesView(origin="lcas", name="LCAS G(i)"),
+                    rrb.TimeSeriesView(origin="networks", name="network error", plot_legend=FALLING_LEGEND),
+                    rrb.TimeSeriesView(origin="lcas", name="LCAS G(i)", plot_legend=FALLING_LEGEND),
                 ),
                 rrb.Tabs(
                     rrb.TextLogView(origin="events", name="events"),
                     rrb.TextLogView(origin="grasp", name="grasps"),
-                    rrb.TimeSeriesView(origin="samples", name="samples"),
+                    rrb.TimeSeriesView(origin="samples", name="samples", plot_legend=RISING_LEGEND),
                     rrb.TimeSeriesView(origin="joints", name="joints"),
                     rrb.Spatial3DView(origin="visual_space", name="visual space"),
                 ),
@@ -152,7 +161,7 @@ class RerunSink(Sink):
         self._sim_s = 0.0
         self._epoch: int | None = None
         self._try = 0
-        self._resolution: dict[str, tuple[int, int]] = {}
+        self._resolution: dict[str, tuple[int, int]] = {}  # each eye's native (width, height)
         self._last: dict[str, float | np.ndarray] = {}
         self._camera = None  # StereoCameraModel, from describe_robot
         self._oracle = None
@@ -220,10 +229,13 @@ class RerunSink(Sink):
         self._log_chassis()
         half = self._camera.baseline / 2
         for eye, side in (("left", 1.0), ("right", -1.0)):
-            # Hangs camera/<eye> on the tilt link, so the frustum and its image follow the head.
+            # The eye's optical frame on the tilt link, so the frustum and its image follow the head;
+            # the pinhole hangs camera/<eye> (the image plane) on it: each frame has one parent.
             self.rec.log(f"camera/{eye}/mount", rr.Transform3D(
                 translation=[LENS_FORWARD, side * half, 0.0], mat3x3=OPTICAL_IN_LINK,
-                parent_frame=CAMERA_LINK, child_frame=f"tf#/camera/{eye}"), static=True)
+                parent_frame=CAMERA_LINK, child_frame=optical_frame(eye)), static=True)
+            model = getattr(self._camera, eye)
+            self._log_pinhole(eye, model.width, model.height)
 
     def _log_chassis(self) -> None:
         pose = self._chassis.pose if self._chassis is not None else np.zeros(3)
@@ -261,11 +273,15 @@ class RerunSink(Sink):
         pairs = list(detections) + [None] * (2 - len(detections))
         for eye, img, dets in (("left", frame.left, pairs[0]), ("right", frame.right, pairs[1])):
             self._log_pinhole(eye, img.shape[1], img.shape[0])
+            sx, sy = self._scale(eye, img)
+            if (sx, sy) != (1.0, 1.0):  # pixels shown as the blocks they were: nearest neighbour
+                img = cv2.resize(img, self._resolution[eye], interpolation=cv2.INTER_NEAREST)
             self.rec.log(f"camera/{eye}/image", self._image(img))
             items = dets if isinstance(dets, (list, tuple)) else [dets]
             balls = [d for d in items if d is not None]
             self.rec.log(f"camera/{eye}/ball", rr.Boxes2D.from_fields(
-                centers=[[d.u, d.v] for d in balls], half_sizes=[[d.radius, d.radius] for d in balls]))
+                centers=[[d.u * sx, d.v * sy] for d in balls],
+                half_sizes=[[d.radius * sx, d.radius * sy] for d in balls]))
         self._log_truth()
         self.rec.set_time("sim_time", duration=self._sim_s)
 
@@ -273,8 +289,10 @@ class RerunSink(Sink):
         """The filter's estimate on each eye's image, as a circle of one standard deviation (at least
         a pixel); logged with every look the filter took, whether its image was kept or not."""
         self.rec.set_time("sim_time", duration=float(frame.stamp_left))
-        for eye, (u, v) in zip(("left", "right"), points, strict=True):
-            self.rec.log(f"camera/{eye}/track", rr.Points2D([[u, v]], radii=max(1.0, sigma_px),
+        for eye, img, (u, v) in zip(("left", "right"), (frame.left, frame.right), points, strict=True):
+            self._log_pinhole(eye, img.shape[1], img.shape[0])
+            sx, sy = self._scale(eye, img)
+            self.rec.log(f"camera/{eye}/track", rr.Points2D([[u * sx, v * sy]], radii=max(1.0, sigma_px) * sx,
                                                             colors=[0, 220, 255]))
         self.rec.set_time("sim_time", duration=self._sim_s)
 
@@ -306,18 +324,26 @@ class RerunSink(Sink):
         self._last[key] = value
         return True
 
+    def _scale(self, eye: str, img: np.ndarray) -> tuple[float, float]:
+        """From this image's pixels to the eye's native ones (a lowered resolution shows enlarged)."""
+        width, height = self._resolution[eye]
+        return width / img.shape[1], height / img.shape[0]
+
     def _log_pinhole(self, eye: str, width: int, height: int) -> None:
-        if self._resolution.get(eye) == (width, height):
+        """The eye's pinhole, once, at its native resolution (the camera model's, else the first
+        image's): every image is shown at that size, so the stream never changes its dimensions."""
+        if eye in self._resolution:
             return
         self._resolution[eye] = (width, height)
+        frames = {"parent_frame": optical_frame(eye), "child_frame": f"tf#/camera/{eye}"}
         if self._camera is None:
             self.rec.log(f"camera/{eye}", rr.Pinhole(focal_length=float(width), width=width, height=height,
-                                                     image_plane_distance=0.08))
+                                                     image_plane_distance=0.08, **frames), static=True)
             return
-        cam = getattr(self._camera, eye).scaled(width, height)
+        cam = getattr(self._camera, eye)
         self.rec.log(f"camera/{eye}", rr.Pinhole(
             image_from_camera=[[cam.fx, 0, cam.cx], [0, cam.fy, cam.cy], [0, 0, 1]], width=width, height=height,
-            camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.08))
+            camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.08, **frames), static=True)
 
     def _log_truth(self) -> None:
         if self._oracle is None:
@@ -412,6 +438,11 @@ class RerunSink(Sink):
             return
         self._closed = True
         self.link.close(self.rec)
+def optical_frame(eye: str) -> str:
+    """The named frame of an eye's optics (x right, y down, z forward), the mount's child."""
+    return f"camera_{eye}_optical"
+
+
 def _joint_pose(joint: Any, value: float) -> np.ndarray:
     """4x4 pose of a joint's child link in its parent link (URDF origin, then the motion)."""
     pose = np.eye(4)
