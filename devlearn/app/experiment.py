@@ -32,6 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run_p.set_defaults(func=run)
     rep = sub.add_parser("report", help="aggregate an experiment folder: figures, results.md, results.json")
     rep.add_argument("dir", type=Path, help="experiment folder (finished or not)")
+    rep.add_argument("--out", type=Path, default=None,
+                     help="where figures/, results.md and results.json go (default: DIR itself)")
     rep.set_defaults(func=report)
 
 
@@ -98,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
 def report(args: argparse.Namespace) -> int:
     from devlearn.experiments.report import write_report
 
-    written = write_report(args.dir)
+    written = write_report(args.dir, args.out)
     for path in written:
         print(path)
     return 0

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from devlearn.experiments.folder import ATTEMPTS_FILE, EXPERIMENT_FILE, REPORT_FILE
+from devlearn.errors import UsageError
+from devlearn.experiments.folder import REPORT_FILE, read_attempts, read_meta, read_object
 
 SUCCESS_ERROR = 0.1  # the paper: an average error below 0.1 is a success on robot hardware
 HAND_EYE_LEARNED = 0.05  # the paper: hand-eye is learned when R1's error is below 0.05 (after ~500 epochs)
@@ -99,22 +100,46 @@ def stats(values: list) -> dict:
 
 def load_runs(root: Path) -> tuple[list[Run], dict | None, dict[str, str]]:
     """The finished runs under ``root`` (an experiment folder, or any folder of run folders), the
-    experiment's metadata if any, and the failures it recorded."""
-    meta_path = root / EXPERIMENT_FILE
-    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else None
+    experiment's metadata if any, and the failures it recorded. A file not as devlearn writes it is
+    a one-line UsageError naming it."""
+    meta = read_meta(root)
     overrides = {j["id"]: j["overrides"] for j in meta["runs"]} if meta else {}
-    attempts_path = root / ATTEMPTS_FILE
-    attempts = json.loads(attempts_path.read_text()) if attempts_path.is_file() else {}
-    failures = {k: a["error"] for k, a in attempts.items() if a["result"] == "failed"}
+    failures = {k: a["error"] for k, a in read_attempts(root).items() if a["result"] == "failed"}
     runs = []
     for report in sorted(root.rglob(REPORT_FILE)):
         folder = report.parent
-        if not (folder / "config.json").is_file():
+        if not report.is_file() or not (folder / "config.json").is_file():
             continue
-        runs.append(Run(folder.name, folder, json.loads(report.read_text()),
-                        json.loads((folder / "config.json").read_text()), overrides.get(folder.name, {})))
+        run = Run(folder.name, folder, read_object(report), read_object(folder / "config.json"),
+                  overrides.get(folder.name, {}))
+        _check_run(run, report)
+        runs.append(run)
     failures = {k: v for k, v in failures.items() if k not in {r.id for r in runs}}
     return runs, meta, failures
+
+
+def _check_run(run: Run, report: Path) -> None:
+    """Read every number the report and its figures take from a run, so that a report.json or
+    config.json cut short or edited fails here, in one line naming it, and not in a figure."""
+    try:
+        if not isinstance(run.curriculum, str) or not isinstance(run.report.get("profile"), str | None):
+            raise TypeError("curriculum and profile must be text")
+        metrics = run_metrics(run)
+        c = run.report["comparison"]
+        curves = [run.report["stages"][-1]["G"], run.report["networks"]["R2"]["per_sample_error"]]
+        if c.get("developmental"):
+            curves += [c["developmental"], c["direct"]]
+            float(c.get("lifted_at_epoch") or 0)
+        for curve in curves:
+            np.asarray(curve, dtype=float)
+        int(run.report.get("seed", 0))
+        int(run.config["learner"]["near_body"]["test_samples"])
+        for v in metrics.values():
+            if v is not None:
+                float(v)
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError, StopIteration) as e:
+        what = f"no {e}" if isinstance(e, KeyError) else str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise UsageError(f"{report}: not a run report as devlearn writes it ({what})") from None
 
 
 def group_key(run: Run) -> tuple:

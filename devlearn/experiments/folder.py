@@ -11,17 +11,62 @@ A run is finished when its folder holds report.json, half-finished when it holds
 
 from __future__ import annotations
 
-import json
+import re
 import shutil
 from pathlib import Path
 
 from devlearn.errors import UsageError
 from devlearn.experiments.spec import Spec
 from devlearn.runs.checkpoint import MANIFEST, write_bytes_atomic, write_json_atomic
+from robot_hal import configfile
 
 EXPERIMENT_FILE = "experiment.json"
 ATTEMPTS_FILE = "attempts.json"
 REPORT_FILE = "report.json"
+ATTEMPT_RESULTS = ("finished", "failed")
+
+
+def read_object(path: Path) -> dict:
+    """A JSON object this code wrote; anything else (truncated, a list, not UTF-8) is a one-line
+    ConfigError naming the file."""
+    data = configfile.read_json(path)
+    if not isinstance(data, dict):
+        raise UsageError(f"{path}: expected a JSON object as devlearn writes it, got {type(data).__name__}")
+    return data
+
+
+def read_meta(root: Path) -> dict | None:
+    """experiment.json of ``root`` (None when there is none), checked for what the readers use."""
+    path = root / EXPERIMENT_FILE
+    if not path.is_file():
+        return None
+    meta = read_object(path)
+    runs = meta.get("runs")
+    if not isinstance(runs, list) or not all(isinstance(r, dict) and isinstance(r.get("id"), str)
+                                             and isinstance(r.get("overrides"), dict) for r in runs):
+        raise UsageError(f"{path}: runs: expected the list of the grid's runs (each with an id and overrides); "
+                         f"not an experiment.json devlearn wrote")
+    for key, kind in (("name", str), ("swept", dict), ("engine", (dict, type(None)))):
+        if key in meta and not isinstance(meta[key], kind):
+            raise UsageError(f"{path}: {key}: not as devlearn writes it (got {configfile.describe(meta[key])})")
+    for key in meta.get("swept", {}):  # each names a figure file: a profile key, never a path
+        if not re.fullmatch(r"[A-Za-z0-9_]+(\.[A-Za-z0-9_]+)*", key):
+            raise UsageError(f"{path}: swept: {key!r} is not a profile key")
+    return meta
+
+
+def read_attempts(root: Path) -> dict[str, dict]:
+    """attempts.json of ``root`` ({} when there is none): run id -> its last attempt."""
+    path = root / ATTEMPTS_FILE
+    if not path.is_file():
+        return {}
+    attempts = read_object(path)
+    for run_id, a in attempts.items():
+        if not isinstance(a, dict) or a.get("result") not in ATTEMPT_RESULTS or not isinstance(a.get("error"),
+                                                                                               str | None):
+            raise UsageError(f"{path}: {run_id}: expected {{result: finished or failed, error: ...}}, got "
+                             f"{configfile.describe(a)}")
+    return attempts
 
 
 class ExperimentFolder:
@@ -31,13 +76,7 @@ class ExperimentFolder:
 
     # -- identity -------------------------------------------------------------------------------------
     def read_meta(self) -> dict | None:
-        path = self.root / EXPERIMENT_FILE
-        if not path.is_file():
-            return None
-        try:
-            return json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as e:
-            raise UsageError(f"{path}: unreadable ({e})") from None
+        return read_meta(self.root)
 
     def claim(self, spec: Spec) -> bool:
         """Make this folder the spec's experiment, or check it already is; True when it was new.
@@ -50,12 +89,15 @@ class ExperimentFolder:
             return False
         if self.root.exists() and (not self.root.is_dir() or any(self.root.iterdir())):
             raise UsageError(f"--out {self.root}: not empty and not an experiment folder; choose another --out")
-        self.root.mkdir(parents=True, exist_ok=True)
-        write_bytes_atomic(self.root / "spec.toml", spec.path.read_bytes())
-        write_json_atomic(self.root / EXPERIMENT_FILE, {
-            "name": spec.name, "spec": str(spec.path), "fingerprint": spec.fingerprint, "backend": spec.backend,
-            "profile": spec.profile, "record": spec.record, "fixed": spec.fixed, "swept": spec.swept,
-            "runs": [r.as_dict() for r in spec.runs], "engine": None})
+        try:
+            self.root.mkdir(parents=True, exist_ok=True)
+            write_bytes_atomic(self.root / "spec.toml", spec.path.read_bytes())
+            write_json_atomic(self.root / EXPERIMENT_FILE, {
+                "name": spec.name, "spec": str(spec.path), "fingerprint": spec.fingerprint, "backend": spec.backend,
+                "profile": spec.profile, "record": spec.record, "fixed": spec.fixed, "swept": spec.swept,
+                "runs": [r.as_dict() for r in spec.runs], "engine": None})
+        except OSError as e:
+            raise UsageError(f"--out {self.root}: cannot write there ({e.strerror or e})") from None
         return True
 
     def set_engine(self, engine: dict) -> None:
@@ -94,8 +136,7 @@ class ExperimentFolder:
 
     # -- attempts -----------------------------------------------------------------------------------
     def attempts(self) -> dict[str, dict]:
-        path = self.root / ATTEMPTS_FILE
-        return json.loads(path.read_text()) if path.is_file() else {}
+        return read_attempts(self.root)
 
     def record_attempt(self, run_id: str, item: dict) -> None:
         attempts = self.attempts()

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import datetime
+import json
 from pathlib import Path
 
 from devlearn.errors import UsageError
@@ -11,6 +12,11 @@ from devlearn.experiments.aggregate import HAND_EYE_LEARNED, PAPER_VALUES, claim
 from devlearn.experiments.plots import write_figures
 from devlearn.runs.checkpoint import write_bytes_atomic, write_json_atomic
 from devlearn.runs.provenance import git_commit, machine
+
+# How the report recognises its own files (and overwrites only those): results.md always holds
+# this line's start, results.json always holds a "stamp" object with these keys.
+MD_STAMP = "Written by `devlearn experiment report` at commit"
+JSON_STAMP = ("commit", "machine", "date")
 
 # The metrics results.md tabulates, in this order (results.json has every metric).
 TABLE = ["near_body_test_error", "near_body_test_below_0.1", "near_body_final_G", "hand_eye_final_error",
@@ -51,7 +57,7 @@ def _paper_holds(metric: str, s: dict, n_group: int) -> tuple[str, str]:
 def results_markdown(result: dict, figures: list[Path]) -> str:
     e, r, st = result["engine"] or {}, result["runs"], result["stamp"]
     lines = [f"# Experiment {result['name']}", "",
-             f"Written by `devlearn experiment report` at commit {st['commit'] or 'unknown'} on {st['machine']}, "
+             f"{MD_STAMP} {st['commit'] or 'unknown'} on {st['machine']}, "
              f"{st['date']}. Engine: {e.get('name', '-')} {e.get('version', '')}, {e.get('nodes', '-')} node(s), "
              f"{e.get('cpus', '-')} CPUs. Runs: {r['total']} in the grid, {r['finished']} finished, "
              f"{r['failed']} failed. Every cell is mean ± std [n runs].", ""]
@@ -83,20 +89,56 @@ def results_markdown(result: dict, figures: list[Path]) -> str:
     return "\n".join(lines)
 
 
-def write_report(root: Path) -> list[Path]:
+def _ours(path: Path) -> bool:
+    """Whether ``path`` is a results file this report wrote (or is free to write)."""
+    if not path.exists():
+        return True
+    if not path.is_file():
+        return False
+    try:
+        text = path.read_text(encoding="utf-8")
+        if path.suffix == ".md":
+            return any(line.startswith(MD_STAMP) for line in text.splitlines())
+        data = json.loads(text)
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return False
+    return isinstance(data, dict) and isinstance(data.get("stamp"), dict) and all(k in data["stamp"]
+                                                                                 for k in JSON_STAMP)
+
+
+def _check_outputs(out: Path) -> None:
+    """Refuse before anything is written: an --out that is not a folder, results files someone
+    else wrote, a figures/ that is a file."""
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: is a file, not a folder")
+    for name in ("results.json", "results.md"):
+        if not _ours(out / name):
+            raise UsageError(f"{out / name}: not written by devlearn experiment report; move it away or choose "
+                             f"another --out")
+    if (out / "figures").exists() and not (out / "figures").is_dir():
+        raise UsageError(f"{out / 'figures'}: is a file, not a folder; move it away or choose another --out")
+
+
+def write_report(root: Path, out: Path | None = None) -> list[Path]:
+    """Aggregate the experiment folder ``root`` into ``out`` (default: ``root`` itself)."""
     if not root.is_dir():
         raise UsageError(f"{root}: no such experiment folder")
+    out = root if out is None else out
     runs, meta, failures = load_runs(root)
     if not runs:
         raise UsageError(f"{root}: no finished run folder (report.json) in it yet")
+    _check_outputs(out)
     gs = groups(runs)
-    figures = write_figures(gs, list((meta or {}).get("swept", {})), root / "figures")
-    result = {"name": (meta or {}).get("name", root.name), "stamp": stamp(),
-              "engine": (meta or {}).get("engine"),
-              "runs": {"total": len(meta["runs"]) if meta else len(runs) + len(failures), "finished": len(runs),
-                       "failed": len(failures)},
-              "groups": [{k: v for k, v in g.items() if k != "_runs"} for g in gs],
-              "claims": claims(gs), "failures": failures, "figures": [f"figures/{p.name}" for p in figures]}
-    out = [write_json_atomic(root / "results.json", result)]
-    out.append(write_bytes_atomic(root / "results.md", results_markdown(result, figures).encode()))
-    return out + figures
+    try:
+        figures = write_figures(gs, list((meta or {}).get("swept", {})), out / "figures")
+        result = {"name": (meta or {}).get("name", root.name), "stamp": stamp(),
+                  "engine": (meta or {}).get("engine"),
+                  "runs": {"total": len(meta["runs"]) if meta else len(runs) + len(failures), "finished": len(runs),
+                           "failed": len(failures)},
+                  "groups": [{k: v for k, v in g.items() if k != "_runs"} for g in gs],
+                  "claims": claims(gs), "failures": failures, "figures": [f"figures/{p.name}" for p in figures]}
+        written = [write_json_atomic(out / "results.json", result)]
+        written.append(write_bytes_atomic(out / "results.md", results_markdown(result, figures).encode()))
+    except OSError as e:
+        raise UsageError(f"--out {out}: cannot write there ({e.strerror or e})") from None
+    return written + figures

@@ -34,3 +34,31 @@ def check_run_folder(folder: Path, curriculum: str) -> None:
     assert manifest["stage"] == 4 and all((folder / f["path"]).is_file() for f in manifest["files"].values())
     assert json.loads((folder / "report.json").read_text())["curriculum"] == curriculum
 
+
+STAGES = ["visual_resolution", "eye_joint", "shoulder_elbow", "wrist_gripper", "wheel"]
+
+
+def fake_run(root: Path, run_id: str, curriculum: str, seed: int, near_error: float, gap: float, tries: int) -> None:
+    """A run folder with the report.json fields aggregation reads (values chosen by the test)."""
+    hand_eye = [0.2, 0.04, 0.03] if curriculum == "developmental" else []
+    stages = []
+    for name in STAGES:
+        g = hand_eye if name == "shoulder_elbow" else [0.1, near_error] if name == "wrist_gripper" else [0.5, 0.01]
+        st = {"constraint": name, "ability": name, "saturated": True, "epochs": len(g), "samples": 10,
+              "G_final": g[-1] if g else None, "wall_s": 1.0, "G": g}
+        if name in ("shoulder_elbow", "wrist_gripper", "wheel") and g:
+            st["tries"] = tries
+        stages.append(st)
+    comparison = ({"developmental": hand_eye + [0.1, near_error], "direct": [0.2, 0.1, 0.05, 0.04, near_error - gap],
+                   "lifted_at_epoch": 3} if curriculum == "developmental" else
+                  {"developmental": None, "direct": [0.1, near_error], "lifted_at_epoch": 0})
+    report = {"curriculum": curriculum, "profile": "p", "seed": seed, "wall_s": 5.0, "stages": stages,
+              "networks": {"R1": {"test_error": near_error, "per_sample_error": [near_error, 0.2]},
+                           "R2": {"test_error": 0.02, "per_sample_error": [0.02]}},
+              "comparison": comparison,
+              "evaluation": {"near_body": {"success_rate": 1.0}, "mobile": {"success_rate": 0.5}}}
+    folder = root / run_id
+    folder.mkdir(parents=True)
+    (folder / "report.json").write_text(json.dumps(report))
+    (folder / "config.json").write_text(json.dumps({"learner": {"near_body": {"train_samples": 8,
+                                                                               "test_samples": 2}}}))
