@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -32,6 +33,11 @@ from devlearn.runs.profile import LearnerConfig, load_profile
 from robot_hal import ConfigError, backend_names, configfile
 
 SPEC_KEYS = ("name", "backend", "profile", "seeds", "curricula", "record", "overrides")
+# More runs than this is a typo, not an experiment (the paper's grid is 100): refused before the
+# grid is built, which would take minutes and gigabytes.
+MAX_RUNS = 10_000
+SEED_LIMIT = 2 ** 32  # numpy's seeds
+NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,99}")  # the default folder's name: never a path
 SHIPPED_SPECS = shipped()
 
 
@@ -134,12 +140,16 @@ def _seeds(path: Path, value: Any) -> tuple[int, ...]:
         start, count = value.get("start", 0), value["count"]
         if not all(isinstance(x, int) and not isinstance(x, bool) for x in (start, count)) or count < 1 or start < 0:
             raise _fail(path, "seeds", f"start must be an integer >= 0 and count >= 1, got {dict(value)}")
+        if count > MAX_RUNS:
+            raise _fail(path, "seeds", f"count = {count}: more than {MAX_RUNS} runs")
+        if start + count > SEED_LIMIT:
+            raise _fail(path, "seeds", f"seeds must be below {SEED_LIMIT}, got up to {start + count - 1}")
         return tuple(range(start, start + count))
     if not isinstance(value, list) or not value:
         raise _fail(path, "seeds", f"expected a non-empty list of integers or {{start, count}}, got {value!r}")
     for s in value:
-        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
-            raise _fail(path, "seeds", f"expected integers >= 0, got {s!r}")
+        if isinstance(s, bool) or not isinstance(s, int) or not 0 <= s < SEED_LIMIT:
+            raise _fail(path, "seeds", f"expected integers >= 0 and < {SEED_LIMIT}, got {configfile.describe(s)}")
     if len(set(value)) != len(value):
         raise _fail(path, "seeds", "a seed is listed twice")
     return tuple(value)
@@ -194,8 +204,9 @@ def load_spec(given: str | Path) -> Spec:
     if backend not in backend_names():
         raise _fail(path, "backend", f"expected one of {', '.join(backend_names())}, got {backend!r}")
     name = data.get("name", path.stem)
-    if not isinstance(name, str) or not name:
-        raise _fail(path, "name", f"expected a string, got {name!r}")
+    if "name" in data and (not isinstance(name, str) or not NAME.fullmatch(name)):
+        raise _fail(path, "name", f"expected a name of letters, digits, '.', '_' and '-' (it names the folder "
+                                  f"runs/experiment-<name>), got {configfile.describe(name)}")
     record = data.get("record", False)
     if not isinstance(record, bool):
         raise _fail(path, "record", f"expected true or false, got {record!r}")
@@ -207,6 +218,11 @@ def load_spec(given: str | Path) -> Spec:
     seeds = _seeds(path, data["seeds"])
     curricula = _curricula(path, data["curricula"])
     fixed, swept = _overrides(path, data.get("overrides", {}))
+    size = len(seeds) * len(curricula) * math.prod(len(v) for v in swept.values())
+    if size > MAX_RUNS:
+        raise _fail(path, "overrides" if swept else "seeds",
+                    f"the grid has {size} runs ({len(seeds)} seeds x {len(curricula)} curricula"
+                    f"{''.join(f' x {len(v)} {k}' for k, v in swept.items())}); at most {MAX_RUNS}")
 
     runs, profile_name = [], None
     for values in itertools.product(*swept.values()):

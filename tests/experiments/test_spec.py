@@ -1,6 +1,7 @@
 """Experiment specs: every bad spec gets one line naming the key; the grid is the product."""
 
 import json
+import time
 from pathlib import Path
 
 import pytest
@@ -44,6 +45,17 @@ BAD = [
     (GOOD + '[overrides]\n"r1.optimizer" = "sgd"\n', "r1.optimizer", "expected one of"),
     (GOOD + '[overrides]\n"near_body.train_samples" = [10, 100]\n', "near_body.train_samples = 10", "r1.centres"),
     ("profile = \n", "not valid TOML", ""),
+    ('profile = "quick"\nseeds = {start = 0, count = 100000000}\ncurricula = ["direct"]\n', "seeds",
+     "more than 10000 runs"),
+    ('profile = "quick"\nseeds = {start = 4294967295, count = 2}\ncurricula = ["direct"]\n', "seeds",
+     "below 4294967296"),
+    ('profile = "quick"\nseeds = [4294967296]\ncurricula = ["direct"]\n', "seeds", "< 4294967296"),
+    ('profile = "quick"\nseeds = {start = 0, count = 5001}\ncurricula = ["direct", "developmental"]\n', "seeds",
+     "10002 runs"),
+    (GOOD + 'name = "../../../x"\n', "name", "letters, digits"),
+    (GOOD + 'name = "/tmp/x"\n', "name", "letters, digits"),
+    (GOOD + 'name = ".."\n', "name", "letters, digits"),
+    (GOOD + 'name = ""\n', "name", "letters, digits"),
 ]
 
 
@@ -60,6 +72,16 @@ def test_a_bad_spec_is_one_line_naming_the_key(tmp_path, text, key, phrase):
         load_spec(path)
     msg = str(e.value)
     assert "\n" not in msg and str(path) in msg and key in msg and phrase in msg, msg
+
+
+def test_a_grid_beyond_10000_runs_is_refused_before_it_is_built(tmp_path):
+    keys = ["lcas.phi", "lcas.psi", "lcas.eps", "r1.width", "r1.learning_rate", "saccade.babble_std"]
+    sweeps = "".join(f'"{k}" = [{", ".join(str(0.01 * (i + 1)) for i in range(10))}]\n' for k in keys)
+    path = write(tmp_path, GOOD + "[overrides]\n" + sweeps)
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError, match="the grid has 4000000 runs"):
+        load_spec(path)
+    assert time.perf_counter() - t0 < 0.5
 
 
 def test_the_grid_is_seeds_times_curricula_times_every_swept_value(tmp_path):
