@@ -30,16 +30,46 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(func=run)
 
 
+# The first bytes of an .rrd file (Rerun's stream header); the SDK pinned here writes RRF2, older
+# ones RRF0 and RRF1 (its viewer then names the version it wants).
+RRD_MAGICS = (b"RRF0", b"RRF1", b"RRF2")
+
+
+def check_recording(path: Path) -> Path:
+    """``path`` if it is a readable file with Rerun's header, else one line saying what it is."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(4)
+    except IsADirectoryError:
+        raise UsageError(f"view {path}: is a folder, not an .rrd recording") from None
+    except FileNotFoundError:
+        what = "a link to nothing" if path.is_symlink() else "no such file"
+        raise UsageError(f"view {path}: {what}") from None
+    except OSError as e:  # a symlink loop, no permission
+        raise UsageError(f"view {path}: cannot read it ({e.strerror or e})") from None
+    if head not in RRD_MAGICS:
+        what = "is empty" if not head else f"starts with {head!r}, not Rerun's header RRF2"
+        raise UsageError(f"view {path}: not a Rerun recording (it {what})")
+    return path
+
+
+def _mtime(path: Path) -> float:
+    try:
+        return path.stat().st_mtime
+    except OSError:  # a dangling link: check_recording says so if it is the one chosen
+        return 0.0
+
+
 def find_recording(run: Path) -> Path:
     """The run's recording: ``recording.rrd``, else its newest ``recording*.rrd`` (a resumed run's)."""
-    if run.is_file() and run.suffix == ".rrd":
-        return run
+    if run.suffix == ".rrd" or run.is_symlink() and not run.is_dir() or run.is_file():
+        return check_recording(run)
     if not run.is_dir():
         raise UsageError(f"view {run}: no such run folder or .rrd file")
-    found = sorted(run.glob("recording*.rrd"), key=lambda p: (p.name != "recording.rrd", -p.stat().st_mtime))
+    found = sorted(run.glob("recording*.rrd"), key=lambda p: (p.name != "recording.rrd", -_mtime(p)))
     if not found:
         raise UsageError(f"view {run}: no recording*.rrd in it (was the run made with --rerun off?)")
-    return found[0]
+    return check_recording(found[0])
 
 
 def has_display() -> bool:
