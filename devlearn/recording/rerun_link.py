@@ -41,6 +41,25 @@ def reachable(host: str, port: int, timeout: float) -> str | None:
         return exc.strerror or str(exc)
 
 
+def bindable(host: str, port: int) -> str | None:
+    """None if this process could listen at host:port now, else why not. A socket that holds the
+    port without listening refuses connections, so only binding it tells that it is taken. Options
+    as a server's (SO_REUSEADDR, as Rerun's sets it): a closed connection's TIME_WAIT is no obstacle."""
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    family, kind, proto, _, address = infos[0]
+    try:
+        with socket.socket(family, kind, proto) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            s.bind(address)
+            s.listen(1)
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    return None
+
+
 def warn_on_stderr(text: str) -> None:
     print(f"devlearn: warning: {text}", file=sys.stderr, flush=True)
 
@@ -74,6 +93,12 @@ class RerunLink:
         """Attach every sink the mode asks for to ``rec``: a viewer that cannot be reached costs one
         warning line and the file goes on; nothing at all to record to is an error."""
         sinks: list[Any] = []
+        if self.mode == "serve":  # before the file is made: a port that cannot be served leaves nothing
+            host, port = self.bind or ("127.0.0.1", DEFAULT_PORT)
+            why = "already in use" if reachable(host, port, 0.2) is None else bindable(host, port)
+            if why is not None:
+                raise RerunSinkError(f"rerun serve: cannot listen at {host}:{port} ({why}); pick another port with "
+                                     "--rerun-bind HOST:PORT")
         if self.path is not None:
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -81,10 +106,6 @@ class RerunLink:
                 raise RerunSinkError(f"rerun: cannot write {self.path}: {exc.strerror or exc}") from None
             sinks.append(rr.FileSink(str(self.path)))
         if self.mode == "serve":
-            host, port = self.bind or ("127.0.0.1", DEFAULT_PORT)
-            if reachable(host, port, 0.2) is None:
-                raise RerunSinkError(f"rerun serve: {host}:{port} is already in use; pick another with "
-                                     "--rerun-bind HOST:PORT")
             sinks.append(rr.GrpcServerSink(bind_ip=host, port=port))
             shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
             self.url = f"rerun+http://{shown}:{port}/proxy"

@@ -195,6 +195,15 @@ def test_serve_listens_on_loopback_only_by_default_and_writes_the_file(tmp_path,
     assert (tmp_path / "s.rrd").stat().st_size > 0
 
 
+def test_serve_on_a_port_bound_but_not_listening_is_refused_and_writes_nothing(tmp_path):
+    with socket.socket() as holder:  # holds the port without listening: connections are refused
+        holder.bind(("127.0.0.1", 0))
+        port = holder.getsockname()[1]
+        with pytest.raises(RerunSinkError, match=f"cannot listen at 127.0.0.1:{port} .*--rerun-bind"):
+            RerunSink("serve", path=tmp_path / "s.rrd", bind=("127.0.0.1", port))
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_grasp_records_are_rounded():
     from devlearn.recording.rerun_sink import _fmt
 
