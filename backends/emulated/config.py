@@ -76,7 +76,21 @@ def load_config(path: Path) -> tuple[RobotDescription, SerialConfig, EmulatorCon
     if data.get("backend", "emulated") != "emulated":
         raise ConfigError(f"{path}: is a config of the {data['backend']!r} backend, not of the emulated robot "
                           f"(use --backend {data['backend']})")
+    # Keys the emulated robot cannot honour are refused, not ignored: the servos are on the
+    # emulator's own pseudo-terminal, and only ODrive wheels sit on a CAN bus.
+    if "port" in data.get("serial", {}):
+        raise ConfigError(f"{path}: serial.port: the emulated robot's servos are on the emulator's own "
+                          "pseudo-terminal; remove port (only --backend serial uses it)")
+    if "can" in data and serial.wheels != "odrive":
+        raise ConfigError(f'{path}: can: only serial.wheels = "odrive" puts wheels on CAN (here wheels = '
+                          f'"{serial.wheels}"); remove the [can] table')
     emulator = build(EmulatorConfig, data.get("emulator", {}), source=str(path), key="emulator")
-    if emulator.final_state is not None and not emulator.final_state.is_absolute():
-        emulator = dataclasses.replace(emulator, final_state=(path.parent / emulator.final_state).resolve())
+    if emulator.final_state is not None:
+        given = data["emulator"]["final_state"]
+        final = emulator.final_state if emulator.final_state.is_absolute() else path.parent / emulator.final_state
+        final = final.resolve()
+        if Path(given).name in ("", "..") or given.endswith("/") or final.is_dir() or not final.parent.is_dir():
+            raise ConfigError(f"{path}: emulator.final_state: {given!r} must name a file in an existing folder "
+                              "(e.g. emulator-final.json)")
+        emulator = dataclasses.replace(emulator, final_state=final)
     return description, serial, emulator, data

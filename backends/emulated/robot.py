@@ -123,8 +123,12 @@ class EmulatedRobot(SerialRobot):
         sim_table: dict | None = None,
         seed: int = 0,
         source: str = "<config>",
+        gui: bool = False,
     ):
         emulator = emulator or EmulatorConfig()
+        if gui and emulator.world != "twin":
+            raise ConfigError(f'{source}: --gui shows the digital twin\'s PyBullet world; emulator.world = '
+                              f'"{emulator.world}" has none (set world = "twin")')
         if config.wheels == "odrive" and emulator.clock == "wall" and emulator.time_scale != 1.0:
             raise ConfigError(f"{source}: emulator.time_scale: ODrive wheels on the wall clock run in real time; "
                               'set time_scale = 1, or clock = "host"')
@@ -146,7 +150,7 @@ class EmulatedRobot(SerialRobot):
 
             sim = build(SimConfig, sim_table or {}, source=source, key="sim")
             realtime = not isinstance(bus_clock, HostClock)
-            self.twin = DigitalTwin(description, sim, calibration, seed=seed, realtime=realtime)
+            self.twin = DigitalTwin(description, sim, calibration, seed=seed, realtime=realtime, gui=gui)
             cameras = cameras or TwinCameraSource(self.twin, description.camera.model(), clock)
         cams, model = camera_source(description, config, clock, cameras, raw=raw_cameras)
         for event in emulator.faults.events:
@@ -209,11 +213,11 @@ class EmulatedRobot(SerialRobot):
     def from_config(cls, path: Path | None = None, *, seed: int = 0, **options) -> EmulatedRobot:
         """Options: ``clock``, ``cameras`` (a CameraSource instead of the twin's), ``prompt`` (the
         caretaker's requests without a twin), ``raw_cameras`` (no rectification), ``calibrating`` (a
-        servo calibration's session: the config's calibration file need not exist yet)."""
+        servo calibration's session: the config's calibration file need not exist yet), ``gui`` (the
+        twin's PyBullet window)."""
         path = Path(path) if path is not None else DEFAULT_CONFIG
         description, config, emulator, data = load_config(path)
-        options.pop("gui", None)  # a sim option the shared CLI arguments may pass
-        unknown = set(options) - {"clock", "cameras", "prompt", "raw_cameras", "calibrating"}
+        unknown = set(options) - {"clock", "cameras", "prompt", "raw_cameras", "calibrating", "gui"}
         if unknown:
             raise ConfigError(f"emulated backend: unknown option {sorted(unknown)[0]!r}")
         return cls(description, config, emulator, can_table=data.get("can"), sim_table=data.get("sim"), seed=seed,

@@ -258,6 +258,29 @@ def _written_calibration(edit: Callable[[dict], object]) -> Callable[[Path], Non
     return write
 
 
+# Keys of the emulated robot's config that it cannot honour: refused at load, not ignored.
+EMULATED_RULES: dict[str, tuple[Callable[[str], str], list[str]]] = {
+    "serial_port": (lambda t: t.replace("[serial]\n", '[serial]\nport = "/dev/ttyUSB0"\n', 1), []),
+    "can_with_servo_wheels": (lambda t: t + '\n[can]\ninterface = "virtual"\nchannel = "x"\n', []),
+    "final_state_dot": (lambda t: t.replace("[emulator]\n", '[emulator]\nfinal_state = "."\n', 1), []),
+    "final_state_folder": (lambda t: t.replace("[emulator]\n", '[emulator]\nfinal_state = "sub/"\n', 1), []),
+    "final_state_no_folder": (lambda t: t.replace("[emulator]\n", '[emulator]\nfinal_state = "no/f.json"\n', 1),
+                              []),
+    "gui_without_twin": (lambda t: t.replace('world = "twin"', 'world = "none"', 1), ["--gui"]),
+}
+
+
+def _emulated_case(edit: Callable[[str], str], extra: list[str]) -> Setup:
+    def setup(tmp: Path) -> list[str]:
+        (tmp / "robot.toml").write_text(edit(EMULATED_TOML.read_text()))
+        return ["check", "--backend", "emulated", "--config", str(tmp / "robot.toml"), *extra]
+    return setup
+
+
+def emulated_cases() -> dict[str, Setup]:
+    return {f"emulated-check-rule-{name}": _emulated_case(*rule) for name, rule in EMULATED_RULES.items()}
+
+
 def calibration_cases() -> dict[str, tuple[Setup, str]]:
     """Each case with the key its one line must name (beside the file)."""
     cases: dict[str, tuple[Setup, str]] = {}
@@ -529,4 +552,4 @@ def _robot_file_changed(tmp: Path) -> list[str]:
 
 def all_cases() -> dict[str, Setup]:
     calibration = {name: setup for name, (setup, _) in calibration_cases().items()}
-    return {**profile_cases(), **robot_cases(), **option_cases(), **folder_cases(), **calibration}
+    return {**profile_cases(), **robot_cases(), **option_cases(), **folder_cases(), **emulated_cases(), **calibration}

@@ -102,7 +102,7 @@ class DigitalTwin:
     are servos, the wheels."""
 
     def __init__(self, description: RobotDescription, config: SimConfig, calibration: Mapping, seed: int = 0,
-                 realtime: bool = True):
+                 realtime: bool = True, gui: bool = False):
         # realtime: the emulator's clock runs with the wall (ScaledClock), so a ticker thread follows it
         # and a physics that cannot keep up drops time. Otherwise (HostClock) time moves only when the
         # host acts, and the physics is stepped all the way, on the host's thread, before anything
@@ -110,7 +110,7 @@ class DigitalTwin:
         self.realtime = realtime
         self.description = description
         self.config = config
-        self.world = World(description, config, seed=seed)
+        self.world = World(description, config, seed=seed, gui=gui)  # gui: the PyBullet window (--gui)
         self.joints = {
             n: _Joint(n, c.id, c.sign, c.zero_ticks) for n, c in calibration.items() if n in HEAD_JOINTS + ARM_JOINTS
         }
