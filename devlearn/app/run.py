@@ -128,6 +128,19 @@ def make_run_folder(run_dir: Path) -> None:
         raise UsageError(f"--out {run_dir}: the folder is not writable")
 
 
+def first_difference(then, now, key: str = "") -> str | None:
+    """The first key whose value differs, as ``key: then -> now`` (None when equal)."""
+    if isinstance(then, dict) and isinstance(now, dict):
+        for k in sorted(set(then) | set(now)):
+            found = first_difference(then.get(k), now.get(k), f"{key}.{k}" if key else k)
+            if found:
+                return found
+        return None
+    if then != now:
+        return f"{key or '(top level)'}: {configfile.describe(then)} then, {configfile.describe(now)} now"
+    return None
+
+
 def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Path | None]:
     """The run's identity: from the options for a new run, from the run folder when resuming (where
     any option given must agree with what the run used)."""
@@ -150,12 +163,17 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
             raise UsageError(f"--resume {args.resume}: {option} cannot change a run (it uses its own config "
                              "and folder); leave it out")
     saved, cfg = read_run_config(args.resume, "--resume")
+    profile = load_profile(args.profile) if args.profile else None
     given = {"--backend": (args.backend, saved["backend"]), "--seed": (args.seed, saved["seed"]),
              "--curriculum": (args.curriculum, saved.get("curriculum", "developmental")),
-             "--profile": (args.profile and load_profile(args.profile).profile, saved["learner"]["profile"])}
+             "--profile": (profile and profile.profile, saved["learner"]["profile"])}
     for option, (value, used) in given.items():
         if value is not None and value != used:
             raise UsageError(f"--resume {args.resume}: the run used {option} {used}, not {value}")
+    changed = profile and first_difference(saved["learner"], configfile.to_plain(profile))
+    if changed:  # the same name, other values: the run goes on only with what it started with
+        raise UsageError(f"--resume {args.resume}: --profile {args.profile} changed since the run started "
+                         f"({changed}); the run goes on with its saved profile only: leave --profile out")
     robot_path = saved_robot_path(saved, args.resume, "--resume")
     if (args.resume / REPORT_FILE).exists():
         raise UsageError(f"--resume {args.resume}: the run is finished ({REPORT_FILE} written); play new games with "

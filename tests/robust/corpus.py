@@ -535,7 +535,15 @@ def folder_cases() -> dict[str, Setup]:
     cases["folder-evaluate-existing-evaluation"] = _folder_case(
         _write("evaluation-s7.json", b"{}"), "evaluate-s7", True)
     cases["folder-resume-robot-file-changed"] = _robot_file_changed
+    cases["folder-resume-profile-file-changed"] = _profile_file_changed
     return cases
+
+
+def _profile_file_changed(tmp: Path) -> list[str]:
+    """--profile names the run's profile (same name), but the file says other values now."""
+    make_run_folder(tmp / "run")
+    (tmp / "tiny.toml").write_text(TINY.read_text().replace("max_epochs = 60", "max_epochs = 61"))
+    return ["--resume", str(tmp / "run"), "--profile", str(tmp / "tiny.toml"), "--rerun", "off"]
 
 
 def _robot_file_changed(tmp: Path) -> list[str]:

@@ -53,3 +53,18 @@ def test_the_default_run_folder_name_is_one_folder_under_runs():
 
     assert safe_name("2026-sim-../../x-s0") == "2026-sim-.._.._x-s0"
     assert "/" not in safe_name("a/b") and not safe_name("..").startswith(".")
+
+
+def test_the_profile_file_a_run_started_with_has_no_difference_from_its_saved_profile(tmp_path):
+    """--resume --profile FILE compares FILE with the saved profile: unchanged, nothing differs."""
+    from devlearn.app.run import first_difference
+    from devlearn.runs.profile import load_profile
+    from robot_hal import configfile
+
+    from .corpus import make_run_folder
+
+    make_run_folder(tmp_path / "run")
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())["learner"]
+    assert first_difference(saved, configfile.to_plain(load_profile(str(TINY)))) is None
+    changed = configfile.to_plain(load_profile(str(TINY), {"lcas": {"max_epochs": 61}}))
+    assert first_difference(saved, changed) == "lcas.max_epochs: 60 then, 61 now"
