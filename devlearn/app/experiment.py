@@ -6,15 +6,8 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import threading
 from pathlib import Path
-
-
-class Terminated(BaseException):
-    """SIGTERM while the experiment runs: stop the workers as Ctrl-C does."""
-
-
-def _on_sigterm(signum, frame):  # noqa: ARG001
-    raise Terminated()
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,6 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                        help="an existing Ray cluster (HOST:PORT of `ray start --head`, or auto); default: "
                             "a local Ray on this machine's cores")
     run_p.add_argument("--workers", type=int, default=None, help="runs at once (default: one per CPU)")
+    run_p.add_argument("--nice", type=int, default=0,
+                       help="the local Ray's workers' niceness, 0..19 (default 0: the driver's priority; 19 "
+                            "yields the CPU to everything else); a cluster's is set by its ray start")
     run_p.set_defaults(func=run)
     rep = sub.add_parser("report", help="aggregate an experiment folder: figures, results.md, results.json")
     rep.add_argument("dir", type=Path, help="experiment folder (finished or not)")
@@ -39,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from devlearn.errors import UsageError
-    from devlearn.experiments.engine import RayEngine, check_address, import_ray
+    from devlearn.experiments.engine import RayEngine, Stopped, check_address, import_ray
     from devlearn.experiments.folder import ExperimentFolder
     from devlearn.experiments.spec import load_spec
     from devlearn.experiments.status import ExperimentProgress
@@ -48,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
     import_ray()  # without Ray: the install hint, exit 2
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: need at least 1")
+    if not 0 <= args.nice <= 19:
+        raise UsageError(f"--nice {args.nice}: expected 0 (the driver's priority) to 19")
     if args.address:
         check_address(args.address)  # before the folder is made: an unreachable cluster writes nothing
     out = args.out or Path("runs") / f"experiment-{spec.name}"
@@ -59,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"experiment {spec.name}: all {len(spec.runs)} runs finished in {out}; "
               f"devlearn experiment report {out}", file=sys.stderr)
         return 0
-    engine = RayEngine(args.address, args.workers)
+    engine = RayEngine(args.address, args.workers, args.nice)
     try:
         info = engine.info()
         folder.set_engine(info)
@@ -67,6 +65,8 @@ def run(args: argparse.Namespace) -> int:
         progress.say(f"experiment {spec.name}: {len(spec.runs)} runs ({len(spec.runs) - len(todo)} finished before, "
                      f"{resuming} to resume) on ray {info['version']}, {info['nodes']} node(s), {info['cpus']} CPUs, "
                      f"{engine.slots} at once; folder {out}")
+        if args.address:
+            progress.say(f"joined the Ray cluster at {info['address']} (--address {args.address})")
 
         def on_result(run_id: str, item: dict) -> None:
             if item["kind"] == "started":
@@ -78,10 +78,13 @@ def run(args: argparse.Namespace) -> int:
             folder.record_attempt(run_id, item)
             progress.result(run_id, item)
 
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        # SIGTERM only sets a flag the engine reads each second: raised inside Ray's wait, an
+        # exception would come out as a SystemError.
+        terminated = threading.Event()
+        previous = signal.signal(signal.SIGTERM, lambda signum, frame: terminated.set())
         try:
-            engine.run(todo, folder, on_result)
-        except (KeyboardInterrupt, Terminated) as e:
+            engine.run(todo, folder, on_result, stop=terminated.is_set)
+        except (KeyboardInterrupt, Stopped) as e:
             done = sum(folder.finished(j.id) for j in spec.runs)
             print(f"devlearn experiment: {'interrupted' if isinstance(e, KeyboardInterrupt) else 'terminated'}; "
                   f"runs stopped, {done}/{len(spec.runs)} finished runs kept in {out}; rerun the same command to "

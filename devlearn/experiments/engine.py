@@ -1,10 +1,12 @@
 """Ray as the engine of an experiment: one task per run, at most one run per CPU.
 
 With no address Ray starts on this machine (loopback only: ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``
-is set before Ray starts, so every listener is on 127.0.0.1); with ``--address`` the driver joins
-an existing cluster. Each task is a streaming generator (:func:`task.run_job`), so a checkpoint
-reaches the driver's experiment folder after every stage and an interrupted experiment resumes
-from there, wherever its runs were.
+is set before Ray starts, so every listener is on 127.0.0.1), with its state in a temporary folder
+of its own, never the shared /tmp/ray, never joining another program's Ray, and its workers at the
+driver's priority unless ``nice`` says otherwise; with ``--address`` the driver joins an existing
+cluster. Each task is a streaming generator (:func:`task.run_job`), so a checkpoint reaches the
+driver's experiment folder after every stage and an interrupted experiment resumes from there,
+wherever its runs were.
 """
 
 from __future__ import annotations
@@ -12,7 +14,9 @@ from __future__ import annotations
 import json
 import logging
 import os
+import shutil
 import socket
+import tempfile
 import time
 from collections.abc import Callable
 
@@ -48,20 +52,35 @@ def check_address(address: str) -> None:
         raise UsageError(f"--address {address}: no Ray cluster answers there ({e.strerror or e})") from None
 
 
+class Stopped(BaseException):
+    """``stop()`` became true while the runs went on: they were cancelled, their checkpoints kept."""
+
+
 class RayEngine:
-    def __init__(self, address: str | None = None, workers: int | None = None):
+    def __init__(self, address: str | None = None, workers: int | None = None, nice: int = 0):
         if workers is not None and workers < 1:
             raise UsageError(f"--workers {workers}: need at least 1")
+        if not 0 <= nice <= 19:
+            raise UsageError(f"--nice {nice}: expected 0 (the driver's priority) to 19")
         self.ray = import_ray()
         if address:
             check_address(address)
         options = dict(include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+        self.temp_dir = None
         try:
             if address:
                 self.ray.init(address=address, **options)
             else:
-                self.ray.init(num_cpus=workers or os.cpu_count() or 1, **options)
+                # A Ray of this experiment's own: RAY_ADDRESS would join another; the raylet reads
+                # the workers' niceness from the environment (Ray's default is 15: a crawl beside
+                # ordinary work). Short folder: Ray's socket paths live in it (at most 107 bytes).
+                os.environ.pop("RAY_ADDRESS", None)
+                os.environ["RAY_worker_niceness"] = str(nice)
+                self.temp_dir = tempfile.mkdtemp(prefix="devlearn-ray-", dir="/tmp" if os.name == "posix" else None)
+                self.ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, _temp_dir=self.temp_dir,
+                              **options)
         except (ConnectionError, RuntimeError, ValueError) as e:
+            self._remove_temp_dir()
             where = f"--address {address}" if address else "local Ray"
             raise UsageError(f"{where}: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
         self.slots = workers or max(1, int(self.ray.cluster_resources().get("CPU", 1)))
@@ -74,21 +93,36 @@ class RayEngine:
     def info(self) -> dict:
         nodes = [n for n in self.ray.nodes() if n.get("Alive")]
         return {"name": "ray", "version": self.ray.__version__, "nodes": len(nodes),
-                "cpus": int(self.ray.cluster_resources().get("CPU", 0)), "slots": self.slots}
+                "cpus": int(self.ray.cluster_resources().get("CPU", 0)), "slots": self.slots,
+                "address": self.ray.get_runtime_context().gcs_address}
 
     def shutdown(self) -> None:
-        self.ray.shutdown()
+        try:
+            self.ray.shutdown()
+        finally:
+            self._remove_temp_dir()
 
-    def run(self, jobs: list[RunJob], folder: ExperimentFolder, on_result: Callable[[str, dict], None]) -> None:
+    def _remove_temp_dir(self) -> None:
+        if self.temp_dir is not None:
+            shutil.rmtree(self.temp_dir, ignore_errors=True)
+            self.temp_dir = None
+
+    def run(self, jobs: list[RunJob], folder: ExperimentFolder, on_result: Callable[[str, dict], None],
+            stop: Callable[[], bool] = lambda: False) -> None:
         """Run ``jobs`` (at most ``slots`` at once), writing every snapshot into ``folder``; calls
         ``on_result(run_id, item)`` as each run is sent (kind "started"), after each stage (kind
         "checkpoint", with the stage index) and as
         each run ends (kind "finished" or "failed", with the error, wall time and node). On an interrupt the
-        runs still going are cancelled (their last checkpoint stays in the folder) and it re-raises."""
+        runs still going are cancelled (their last checkpoint stays in the folder) and it re-raises;
+        when ``stop()`` turns true (checked every second) likewise, raising Stopped. A signal
+        handler sets what ``stop`` reads rather than raising: an exception raised inside Ray's wait
+        comes out as a SystemError."""
         queue = list(jobs)
         inflight: dict = {}  # generator -> job
         try:
             while queue or inflight:
+                if stop():
+                    raise Stopped()
                 while queue and len(inflight) < self.slots:
                     job = queue.pop(0)
                     partial = folder.partial(job.id)

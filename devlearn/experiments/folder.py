@@ -76,7 +76,9 @@ class ExperimentFolder:
 
     # -- identity -------------------------------------------------------------------------------------
     def read_meta(self) -> dict | None:
-        return read_meta(self.root)
+        """experiment.json as an object (its fingerprint says whose it is), None when there is none."""
+        path = self.root / EXPERIMENT_FILE
+        return read_object(path) if path.is_file() else None
 
     def claim(self, spec: Spec) -> bool:
         """Make this folder the spec's experiment, or check it already is; True when it was new.
