@@ -187,6 +187,13 @@ def run(args: argparse.Namespace) -> int:
     mode, url = rerun_mode(args.rerun)
     bind = rerun_bind(args.rerun_bind, mode)
     spec, run_dir, cfg, robot_path = _resolve(args)
+    if mode == "serve":  # a port that cannot be served is refused before the run folder is made
+        from devlearn.recording.rerun_link import DEFAULT_PORT, RerunSinkError, check_servable
+
+        try:
+            check_servable(*(bind or ("127.0.0.1", DEFAULT_PORT)))
+        except RerunSinkError as e:
+            raise UsageError(str(e)) from None
     fingerprint = config_fingerprint(spec.as_dict())
     robot = create_robot(spec.backend, robot_path, seed=spec.seed, **robot_options(args))
     check_fits(cfg, robot, cfg.profile)

@@ -60,6 +60,14 @@ def bindable(host: str, port: int) -> str | None:
     return None
 
 
+def check_servable(host: str, port: int) -> None:
+    """RerunSinkError (one line) unless ``--rerun serve`` could listen at host:port now."""
+    why = "already in use" if reachable(host, port, 0.2) is None else bindable(host, port)
+    if why is not None:
+        raise RerunSinkError(f"rerun serve: cannot listen at {host}:{port} ({why}); pick another port with "
+                             "--rerun-bind HOST:PORT")
+
+
 def warn_on_stderr(text: str) -> None:
     print(f"devlearn: warning: {text}", file=sys.stderr, flush=True)
 
@@ -95,10 +103,7 @@ class RerunLink:
         sinks: list[Any] = []
         if self.mode == "serve":  # before the file is made: a port that cannot be served leaves nothing
             host, port = self.bind or ("127.0.0.1", DEFAULT_PORT)
-            why = "already in use" if reachable(host, port, 0.2) is None else bindable(host, port)
-            if why is not None:
-                raise RerunSinkError(f"rerun serve: cannot listen at {host}:{port} ({why}); pick another port with "
-                                     "--rerun-bind HOST:PORT")
+            check_servable(host, port)
         if self.path is not None:
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)

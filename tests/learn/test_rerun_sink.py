@@ -275,3 +275,18 @@ def test_spawn_starts_the_viewer_on_loopback(tmp_path, monkeypatch):
     assert started[0][started[0].index("--port") + 1] == str(port)
     assert len(warnings) == 1 and "unreachable" in warnings[0]  # the fake never listens: file only
     assert (tmp_path / "v.rrd").stat().st_size > 0
+
+
+def test_run_with_serve_on_a_port_it_cannot_listen_at_makes_no_run_folder(tmp_path, capsys):
+    from devlearn.app.cli import main
+
+    tiny = Path(__file__).parents[1] / "e2e" / "tiny.toml"
+    with socket.socket() as holder:
+        holder.bind(("127.0.0.1", 0))
+        port = holder.getsockname()[1]
+        argv = ["--profile", str(tiny), "--out", str(tmp_path / "run"), "--rerun", "serve", "--rerun-bind",
+                f"127.0.0.1:{port}"]
+        assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"cannot listen at 127.0.0.1:{port}" in err[0], err
+    assert not (tmp_path / "run").exists()
