@@ -76,6 +76,7 @@ def test_the_cluster_listens_on_loopback_only(cluster):
 def test_every_run_folder_arrives_complete_on_the_driver_side(cluster):
     proc, out = cluster["proc"], cluster["out"]
     assert proc.returncode == 0, proc.stderr
+    assert f"joined the Ray cluster at {cluster['address']} (--address" in proc.stderr, proc.stderr
     meta = json.loads((out / "experiment.json").read_text())
     assert meta["engine"]["nodes"] == 2 and meta["engine"]["cpus"] == 2
     for job in meta["runs"]:
