@@ -92,13 +92,27 @@ class EmulatedRobotConfig:
 def load_config(path: Path) -> EmulatedRobotConfig:
     """The driver's tables (backends.serial.load_config) and the ``[emulator]`` table of one file."""
     driver = load_serial(path)
-    data = read_robot_toml(path)  # again, for the [emulator] table, which only this backend types
+    data = read_robot_toml(path)  # again, for the tables only this backend reads
     if driver.backend not in (None, "emulated"):
         raise ConfigError(f"{path}: is a config of the {driver.backend!r} backend, not of the emulated robot "
                           f"(use --backend {driver.backend})")
+    # Keys the emulated robot cannot honour are refused, not ignored: the servos are on the
+    # emulator's own pseudo-terminal, and only ODrive wheels sit on a CAN bus.
+    if "port" in data.get("serial", {}):
+        raise ConfigError(f"{path}: serial.port: the emulated robot's servos are on the emulator's own "
+                          "pseudo-terminal; remove port (only --backend serial uses it)")
+    if driver.can_table is not None and driver.serial.wheels != "odrive":
+        raise ConfigError(f'{path}: can: only serial.wheels = "odrive" puts wheels on CAN (here wheels = '
+                          f'"{driver.serial.wheels}"); remove the [can] table')
     emulator = build(EmulatorConfig, data.get("emulator", {}), source=str(path), key="emulator")
-    for key in ("final_state", "eeprom"):
-        value = getattr(emulator, key)
-        if value is not None and not value.is_absolute():
-            emulator = dataclasses.replace(emulator, **{key: (path.parent / value).resolve()})
+    if emulator.final_state is not None:
+        given = data["emulator"]["final_state"]
+        final = emulator.final_state if emulator.final_state.is_absolute() else path.parent / emulator.final_state
+        final = final.resolve()
+        if Path(given).name in ("", "..") or given.endswith("/") or final.is_dir() or not final.parent.is_dir():
+            raise ConfigError(f"{path}: emulator.final_state: {given!r} must name a file in an existing folder "
+                              "(e.g. emulator-final.json)")
+        emulator = dataclasses.replace(emulator, final_state=final)
+    if emulator.eeprom is not None and not emulator.eeprom.is_absolute():
+        emulator = dataclasses.replace(emulator, eeprom=(path.parent / emulator.eeprom).resolve())
     return EmulatedRobotConfig(driver.description, driver.serial, emulator, path, driver.can_table, driver.sim_table)

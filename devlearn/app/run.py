@@ -129,6 +129,19 @@ def make_run_folder(run_dir: Path) -> None:
         raise UsageError(f"--out {run_dir}: the folder is not writable")
 
 
+def first_difference(then, now, key: str = "") -> str | None:
+    """The first key whose value differs, as ``key: then -> now`` (None when equal)."""
+    if isinstance(then, dict) and isinstance(now, dict):
+        for k in sorted(set(then) | set(now)):
+            found = first_difference(then.get(k), now.get(k), f"{key}.{k}" if key else k)
+            if found:
+                return found
+        return None
+    if then != now:
+        return f"{key or '(top level)'}: {configfile.describe(then)} then, {configfile.describe(now)} now"
+    return None
+
+
 def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Path | None]:
     """The run's identity: from the options for a new run, from the run folder when resuming (where
     any option given must agree with what the run used)."""
@@ -151,12 +164,17 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
             raise UsageError(f"--resume {args.resume}: {option} cannot change a run (it uses its own config "
                              "and folder); leave it out")
     saved, cfg = read_run_config(args.resume, "--resume")
+    profile = load_profile(args.profile) if args.profile else None
     given = {"--backend": (args.backend, saved["backend"]), "--seed": (args.seed, saved["seed"]),
              "--curriculum": (args.curriculum, saved.get("curriculum", "developmental")),
-             "--profile": (args.profile and load_profile(args.profile).profile, saved["learner"]["profile"])}
+             "--profile": (profile and profile.profile, saved["learner"]["profile"])}
     for option, (value, used) in given.items():
         if value is not None and value != used:
             raise UsageError(f"--resume {args.resume}: the run used {option} {used}, not {value}")
+    changed = profile and first_difference(saved["learner"], configfile.to_plain(profile))
+    if changed:  # the same name, other values: the run goes on only with what it started with
+        raise UsageError(f"--resume {args.resume}: --profile {args.profile} changed since the run started "
+                         f"({changed}); the run goes on with its saved profile only: leave --profile out")
     robot_path = saved_robot_path(saved, args.resume, "--resume")
     if (args.resume / REPORT_FILE).exists():
         raise UsageError(f"--resume {args.resume}: the run is finished ({REPORT_FILE} written); play new games with "
@@ -170,6 +188,13 @@ def run(args: argparse.Namespace) -> int:
     mode, url = rerun_mode(args.rerun)
     bind = rerun_bind(args.rerun_bind, mode)
     spec, run_dir, cfg, robot_path = _resolve(args)
+    if mode == "serve":  # a port that cannot be served is refused before the run folder is made
+        from devlearn.recording.rerun_link import DEFAULT_PORT, RerunSinkError, check_servable
+
+        try:
+            check_servable(*(bind or ("127.0.0.1", DEFAULT_PORT)))
+        except RerunSinkError as e:
+            raise UsageError(str(e)) from None
     fingerprint = config_fingerprint(spec.as_dict())
     robot = create_robot(spec.backend, robot_path, seed=spec.seed, **robot_options(args))
     check_fits(cfg, robot, cfg.profile)
