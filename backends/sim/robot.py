@@ -88,33 +88,40 @@ class SimRobot(Robot):
 
     # -- the world state a checkpoint keeps ---------------------------------------------------------
     def world_state(self) -> dict:
-        """The caretaker's and the cameras' RNGs, simulated time and the wheel angles (odometry) at
-        this moment."""
-        wheels = self.world.joint_states(tuple(WHEEL_JOINTS.values())) if self.world.connected else []
-        return {"rng": self.world.rng.bit_generator.state, "camera_rng": self.head.sensors.rng.bit_generator.state,
-                "steps": self.world.steps,
-                "clock_debt": self.clock._debt, "wheels": [angle for angle, _ in wheels]}
+        """The whole world at this moment: the physics (every body's and joint's position, velocity
+        and motor command), the caretaker's and the cameras' RNGs, simulated time and what the HAL
+        devices remember of their last commands."""
+        state = {"rng": self.world.rng.bit_generator.state, "camera_rng": self.head.sensors.rng.bit_generator.state,
+                 "steps": self.world.steps, "clock_debt": self.clock._debt}
+        if self.world.connected:
+            state["physics"] = self.world.snapshot()
+            state["servos"] = {group.group: {"effort": dict(group._effort), "goals": dict(group._goals)}
+                               for group in (self.head, self.arm)}
+            state["wheels"] = {"moving": self.base._moving, "last_command": self.base._last_command}
+        return state
 
     def restart_world(self, state: dict) -> None:
-        """A fresh scene (toys gone, chassis on its mark, joints at home, full torque) with the RNG,
-        time and wheel angles of ``state``: the same physics whether this process ran the stages
-        before or a new one resumes after them. Before connect only the numbers are taken."""
-        if len(state["wheels"]) != len(WHEEL_JOINTS):
-            raise ValueError(f"world state: {len(state['wheels'])} wheel angles, expected {len(WHEEL_JOINTS)}")
+        """Put the world in ``state``: a run that restores it after saving it and a new process that
+        resumes from it go on with the same physics, figure for figure. Before connect only the
+        numbers are taken (``run`` restores again once connected)."""
+        physics = state.get("physics")
+        if physics is not None and not isinstance(physics, dict):
+            raise ValueError("world state: physics is not a table")
         self.world.rng.bit_generator.state = state["rng"]
-        if "camera_rng" in state:  # checkpoints of older versions, whose images had no noise, lack it
-            self.head.sensors.rng.bit_generator.state = state["camera_rng"]
+        self.head.sensors.rng.bit_generator.state = state["camera_rng"]
         self.world.steps = int(state["steps"])
         self.clock._debt = float(state["clock_debt"])
-        if not self.world.connected:
+        if not self.world.connected or physics is None:
             return
-        self.world._build()
-        for urdf_name, angle in zip(WHEEL_JOINTS.values(), state["wheels"], strict=True):
-            self.world.reset_joint(urdf_name, float(angle))
+        self.world.restore(physics)
         for group in (self.head, self.arm):
+            saved = state["servos"][group.group]
             group._effort.clear()
+            group._effort.update(saved["effort"])
             group._goals.clear()
-        self.reset_joints()
+            group._goals.update(saved["goals"])
+        self.base._moving = bool(state["wheels"]["moving"])
+        self.base._last_command = state["wheels"]["last_command"]
 
     # -- helpers for the playground ---------------------------------------------------------------
     def reset_joints(self) -> None:

@@ -78,6 +78,9 @@ class World:
         self.floor_shade: np.ndarray | None = None
         self.floor_half = (10.0, 10.0, 0.05)
         self._inertial = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+        # The last motor command of each joint (PyBullet keeps it inside the body, where a snapshot
+        # cannot read it back): URDF name -> (target position or None, target velocity, force, max velocity).
+        self._motors: dict[str, tuple[float | None, float, float, float]] = {}
 
     # -- lifecycle --------------------------------------------------------------------------------
     @property
@@ -145,6 +148,7 @@ class World:
         self._filter_self_collisions()
         self.toys, self.distractors = [], []
         self._toy_shapes = None
+        self._motors = {}
         self.set_base_pose(*cfg.start_pose)
 
     def _apply_limits(self) -> None:
@@ -208,11 +212,13 @@ class World:
         return [(s[0], s[1]) for s in states]
 
     def servo(self, name: str, target: float, force: float, max_velocity: float) -> None:
+        self._motors[name] = (target, 0.0, force, max_velocity)
         p.setJointMotorControl2(self.robot, self.joint[name], p.POSITION_CONTROL, targetPosition=target,
                                 force=force, maxVelocity=max_velocity, positionGain=self.config.servo_gain,
                                 physicsClientId=self.client)
 
     def spin(self, name: str, velocity: float, force: float) -> None:
+        self._motors[name] = (None, velocity, force, 0.0)
         p.setJointMotorControl2(self.robot, self.joint[name], p.VELOCITY_CONTROL, targetVelocity=velocity,
                                 force=force, physicsClientId=self.client)
 
@@ -223,6 +229,48 @@ class World:
 
     def reset_joint(self, name: str, position: float) -> None:
         p.resetJointState(self.robot, self.joint[name], position, 0.0, physicsClientId=self.client)
+
+    # -- the whole state, for a checkpoint ------------------------------------------------------------
+    def snapshot(self) -> dict:
+        """Everything that moves, JSON-able: the chassis' and every joint's position and velocity, every
+        toy's pose and velocity, the distractors' places and each joint's last motor command. With the
+        scene rebuilt, :meth:`restore` makes the same physics go on (contact caches aside, which a
+        rebuild clears in every process alike)."""
+        cid = self.client
+        pos, orn = p.getBasePositionAndOrientation(self.robot, physicsClientId=cid)
+        lin, ang = p.getBaseVelocity(self.robot, physicsClientId=cid)
+        movable = [n for n, j in self.joint.items()
+                   if p.getJointInfo(self.robot, j, physicsClientId=cid)[2] != p.JOINT_FIXED]
+        joints = {n: list(s) for n, s in zip(movable, self.joint_states(tuple(movable)), strict=True)}
+        toys = []
+        for body in self.toys:
+            tpos, torn = p.getBasePositionAndOrientation(body, physicsClientId=cid)
+            tlin, tang = p.getBaseVelocity(body, physicsClientId=cid)
+            toys.append([list(tpos), list(torn), list(tlin), list(tang)])
+        distractors = [list(p.getBasePositionAndOrientation(b, physicsClientId=cid)[0]) for b in self.distractors]
+        return {"base": [list(pos), list(orn), list(lin), list(ang)], "joints": joints, "toys": toys,
+                "distractors": distractors, "motors": {n: list(m) for n, m in self._motors.items()}}
+
+    def restore(self, snap: dict) -> None:
+        """Rebuild the scene and put it in the state :meth:`snapshot` saved."""
+        cid = self.client
+        self._build()
+        pos, orn, lin, ang = snap["base"]
+        p.resetBasePositionAndOrientation(self.robot, pos, orn, physicsClientId=cid)
+        p.resetBaseVelocity(self.robot, lin, ang, physicsClientId=cid)
+        for name, (q, qd) in snap["joints"].items():
+            p.resetJointState(self.robot, self.joint[name], q, qd, physicsClientId=cid)
+        for tpos, torn, tlin, tang in snap["toys"]:
+            body = self.add_toy(np.array(tpos))
+            p.resetBasePositionAndOrientation(body, tpos, torn, physicsClientId=cid)
+            p.resetBaseVelocity(body, tlin, tang, physicsClientId=cid)
+        for dpos in snap["distractors"]:
+            self.add_distractor(np.array(dpos))
+        for name, (target, velocity, force, max_velocity) in snap["motors"].items():
+            if target is None:
+                self.spin(name, velocity, force)
+            else:
+                self.servo(name, target, force, max_velocity)
 
     # -- frames -----------------------------------------------------------------------------------
     def base_pose(self) -> tuple[float, float, float]:

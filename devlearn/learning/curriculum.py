@@ -91,9 +91,9 @@ class Curriculum:
         extra = {**self.learner.state_dict(), "world": world, "counters": self.counters()}
         self.store.save(k, self.fingerprint, self.results, self._arrays(), extra)
         self.sink.log_event(f"checkpoint written after stage {k + 1} ({hist.name})")
-        if self.cfg.lcas.exact_resume:
-            # The next stage starts from the same restarted world here and in a process resuming here.
-            self.robot.restart_world(world)
+        # The next stage goes on from the saved world, here as in a process resuming from it, so a run
+        # killed anywhere and resumed is the uninterrupted run.
+        self.robot.restart_world(world)
 
     def counters(self) -> dict:
         """The robot's safety counters over every process of this run."""

@@ -39,10 +39,6 @@ class LcasConfig:
     phi: float = field(default=0.02, metadata=bounds(gt=0))
     # A stage that has not saturated after this many epochs ends unsaturated (and says so).
     max_epochs: int = field(default=400, metadata=bounds(ge=1))
-    # Restart the scene to a canonical state (toys away, chassis on its mark, joints home) after every
-    # stage, so that a run resumed from a checkpoint repeats the uninterrupted run exactly. Off by
-    # default: on quick seeds 0-9 it raised near-body R1 error from 0.0117 to 0.0169 (docs/robustness.md).
-    exact_resume: bool = False
 
 
 APPEARANCES = ("learned", "window")
