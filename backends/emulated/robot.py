@@ -204,6 +204,9 @@ class EmulatedRobot(SerialRobot):
             self._settle()
         self.twin.catch_up()
 
+    def _replies_done(self) -> bool:
+        return self.emulator.bytes_handled >= self.bus.bytes_sent
+
     def _settle(self, limit_s: float = 2.0) -> None:
         """Wait (wall) until the emulator has handled every byte the driver sent: what the host did
         so far has happened in emulated time before it advances (see HostClock)."""
@@ -278,6 +281,11 @@ class EmulatedRobot(SerialRobot):
                 # Before every transaction (wheel reads too), the world is brought to now: what the
                 # servos report is what the physics did, however loaded the host is.
                 self.bus.before_io = self._world_to_now
+            if isinstance(self.clock, HostClock):
+                # On host time the emulator has answered once it has handled every byte sent: a reply
+                # still incomplete then lost bytes on the wire, and is retried at once (not after the
+                # allowance a busy host needs on the wall clock).
+                self.bus.replies_done = self._replies_done
         except BaseException:
             self._stop_emulator()
             raise

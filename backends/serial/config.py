@@ -62,7 +62,9 @@ class SerialConfig:
     # Per-joint sign / zero / limits in ticks (JSON or TOML); relative paths are from the config file.
     calibration: Path | None = None
     # A missing or corrupt status packet is retried this many times before the servo counts as gone.
-    retries: int = field(default=3, metadata=bounds(ge=0, le=20))
+    # 5: with 2.5 % of status packets bad (1 % corrupted, 0.1 % of bytes dropped) one sync read in a
+    # few thousand failed all of 4 tries, enough to end an emulated quick run in its second stage.
+    retries: int = field(default=5, metadata=bounds(ge=0, le=20))
     # How much longer than dynamixel-sdk's packet timeout (~34 ms) to wait for a status packet (s).
     # 0 on a bus whose adapter has a short latency timer; an emulator sharing a busy host's cores
     # answers late, and a late reply taken for a lost one is retried (a missing servo costs this more).

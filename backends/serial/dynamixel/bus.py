@@ -39,6 +39,9 @@ DRAIN_QUIET_S = 0.002
 DRAIN_MAX_S = 0.05
 # How long one read of the port may block waiting for bytes (s); well below the SDK's packet timeout.
 READ_POLL_S = 0.0005
+# A status packet is given up this soon (s) once the other end says it has answered everything and no
+# byte is waiting (``ServoBus.replies_done``): the slack covers the pty handing the bytes over.
+REPLIES_DONE_QUIET_S = 0.02
 
 
 @functools.cache
@@ -53,11 +56,14 @@ def dynamixel() -> ModuleType:
 @functools.cache
 def port_class() -> type:
     """dynamixel-sdk's PortHandler, counting the bytes it sends and waiting ``reply_allowance_ms``
-    longer than the SDK's own packet timeout (which assumes a servo answers within 34 ms)."""
+    longer than the SDK's own packet timeout (which assumes a servo answers within 34 ms), or, where
+    the other end can say so (``replies_done``), only until every reply has come."""
 
     class Port(dynamixel().PortHandler):
         bytes_sent = 0
         reply_allowance_ms = 0.0
+        replies_done: Callable[[], bool] | None = None
+        _quiet_since: float | None = None
         # How long a broadcast ping listens (ms); None: the SDK's time for 252 ids answering in turn.
         broadcast_window_ms: float | None = None
 
@@ -69,10 +75,27 @@ def port_class() -> type:
         def setPacketTimeout(self, packet_length):  # noqa: N802
             super().setPacketTimeout(packet_length)
             self.packet_timeout += self.reply_allowance_ms
+            self._quiet_since = None
 
         def setPacketTimeoutMillis(self, msec):  # noqa: N802 - the SDK calls it for a broadcast ping only
             super().setPacketTimeoutMillis(msec if self.broadcast_window_ms is None else self.broadcast_window_ms)
             self.packet_timeout += self.reply_allowance_ms
+            self._quiet_since = None
+
+        def isPacketTimeout(self):  # noqa: N802
+            if super().isPacketTimeout():
+                return True
+            if self.replies_done is None or self.getBytesAvailable() or not self.replies_done():
+                self._quiet_since = None
+                return False
+            now = time.monotonic()
+            if self._quiet_since is None:
+                self._quiet_since = now
+            if now - self._quiet_since < REPLIES_DONE_QUIET_S:
+                return False
+            # Everything sent was answered and nothing more came: the missing bytes were lost.
+            self.packet_timeout = 0
+            return True
 
     return Port
 
@@ -113,6 +136,9 @@ class ServoBus:
         self.reply_allowance_s = reply_allowance_s
         # Called before every transaction: an emulated robot's twin brings its world up to now there.
         self.before_io: Callable[[], None] | None = None
+        # Whether the other end has answered every byte sent so far (an emulator on host time knows);
+        # then a status packet still incomplete is lost, not late. None on a real bus.
+        self.replies_done: Callable[[], bool] | None = None
         self.baud_rate = baud_rate
         self.names = dict(names)
         self.counters = counters
@@ -131,6 +157,7 @@ class ServoBus:
     def open(self) -> None:
         port = port_class()(self.port_name)
         port.reply_allowance_ms = 1e3 * self.reply_allowance_s
+        port.replies_done = self.replies_done
         port.baudrate = self.baud_rate
         try:
             opened = port.openPort()
@@ -320,33 +347,37 @@ class ServoBus:
         self._check_error(dxl_id, f"write {field}={value}", error)
 
     def sync_read(self, ids: Iterable[int], address: int, length: int) -> dict[int, tuple[bytes, int]]:
-        """One GroupSyncRead: {id: (data, error byte)}. Retried as a whole; raises naming the failed servo."""
+        """GroupSyncRead: {id: (data, error byte)}. A retry reads only the servos whose status packet
+        has not come yet, so on a noisy bus each servo has ``retries`` retries of its own rather than the
+        whole chain sharing them; raises naming the servo that never answered."""
         port = self._require_port()
-        ids = list(ids)
-        group = self.sdk.GroupSyncRead(port, self.packets, address, length)
-        for i in ids:
-            group.addParam(i)
-        failed, last = ids[0], 0
+        missing = list(ids)
+        out: dict[int, tuple[bytes, int]] = {}
+        failed, last = missing[0], 0
         for attempt in range(self.retries + 1):
             if attempt:
                 self.counters.retries += 1
                 self._drain()
-            out: dict[int, tuple[bytes, int]] = {}
+            group = self.sdk.GroupSyncRead(port, self.packets, address, length)
+            for i in missing:
+                group.addParam(i)
             with self._io():
                 result = group.txPacket()
-                if result == self.sdk.COMM_SUCCESS:
-                    for i in ids:
-                        # The group's own rxPacket drops the error byte; read each status through the handler.
-                        data, result, error = self.packets.readRx(port, i, length)
-                        if result != self.sdk.COMM_SUCCESS or len(data) != length:
-                            failed, last = i, result
-                            break
-                        out[i] = (bytes(data), error)
-                    else:
-                        self.lost.difference_update(ids)
-                        return out
-                else:
+                if result != self.sdk.COMM_SUCCESS:
                     last = result
+                    continue
+                for i in list(missing):
+                    # The group's own rxPacket drops the error byte; read each status through the handler.
+                    data, result, error = self.packets.readRx(port, i, length)
+                    if result != self.sdk.COMM_SUCCESS or len(data) != length:
+                        # The replies after a broken one may be misaligned: they are read again.
+                        failed, last = i, result
+                        break
+                    out[i] = (bytes(data), error)
+                    missing.remove(i)
+            if not missing:
+                self.lost.difference_update(out)
+                return out
         self.lost.add(failed)
         raise HalConnectionError(
             f"{self.describe(failed)} on {self.port_name}: sync read: no valid status packet "
