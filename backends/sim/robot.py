@@ -105,23 +105,24 @@ class SimRobot(Robot):
         resumes from it go on with the same physics, figure for figure. Before connect only the
         numbers are taken (``run`` restores again once connected)."""
         physics = state.get("physics")
-        if physics is not None and not isinstance(physics, dict):
-            raise ValueError("world state: physics is not a table")
+        if not isinstance(physics, dict):
+            raise ValueError("world state: no physics table (a checkpoint of an older devlearn: start a new run)")
+        servos = {group: {key: dict(state["servos"][group][key]) for key in ("effort", "goals")}
+                  for group in (self.head.group, self.arm.group)}
+        moving, last_command = bool(state["wheels"]["moving"]), state["wheels"]["last_command"]
         self.world.rng.bit_generator.state = state["rng"]
         self.head.sensors.rng.bit_generator.state = state["camera_rng"]
         self.world.steps = int(state["steps"])
         self.clock._debt = float(state["clock_debt"])
-        if not self.world.connected or physics is None:
+        if not self.world.connected:
             return
         self.world.restore(physics)
         for group in (self.head, self.arm):
-            saved = state["servos"][group.group]
             group._effort.clear()
-            group._effort.update(saved["effort"])
+            group._effort.update(servos[group.group]["effort"])
             group._goals.clear()
-            group._goals.update(saved["goals"])
-        self.base._moving = bool(state["wheels"]["moving"])
-        self.base._last_command = state["wheels"]["last_command"]
+            group._goals.update(servos[group.group]["goals"])
+        self.base._moving, self.base._last_command = moving, last_command
 
     # -- helpers for the playground ---------------------------------------------------------------
     def reset_joints(self) -> None:

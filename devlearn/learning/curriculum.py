@@ -135,8 +135,13 @@ class Curriculum:
         return self.resume_at
 
     def _restart_world(self) -> None:
+        """The checkpoint's world, once the robot is connected (restore() checked what it could before)."""
         if self._world is not None:
-            self.robot.restart_world(self._world)
+            try:
+                self.robot.restart_world(self._world)
+            except (KeyError, ValueError, TypeError, IndexError, AttributeError) as e:
+                raise CheckpointError(f"checkpoint in {self.run_dir}: its world state is not of the shape this "
+                                      f"version writes ({type(e).__name__}: {str(e)[:80]})") from None
             self._world = None
 
     # -- the run --------------------------------------------------------------------------------------

@@ -380,7 +380,6 @@ def option_cases() -> dict[str, Setup]:
 def make_run_folder(run: Path, finished: bool = False) -> None:
     """A run folder as devlearn leaves it after stage 1 (or finished), made by the real code paths
     without playing a stage: config.json, and a checkpoint of the learner's state."""
-    from backends.sim.robot import WHEEL_JOINTS
     from devlearn.learning.curriculum import Curriculum, RunSpec
     from devlearn.recording.telemetry import NullSink
     from devlearn.runs.checkpoint import config_fingerprint, write_json_atomic
@@ -396,7 +395,8 @@ def make_run_folder(run: Path, finished: bool = False) -> None:
     cur = Curriculum(robot, cfg, spec, run, NullSink(), fp)
     results = [{"name": "visual_resolution", "ability": "fixation", "G": [0.1, 0.05], "epochs": 2,
                 "saturated": True, "wall_s": 0.5, "samples": 2, "final_G": 0.05}]
-    world = {**robot.world_state(), "wheels": [0.0] * len(WHEEL_JOINTS)}
+    with robot:  # the whole world, as a run saves it
+        world = robot.world_state()
     extra = {**cur.learner.state_dict(), "world": world, "counters": robot.counters.as_dict()}
     arrays = {"pool_hand_eye": {"inputs": np.zeros((4, 3)), "outputs": np.zeros((4, 4))}}
     cur.store.save(0, fp, results, arrays, extra)
@@ -503,6 +503,9 @@ FOLDER_MUTATIONS: dict[str, Callable[[Path], None]] = {
     "checkpoint-grasps-number": _edit_json("checkpoint.json", _extra("grasps", 3)),
     "checkpoint-world-rng-text": _edit_json("checkpoint.json", lambda d: d["extra"]["world"].update(rng="x")),
     "checkpoint-world-wheels": _edit_json("checkpoint.json", lambda d: d["extra"]["world"].update(wheels=[1.0])),
+    "checkpoint-world-no-physics": _edit_json("checkpoint.json", lambda d: d["extra"]["world"].pop("physics")),
+    "checkpoint-world-joints-text": _edit_json(
+        "checkpoint.json", lambda d: d["extra"]["world"]["physics"].update(joints="bent")),
     "checkpoint-world-steps-text": _edit_json("checkpoint.json",
                                               lambda d: d["extra"]["world"].update(steps="many")),
     "npz-not-a-zip": _npz(lambda p: p.write_bytes(b"PK\x03\x04 not really a zip")),

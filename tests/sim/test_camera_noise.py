@@ -56,8 +56,9 @@ def test_a_checkpointed_world_state_restores_the_cameras_noise(noisy):
     first = noisy.head.capture().left
     noisy.restart_world(state)
     assert np.array_equal(noisy.head.capture().left, first)
-    noisy.restart_world({k: v for k, v in state.items() if k != "camera_rng"})
     assert not np.array_equal(noisy.head.capture().left, first)  # the generator went on
+    with pytest.raises(KeyError):  # a state without it (an older checkpoint) is refused
+        noisy.restart_world({k: v for k, v in state.items() if k != "camera_rng"})
     noisy.go_home()
 
 
