@@ -19,6 +19,8 @@ from rerun.chunk import RrdReader  # noqa: E402
 
 from devlearn.recording.rerun_sink import TRIES  # noqa: E402
 
+# The fields of a try's record (RerunSink.end_try).
+TRY_FIELDS = ("game", "constraint", "outcome", "sample")
 EYES = ("left", "right")
 STATE_JOINTS = (("head", "pan"), ("head", "tilt"), ("arm", "shoulder"), ("arm", "elbow"), ("arm", "wrist"),
                 ("arm", "gripper"))
@@ -64,6 +66,7 @@ def read_tries(path: str | os.PathLike) -> list[Try]:
     wanted_images = {f"/camera/{eye}/image": eye for eye in EYES}
     wanted_joints = {f"/joints/{g}/{j}": k for k, (g, j) in enumerate(STATE_JOINTS)}
     records: list[tuple] = []
+    fields: dict[object, dict] = {}  # row id -> the try's record, merged over the chunks it is in
     images: dict[str, list[tuple]] = defaultdict(list)  # eye -> (sim_ns, row id, try, jpeg)
     readings: list[list[tuple]] = [[] for _ in STATE_JOINTS]  # (sim_ns, row id, value)
     for chunk in RrdReader(str(path)).stream():
@@ -76,9 +79,11 @@ def read_tries(path: str | os.PathLike) -> list[Try]:
             continue
         tries = cols.get("try", [None] * len(ids))
         if entity == f"/{TRIES}":
+            # A record's fields may come in more than one chunk (Rerun splits a chunk by its columns,
+            # and when depends on the batcher's timing): merged by row id.
             for i, t in enumerate(tries):
-                records.append((t, times[i], cols["game"][i][0], cols["constraint"][i][0], cols["outcome"][i][0],
-                                json.loads(cols["sample"][i][0])))
+                row = fields.setdefault(ids[i], {"try": t, "time": times[i]})
+                row.update({k: cols[k][i][0] for k in TRY_FIELDS if k in cols and cols[k][i]})
         elif entity in wanted_images:
             blobs = cols["EncodedImage:blob"]
             for i, blob in enumerate(blobs):
@@ -88,6 +93,12 @@ def read_tries(path: str | os.PathLike) -> list[Try]:
             for i, value in enumerate(cols["Scalars:scalars"]):
                 if value:
                     readings[wanted_joints[entity]].append((times[i], ids[i], float(value[0])))
+    for row in fields.values():
+        missing = [k for k in TRY_FIELDS if k not in row]
+        if missing:
+            raise RecordingError(f"try {row['try']}: its record has no {', '.join(missing)} (a damaged recording?)")
+        records.append((row["try"], row["time"], row["game"], row["constraint"], row["outcome"],
+                        json.loads(row["sample"])))
     if not records:
         raise RecordingError("no tries recorded (a recording made before devlearn logged them?)")
     joints = [sorted(r) for r in readings]

@@ -116,3 +116,36 @@ def test_bad_input_is_one_line_and_exit_2(micro_run, tmp_path, capsys):
     assert exit_.value.code == 2
     err = capsys.readouterr().err.strip()
     assert "invalid choice: 'rlds'" in err and "\n" not in err
+
+
+def test_a_try_record_split_over_chunks_by_its_columns_reads_the_same(micro_run, monkeypatch):
+    """Rerun may split a chunk by its columns (how depends on the batcher's timing: it happened to the
+    micro run's recording on a loaded machine); the reader merges a record's columns by row id."""
+    import devlearn.recording.rerun_tries as rt
+
+    path = micro_run["dir"] / "recording.rrd"
+    whole = rt.read_tries(path)
+    real = rt.RrdReader
+
+    class Part:
+        def __init__(self, chunk, keep):
+            self.entity_path, self.is_static, self._chunk, self._keep = chunk.entity_path, chunk.is_static, chunk, keep
+
+        def to_record_batch(self):
+            batch = self._chunk.to_record_batch()
+            return batch.select([n for n in batch.schema.names if n not in self._keep])
+
+    class Splitting:
+        def __init__(self, p):
+            self.reader = real(p)
+
+        def stream(self):
+            for chunk in self.reader.stream():
+                if chunk.entity_path == f"/{rt.TRIES}":
+                    yield Part(chunk, {"sample"})
+                    yield Part(chunk, {"game", "constraint", "outcome"})
+                else:
+                    yield chunk
+
+    monkeypatch.setattr(rt, "RrdReader", Splitting)
+    assert rt.read_tries(path) == whole
