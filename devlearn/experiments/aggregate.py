@@ -182,7 +182,9 @@ def claims(group_list: list[dict]) -> list[dict]:
         by_setting.setdefault(json.dumps([g["profile"], g["overrides"]], sort_keys=True), {})[g["curriculum"]] = g
     for setting, pair in by_setting.items():
         profile, overrides = json.loads(setting)
-        where = profile + "".join(f", {k} = {v}" for k, v in overrides.items())
+        # A report may name no profile (load_runs accepts null): the setting still gets a name.
+        where = (profile if profile is not None else "(no profile)") + "".join(
+            f", {k} = {v}" for k, v in overrides.items())
         dev, direct = pair.get("developmental"), pair.get("direct")
         if dev:
             gap = dev["metrics"].get("fig9_gap_final", stats([]))

@@ -46,6 +46,18 @@ def test_claims_in_epochs_and_in_samples(tmp_path, dev_error, dev_tries, direct_
     assert by_claim["Fig. 4 after the release"]["holds"] is (dev_error < 0.02)
 
 
+
+def test_a_run_whose_report_names_no_profile_still_gets_its_claims(tmp_path):
+    """load_runs accepts ``"profile": null``; the claims name that setting instead of failing (a
+    TypeError Hypothesis found in test_properties)."""
+    fake_run(tmp_path, "developmental-s0", "developmental", 0, 0.02, gap=0.001, tries=5)
+    fake_run(tmp_path, "direct-s0", "direct", 0, 0.03, gap=0.0, tries=9)
+    for rel in ("developmental-s0", "direct-s0"):
+        report = tmp_path / rel / "report.json"
+        report.write_text(json.dumps({**json.loads(report.read_text()), "profile": None}))
+    runs, _, _ = load_runs(tmp_path)
+    assert {c["setting"] for c in claims(groups(runs))} == {"(no profile)"}
+
 def test_report_of_a_numeric_sweep_writes_a_figure_per_swept_key(tmp_path):
     from devlearn.experiments.report import write_report
 
