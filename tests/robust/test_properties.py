@@ -23,7 +23,9 @@ from robot_hal import ConfigError
 
 from .corpus import EMULATED_TOML, SIM_TOML, dump_toml
 
-SLOW = dict(deadline=None, database=None,  # no .hypothesis folder in the worktree
+# The same cases every run (derandomize): a case found by chance would otherwise fail a run of
+# unrelated code. To explore, raise max_examples or drop derandomize locally.
+SLOW = dict(deadline=None, database=None, derandomize=True,  # no .hypothesis folder in the worktree
             suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 # -- values and mutations ------------------------------------------------------------------------------
