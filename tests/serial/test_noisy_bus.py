@@ -25,8 +25,9 @@ def sdk_reply_window(monkeypatch):
 
 
 def test_a_sync_read_on_a_noisy_bus_reads_again_only_the_servos_still_missing(monkeypatch):
-    # 15 % of status packets with a flipped bit: a read of all six fails in more than half of the
-    # tries, so retrying the whole chain (4 tries) loses about one read in ten.
+    # 15 % of status packets with a flipped bit: a read of all six fails in 62 % of the tries, so
+    # retrying the whole chain (7 tries) loses one read in 30 (88 % of these 60-read runs fail);
+    # a retry per missing servo loses one in 600,000.
     servos = [ServoSpec(i, XL, position=1000 + 10 * i) for i in IDS]
     asked: list[tuple[int, ...]] = []
     real = sdk.GroupSyncRead
@@ -39,7 +40,7 @@ def test_a_sync_read_on_a_noisy_bus_reads_again_only_the_servos_still_missing(mo
     monkeypatch.setattr(bus_module.dynamixel(), "GroupSyncRead", Recording)
     counters = SafetyCounters()
     with DxlBusEmulator(servos, faults=Faults(corrupt_packet_rate=0.15, seed=3)) as emu:
-        bus = ServoBus(emu.port, 1_000_000, {i: f"j{i}" for i in IDS}, counters, retries=3)
+        bus = ServoBus(emu.port, 1_000_000, {i: f"j{i}" for i in IDS}, counters, retries=6)
         bus.open()
         try:
             for _ in range(60):
@@ -74,3 +75,32 @@ def test_a_reply_the_other_end_has_finished_is_given_up_after_a_short_quiet_time
     port.replies_done = None
     time.sleep(1.5 * REPLIES_DONE_QUIET_S)
     assert not port.isPacketTimeout()
+
+
+def test_a_present_position_far_outside_the_limits_is_a_corrupt_reply_read_again():
+    """1 in 65,536 bad status packets passes its CRC; a position no servo in position mode can be at
+    (a soak's wrist read -1.5 million rad) is taken for one, counted and read again."""
+    from backends.emulated import EmulatedRobot
+
+    robot = EmulatedRobot.from_config()
+    robot.connect()
+    try:
+        real = robot.bus.sync_read
+        bad = [1]
+
+        def corrupting(ids, address, length):
+            replies = real(ids, address, length)
+            if bad:
+                bad.pop()
+                data, error = replies[1]
+                replies[1] = (data[:6] + (-1_023_409_376).to_bytes(4, "little", signed=True), error)
+            return replies
+
+        robot.bus.sync_read = corrupting
+        robot.chain._cache = None
+        before = robot.counters.retries
+        shoulder = robot.arm.read()["shoulder"]
+        assert not bad and robot.counters.retries == before + 1
+        assert abs(shoulder - robot.arm.specs["shoulder"].home) < 0.05
+    finally:
+        robot.close()

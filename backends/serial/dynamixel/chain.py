@@ -26,6 +26,9 @@ log = logging.getLogger("backends.serial")
 
 STATE_ADDRESS = ct.BY_NAME["present_current"].address  # 126: current(2) velocity(4) position(4)
 STATE_LENGTH = 10
+# How far (ticks, 45 degrees on a 4096-tick servo) outside its position limits a reading is taken for
+# a corrupt packet rather than a servo pushed past its limit.
+IMPLAUSIBLE_TICKS = 512
 
 
 @dataclass(frozen=True)
@@ -141,18 +144,32 @@ class PositionChain:
             self._in_cycle or self.clock.now() - cache.stamp <= self.config.read_cache_s
         ):
             return cache
-        t0 = self.clock.now()
-        replies = self.bus.sync_read(self.ids.values(), STATE_ADDRESS, STATE_LENGTH)
-        t1 = self.clock.now()
-        self.reads += 1
+        for attempt in range(self.bus.retries + 1):
+            if attempt:
+                self.bus.counters.retries += 1
+            t0 = self.clock.now()
+            replies = self.bus.sync_read(self.ids.values(), STATE_ADDRESS, STATE_LENGTH)
+            t1 = self.clock.now()
+            self.reads += 1
+            ticks = {name: _signed(int.from_bytes(replies[i][0][6:10], "little"), 4) for name, i in self.ids.items()}
+            # A servo in position mode stays within its limits; a reading far outside them is a
+            # corrupt status packet that passed its CRC (1 in 65,536 bad ones does), read again.
+            wild = [n for n, t in ticks.items() if not self.cal[n].min_ticks - IMPLAUSIBLE_TICKS <= t
+                    <= self.cal[n].max_ticks + IMPLAUSIBLE_TICKS]
+            if not wild:
+                break
+        else:
+            n = wild[0]
+            raise HalConnectionError(
+                f"{self.bus.describe(self.ids[n])}: present position {ticks[n]} ticks, far outside its limits "
+                f"[{self.cal[n].min_ticks}, {self.cal[n].max_ticks}], in {self.bus.retries + 1} reads in a row")
         positions, currents = {}, {}
         for name, dxl_id in self.ids.items():
             data, error = replies[dxl_id]
             if error & ct.ERR_ALERT:
                 raise self.bus.hardware_fault(dxl_id)
             currents[name] = _signed(int.from_bytes(data[0:2], "little"), 2)
-            ticks = _signed(int.from_bytes(data[6:10], "little"), 4)
-            positions[name] = self.cal[name].to_radians(ticks)
+            positions[name] = self.cal[name].to_radians(ticks[name])
         self._cache = ChainState(positions, currents, (t0 + t1) / 2)
         if self.on_read is not None:
             self.on_read()
