@@ -205,6 +205,7 @@ class EmulatedRobot(SerialRobot):
         self.twin.catch_up()
 
     def _replies_done(self) -> bool:
+        """The emulator has handled, and answered, every byte the driver sent."""
         return self.emulator.bytes_handled >= self.bus.bytes_sent
 
     def _settle(self, limit_s: float = 2.0) -> None:
@@ -212,7 +213,7 @@ class EmulatedRobot(SerialRobot):
         so far has happened in emulated time before it advances (see HostClock)."""
         emulator, bus = self.emulator, self.bus
         deadline = None
-        while bus.is_open and emulator.port and emulator.bytes_handled < bus.bytes_sent:
+        while bus.is_open and emulator.port and not self._replies_done():
             if emulator.error is not None:
                 return
             now = time.monotonic()
