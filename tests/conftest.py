@@ -10,6 +10,8 @@ import sys
 
 import pytest
 
+import devlearn  # noqa: F401  (first: it pins the numerics before NumPy loads, as the devlearn command does)
+
 
 def _ctrl_c_state() -> tuple[bool, bool, bool]:
     """(Python's handler installed, SIGINT blocked in this thread, SIGINT ignored by the process)."""

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from devlearn import numerics
 from devlearn.learning.evaluation import evaluate
 from devlearn.learning.lcas import LCASScheduler, Saturation, StageHistory
 from devlearn.learning.learner import Learner, SamplePool, make_network
@@ -197,7 +198,7 @@ class Curriculum:
             per_sample = np.abs(net.predict(Xte) - Yte).mean(axis=1)
             nets[name] = {"centres": net.n_centres, "width": net.width, "test_error": float(per_sample.mean()),
                           "test_samples": int(len(Xte)), "per_sample_error": per_sample.tolist()}
-        return {"devlearn": provenance(),
+        return {"devlearn": provenance(), "numerics": numerics.state(),
                 "backend": self.spec.backend, "profile": self.cfg.profile, "curriculum": self.spec.curriculum,
                 "seed": self.spec.seed, "wall_s": wall_s,
                 # This process's CPU seconds (a resumed run's: since the resume): what a run costs,

@@ -13,6 +13,8 @@ import time
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+from devlearn import numerics
+
 SOURCE = Path(__file__).resolve().parents[2]  # the checkout (or site-packages) holding devlearn/
 
 
@@ -43,8 +45,11 @@ def provenance() -> dict:
 
 
 def machine() -> str:
-    """One line about the machine a measurement ran on."""
-    return f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()}"
+    """One line about the machine a measurement ran on, with the floating-point path it computed on."""
+    n = numerics.state()
+    path = "pinned" if n["pinned"] else f"native: BLAS {n['blas_core']}{', AVX-512' if n['numpy_avx512'] else ''}"
+    return (f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()}, "
+            f"numerics {path}")
 
 
 def stamp() -> str:
