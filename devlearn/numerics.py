@@ -6,7 +6,9 @@ machine, the tiny curriculum's R1 test error was 0.0128 with OpenBLAS's Sandybri
 0.0291 with its Haswell kernel, the same seed. Both libraries read their choice from the environment
 once, when they are loaded, so ``devlearn`` (whose package imports this first) sets it before NumPy
 loads: OpenBLAS's Haswell kernel (AVX2 and FMA: Intel CPUs since 2013, AMD since 2015), and NumPy
-and OpenCV without their AVX-512 loops. Children (the Ray workers' runs) inherit it.
+without its AVX-512 loops. OpenCV is left alone: told to skip AVX-512 on a CPU without it, it prints
+warnings at every start; whether its AVX-512 paths change a run's digits is not measured here.
+Children (the Ray workers' runs) inherit the pin.
 
 ``DEVLEARN_NATIVE_NUMERICS=1`` keeps the libraries' own choice (faster on some CPUs, other last bits).
 A CPU without AVX2 and FMA, or another architecture, keeps it too; :func:`state` says which held.
@@ -20,7 +22,6 @@ import sys
 
 BLAS_CORE = "Haswell"
 NUMPY_OFF = "X86_V4 AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR"
-OPENCV_OFF = "AVX512F,AVX512_COMMON,AVX512_SKX,AVX512_CNL,AVX512_CLX,AVX512_ICL"
 OPT_OUT = "DEVLEARN_NATIVE_NUMERICS"
 
 
@@ -45,7 +46,6 @@ def pin() -> None:
         return
     os.environ["OPENBLAS_CORETYPE"] = BLAS_CORE
     os.environ["NPY_DISABLE_CPU_FEATURES"] = NUMPY_OFF
-    os.environ["OPENCV_CPU_DISABLE"] = OPENCV_OFF  # its image processing dispatches likewise
 
 
 def _numpy_avx512() -> bool:

@@ -46,8 +46,9 @@ class Run:
 
         with np.load(self.folder / "pools" / "near_body.npz") as z:
             pool = SamplePool.from_state_dict({k: z[k] for k in z.files})
-        n_test = self.config["learner"]["near_body"]["test_samples"]
-        _, _, _, Y = pool.split(n_test, self.report["seed"])
+        near = self.config["learner"]["near_body"]
+        # A run from before validation sets held out one set, its test set: no validation samples.
+        Y = pool.split(near.get("validation_samples", 0), near["test_samples"], self.report["seed"]).Y_test
         return Y, np.asarray(self.report["networks"]["R1"]["per_sample_error"])
 
 
@@ -134,6 +135,7 @@ def _check_run(run: Run, report: Path) -> None:
             np.asarray(curve, dtype=float)
         int(run.report.get("seed", 0))
         int(run.config["learner"]["near_body"]["test_samples"])
+        int(run.config["learner"]["near_body"].get("validation_samples", 0))
         for v in metrics.values():
             if v is not None:
                 float(v)

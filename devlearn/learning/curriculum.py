@@ -25,6 +25,7 @@ from robot_hal import Robot
 
 # What a collecting stage says of its tries (how many; why the failed ones gave no sample).
 TRY_KEYS = ("tries", "outcomes")
+CURVE_KEYS = ("train_error", "test_error")  # per epoch, beside G (the validation error)
 
 
 @dataclass
@@ -86,7 +87,7 @@ class Curriculum:
     def _save(self, k: int, stage, hist: StageHistory) -> None:
         result = hist.as_dict()
         result["samples"] = stage.samples
-        result.update({key: getattr(stage, key) for key in TRY_KEYS if hasattr(stage, key)})
+        result.update({key: getattr(stage, key) for key in TRY_KEYS + CURVE_KEYS if hasattr(stage, key)})
         self.results.append(result)
         world = self.robot.world_state()
         extra = {**self.learner.state_dict(), "world": world, "counters": self.counters()}
@@ -173,31 +174,31 @@ class Curriculum:
         hand_eye, near = by_name["shoulder_elbow"]["G"], by_name["wrist_gripper"]["G"]
         if self.spec.curriculum == "direct":
             return {"developmental": None, "direct": list(near), "lifted_at_epoch": 0}
-        cfg = self.cfg
-        Xtr, Ytr, Xte, Yte = self.learner.pools["near_body"].split(cfg.near_body.test_samples, self.spec.seed)
+        cfg, d = self.cfg, self.learner.reach_split("near_body")
         direct = make_network(cfg.r1, self.spec.seed + 7)
-        direct.init(Xtr, n_out=4)
-        curve = []
+        direct.init(d.X, n_out=4)
+        curve, test_curve = [], []
         for _ in range(len(hand_eye) + len(near)):
-            direct.train_epoch(Xtr, Ytr, batch_size=cfg.r1.batch_size or None)
-            curve.append(direct.mae(Xte, Yte))
-        return {"developmental": list(hand_eye) + list(near), "direct": curve,
+            direct.train_epoch(d.X, d.Y, batch_size=cfg.r1.batch_size or None)
+            curve.append(direct.mae(d.X_val, d.Y_val))
+            test_curve.append(direct.mae(d.X_test, d.Y_test))
+        # The curves are validation errors (the developmental one is its G); the direct network's test
+        # errors beside them, to compare with the stages' own test_error.
+        return {"developmental": list(hand_eye) + list(near), "direct": curve, "direct_test": test_curve,
                 "lifted_at_epoch": len(hand_eye)}
 
     def report(self, evaluation: dict, comparison: dict, wall_s: float, resumed_at: int | None) -> dict:
         learner = self.learner
         stages = [{"constraint": r["name"], "ability": r["ability"], "saturated": r["saturated"],
                    "epochs": r["epochs"], "samples": r["samples"], "G_final": r["final_G"], "wall_s": r["wall_s"],
-                   "G": r["G"], **{key: r[key] for key in TRY_KEYS if key in r}} for r in self.results]
+                   "G": r["G"], **{key: r[key] for key in TRY_KEYS + CURVE_KEYS if key in r}} for r in self.results]
         nets = {}
-        for name, net, pool, n_test in (("R1", learner.r1, "near_body", self.cfg.near_body.test_samples),
-                                        ("R2", learner.r2, "mobile", self.cfg.mobile.test_walks)):
-            _, _, Xte, Yte = learner.pools[pool].split(n_test, self.spec.seed)
-            if name == "R2":
-                Xte, Yte = learner.encode_walk(Xte), learner.encode_motor(Yte)
-            per_sample = np.abs(net.predict(Xte) - Yte).mean(axis=1)
+        for name, net, d in (("R1", learner.r1, learner.reach_split("near_body")),
+                             ("R2", learner.r2, learner.encoded_walks())):
+            per_sample = np.abs(net.predict(d.X_test) - d.Y_test).mean(axis=1)
             nets[name] = {"centres": net.n_centres, "width": net.width, "test_error": float(per_sample.mean()),
-                          "test_samples": int(len(Xte)), "per_sample_error": per_sample.tolist()}
+                          "test_samples": int(len(d.X_test)), "validation_error": net.mae(d.X_val, d.Y_val),
+                          "validation_samples": int(len(d.X_val)), "per_sample_error": per_sample.tolist()}
         return {"devlearn": provenance(), "numerics": numerics.state(),
                 "backend": self.spec.backend, "profile": self.cfg.profile, "curriculum": self.spec.curriculum,
                 "seed": self.spec.seed, "wall_s": wall_s,

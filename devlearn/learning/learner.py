@@ -4,6 +4,7 @@ networks R1 and R2, the sample pools and the normalisations of its visual and jo
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -19,10 +20,19 @@ from devlearn.runs.profile import LearnerConfig, RbfConfig
 from robot_hal import ARM_JOINTS, JointSpec, Robot
 
 
+class Split(NamedTuple):
+    X: np.ndarray
+    Y: np.ndarray
+    X_val: np.ndarray
+    Y_val: np.ndarray
+    X_test: np.ndarray
+    Y_test: np.ndarray
+
+
 @dataclass
 class SamplePool:
-    """Samples e = (input, output) as the robot collects them; the first ``n_test`` drawn at random
-    are held out (never trained on) and give the stage's G and the test error."""
+    """Samples e = (input, output) as the robot collects them, split at random into three disjoint
+    sets: training, validation (the stage's G) and test (the reported error, never a decision)."""
 
     inputs: list[np.ndarray] = field(default_factory=list)
     outputs: list[np.ndarray] = field(default_factory=list)
@@ -34,12 +44,14 @@ class SamplePool:
     def __len__(self) -> int:
         return len(self.inputs)
 
-    def split(self, n_test: int, rng_seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(X_train, Y_train, X_test, Y_test); training samples drawn at random from the pool."""
+    def split(self, n_validation: int, n_test: int, rng_seed: int) -> Split:
+        """The pool in a random order: the first ``n_test`` samples test, the next ``n_validation``
+        validation, the rest training. A pool saved before validation sets existed gives, with
+        ``n_validation=0``, the held-out set its run reported."""
         X, Y = np.array(self.inputs), np.array(self.outputs)
         order = np.random.default_rng(rng_seed).permutation(len(X))
-        test, train = order[:n_test], order[n_test:]
-        return X[train], Y[train], X[test], Y[test]
+        test, val, train = order[:n_test], order[n_test:n_test + n_validation], order[n_test + n_validation:]
+        return Split(X[train], Y[train], X[val], Y[val], X[test], Y[test])
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {"inputs": np.array(self.inputs), "outputs": np.array(self.outputs)}
@@ -111,6 +123,17 @@ class Learner:
 
     def decode_motor(self, y: np.ndarray) -> np.ndarray:
         return np.asarray(y) * 2 * self.motor_span - self.motor_span
+
+    def reach_split(self, pool: str) -> Split:
+        """A reach pool (hand_eye, near_body) split as its stage trains on it."""
+        c = getattr(self.cfg, pool)
+        return self.pools[pool].split(c.validation_samples, c.test_samples, self.seed)
+
+    def encoded_walks(self) -> Split:
+        """The mobile pool split as stage 5 trains on it, encoded for R2 (inputs walks, outputs motor)."""
+        c = self.cfg.mobile
+        s = self.pools["mobile"].split(c.validation_walks, c.test_walks, self.seed)
+        return Split(*(self.encode_motor(a) if i % 2 else self.encode_walk(a) for i, a in enumerate(s)))
 
     @property
     def clock(self):

@@ -6,10 +6,13 @@ global excitation, computed only from what the robot senses:
    reached counts as a whole image width). When a level's own uncertainty saturates the resolution rises to
    the next, so the constraint lifts level by level and the stage ends at native resolution.
 2. saccade (eye_joint): retinal offset remaining after one predicted saccade, in half image widths.
-3. hand-eye (shoulder_elbow): R1's mean absolute error on the held-out slice of the babbling pool,
+3. hand-eye (shoulder_elbow): R1's mean absolute error on the validation slice of the babbling pool,
    in normalised joint space, wrist and gripper fixed.
 4. near-body grasping (wrist_gripper): the same, on a re-collected pool with every arm joint free.
-5. mobile grasping (wheel): R2's error on held-out random walks, normalised by the motor range.
+5. mobile grasping (wheel): R2's error on validation random walks, normalised by the motor range.
+
+Stages 3-5 also record the training and test errors per epoch (``train_error``, ``test_error``), for
+the figures; the test slice is never read by a decision.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import numpy as np
 
 from devlearn.errors import LearningError
 from devlearn.learning.lcas import STAGES, Constraint, Saturation
-from devlearn.learning.learner import Learner, SamplePool
+from devlearn.learning.learner import Learner, SamplePool, Split
 from devlearn.learning.skills import find_toy, grasp_at, lower_to_floor, random_walk_sample, release
 from devlearn.recording.telemetry import counts_in_words
 from robot_hal import ARM_JOINTS
@@ -178,10 +181,12 @@ class _ReachStage:
 
     def __init__(self, learner: Learner):
         self.learner = learner
-        self.data: tuple[np.ndarray, ...] | None = None
+        self.data: Split | None = None
         self.cfg = getattr(learner.cfg, self.pool_name)
         self.outcomes: dict[str, int] = {}  # why tries gave no sample
         self.tries = 0
+        self.train_error: list[float] = []
+        self.test_error: list[float] = []
 
     @property
     def pool(self) -> SamplePool:
@@ -226,7 +231,7 @@ class _ReachStage:
 
     def collect(self) -> None:
         learner = self.learner
-        target = self.cfg.train_samples + self.cfg.test_samples
+        target = self.cfg.train_samples + self.cfg.validation_samples + self.cfg.test_samples
         self.grip_toy()
         while len(self.pool) < target:
             self.tries += 1
@@ -257,14 +262,11 @@ class _ReachStage:
         if self.data is None:
             self.prepare()
             self.collect()
-            self.data = self.pool.split(self.cfg.test_samples, self.learner.seed)
-            self.init_network(self.data[0])
-        Xtr, Ytr, Xte, Yte = self.data
-        self.learner.r1.train_epoch(Xtr, Ytr, batch_size=self.learner.cfg.r1.batch_size or None)
-        g = self.learner.r1.mae(Xte, Yte)
-        self.learner.sink.log_scalar(f"networks/R1/{self.pool_name}_train_error", self.learner.r1.mae(Xtr, Ytr))
-        self.learner.sink.log_scalar(f"networks/R1/{self.pool_name}_test_error", g)
-        return g
+            self.data = self.learner.reach_split(self.pool_name)
+            self.init_network(self.data.X)
+        r1, d = self.learner.r1, self.data
+        r1.train_epoch(d.X, d.Y, batch_size=self.learner.cfg.r1.batch_size or None)
+        return record_epoch(self, "R1", f"{self.pool_name}_", r1, d)
 
     def init_network(self, X: np.ndarray) -> None:
         raise NotImplementedError
@@ -349,8 +351,10 @@ class MobileStage:
 
     def __init__(self, learner: Learner):
         self.learner = learner
-        self.data = None
+        self.data: Split | None = None
         self.tries = 0  # walks started
+        self.train_error: list[float] = []
+        self.test_error: list[float] = []
 
     @property
     def samples(self) -> int:
@@ -360,7 +364,7 @@ class MobileStage:
     def collect(self) -> None:
         learner, cfg = self.learner, self.learner.cfg.mobile
         pool = learner.pools["mobile"]
-        target = cfg.train_walks + cfg.test_walks
+        target = cfg.train_walks + cfg.validation_walks + cfg.test_walks
         ends = []
         while len(pool) < target:
             self.tries += 1
@@ -388,16 +392,24 @@ class MobileStage:
             learner.body.lift("wheel")
             learner.sink.log_event("game switched: simple -> complex (toys beyond reach, wheels free)")
             self.collect()
-            Xtr, Ytr, Xte, Yte = learner.pools["mobile"].split(learner.cfg.mobile.test_walks, learner.seed)
-            self.data = (learner.encode_walk(Xtr), learner.encode_motor(Ytr),
-                         learner.encode_walk(Xte), learner.encode_motor(Yte))
-            learner.r2.init(self.data[0], n_out=2)
-        Xtr, Ytr, Xte, Yte = self.data
-        learner.r2.train_epoch(Xtr, Ytr, batch_size=learner.cfg.r2.batch_size or None)
-        g = learner.r2.mae(Xte, Yte)
-        learner.sink.log_scalar("networks/R2/train_error", learner.r2.mae(Xtr, Ytr))
-        learner.sink.log_scalar("networks/R2/test_error", g)
-        return g
+            self.data = learner.encoded_walks()
+            learner.r2.init(self.data.X, n_out=2)
+        d = self.data
+        learner.r2.train_epoch(d.X, d.Y, batch_size=learner.cfg.r2.batch_size or None)
+        return record_epoch(self, "R2", "", learner.r2, d)
+
+
+def record_epoch(stage: _ReachStage | MobileStage, net_name: str, prefix: str, net, d: Split) -> float:
+    """After one epoch of training: G on the validation set (returned: what LCAS decides on), and the
+    training and test errors kept and logged for the figures only."""
+    g = net.mae(d.X_val, d.Y_val)
+    stage.train_error.append(net.mae(d.X, d.Y))
+    stage.test_error.append(net.mae(d.X_test, d.Y_test))
+    sink = stage.learner.sink
+    sink.log_scalar(f"networks/{net_name}/{prefix}train_error", stage.train_error[-1])
+    sink.log_scalar(f"networks/{net_name}/{prefix}validation_error", g)
+    sink.log_scalar(f"networks/{net_name}/{prefix}test_error", stage.test_error[-1])
+    return g
 
 
 class LiftedWithNext:

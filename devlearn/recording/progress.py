@@ -27,9 +27,9 @@ class ProgressSink(Sink):
         # What each collecting phase is counted against.
         self.totals: dict[str, int] = {}
         if cfg is not None:
-            self.totals = {"hand_eye": cfg.hand_eye.train_samples + cfg.hand_eye.test_samples,
-                           "near_body": cfg.near_body.train_samples + cfg.near_body.test_samples,
-                           "mobile": cfg.mobile.train_walks + cfg.mobile.test_walks}
+            self.totals = {pool: (c := getattr(cfg, pool)).train_samples + c.validation_samples + c.test_samples
+                           for pool in ("hand_eye", "near_body")}
+            self.totals["mobile"] = cfg.mobile.train_walks + cfg.mobile.validation_walks + cfg.mobile.test_walks
         self.stage = ""
         self._epochs = 0
         self._phase: str | None = None

@@ -164,6 +164,9 @@ class BabbleConfig:
     """Motor babbling with a toy in the gripper, for one of the two simple-game stages."""
 
     train_samples: int = field(default=600, metadata=bounds(ge=4))
+    # Held out, disjoint: the validation samples give G (what LCAS and the saturation decide on); the
+    # test samples give the reported test error and are never used for a decision.
+    validation_samples: int = field(default=100, metadata=bounds(ge=2))
     test_samples: int = field(default=200, metadata=bounds(ge=2))
     # Joint ranges (rad) the babbling draws from uniformly: the "arm movement range" constraint.
     ranges: Mapping[str, tuple[float, float]] = field(default_factory=dict)
@@ -200,6 +203,7 @@ class GraspConfig:
 @dataclass(frozen=True)
 class MobileConfig:
     train_walks: int = field(default=150, metadata=bounds(ge=4))
+    validation_walks: int = field(default=30, metadata=bounds(ge=2))  # as BabbleConfig's validation
     test_walks: int = field(default=40, metadata=bounds(ge=2))
     # D: most steps one random walk may take (paper: 7).
     max_steps: int = field(default=7, metadata=bounds(ge=1))

@@ -10,9 +10,9 @@ from devlearn.runs.profile import load_profile
 
 def feed(sink: ProgressSink) -> None:
     sink.log_event("constraint shoulder_elbow lifted: learning hand_eye (up to 400 epochs)")
-    for n in range(1, 81):
+    for n in range(1, 101):
         sink.log_scalar("samples/hand_eye", n)
-    sink.log_event("hand_eye: 80 samples from 83 tries; misses: 2 could not fixate, 1 dropped the toy")
+    sink.log_event("hand_eye: 100 samples from 103 tries; misses: 2 could not fixate, 1 dropped the toy")
     for g in (0.3, 0.1, 0.019):
         sink.log_scalar("lcas/shoulder_elbow/G", g)
     sink.log_event("stage shoulder_elbow saturated at epoch 3, G=0.019")
@@ -28,7 +28,7 @@ def test_piped_output_is_one_line_per_phase_and_no_carriage_return():
     text = out.getvalue()
     assert "\r" not in text
     lines = text.splitlines()
-    assert any(line.startswith("shoulder_elbow: hand-eye samples 80/80 (") for line in lines), lines
+    assert any(line.startswith("shoulder_elbow: hand-eye samples 100/100 (") for line in lines), lines
     assert any("epoch 3: G = 0.0190 (saturates below phi = 0.02)" in line for line in lines), lines
     assert any(line.startswith("evaluation: near-body trials 5/5, 4 held") for line in lines), lines
     assert len(lines) == 6
@@ -41,6 +41,7 @@ def test_on_a_terminal_each_phase_has_its_real_total():
     feed(sink)
     tasks = {t.description.split(" ")[0]: t for t in sink.progress.tasks}
     sink.close()
-    assert tasks["hand-eye"].total == cfg.hand_eye.train_samples + cfg.hand_eye.test_samples == 80
+    he = cfg.hand_eye
+    assert tasks["hand-eye"].total == he.train_samples + he.validation_samples + he.test_samples == 100
     assert tasks["epoch"].completed == 3 and "phi" in tasks["epoch"].description
     assert tasks["near-body"].total == 5 and tasks["near-body"].completed == 5
