@@ -1,7 +1,7 @@
 """What a learner run costs the simulator, this commit beside an old one (issue 15), and the quick
 profile over several seeds.
 
-Run: python -m benchmarks.bench_speed [--base 1bc20bf] [--profile quick] [--seed 0] [--seeds 10]
+Run: python -m benchmarks.bench_speed [--base 1bc20bf] [--profile quick] [--seed 0] [--seeds 10 [--first-seed 10]]
 (not a test; publishes docs/results/sim-cost.md and, with --seeds, docs/results/quick-seeds.md)
 
 Side by side: the same run (profile, seed) of the old commit and of this one, started together so
@@ -134,9 +134,9 @@ def side_by_side(base: Path, commit: str, profile: str, seed: int, work: Path) -
             + table(("", commit, here, "new / old"), rows))
 
 
-def seed_table(profile: str, seeds: int, jobs: int, work: Path) -> str:
-    outs = [work / f"new-{profile}-seed{s}" for s in range(seeds)]
-    pending = list(range(seeds))
+def seed_table(profile: str, seeds: range, jobs: int, work: Path) -> str:
+    outs = {s: work / f"new-{profile}-seed{s}" for s in seeds}
+    pending = list(seeds)
     running: list[subprocess.Popen] = []
     while pending or running:
         while pending and len(running) < jobs:
@@ -145,7 +145,7 @@ def seed_table(profile: str, seeds: int, jobs: int, work: Path) -> str:
         running[0].wait()
         running = [p for p in running if p.poll() is None]
     rows = []
-    for s, out in enumerate(outs):
+    for s, out in outs.items():
         try:
             r = result(out)
         except (OSError, KeyError, json.JSONDecodeError) as e:
@@ -158,7 +158,7 @@ def seed_table(profile: str, seeds: int, jobs: int, work: Path) -> str:
                      f"{r['eval_mobile'][0]}/{r['eval_mobile'][1]}"))
     header = ("seed", f"wall s ({jobs} at once)", "epochs per stage", "all saturated", "R1 test", "R2 test",
               "near-body noise", "walks reached/started", "eval near-body", "eval mobile")
-    return (f"Profile `{profile}`, seeds 0-{seeds - 1}, {jobs} runs at a time on this shared machine "
+    return (f"Profile `{profile}`, seeds {seeds[0]}-{seeds[-1]}, {jobs} runs at a time on this shared machine "
             "(wall times are loaded, not idle).\n\n" + table(header, rows))
 
 
@@ -167,7 +167,10 @@ def main() -> None:
     parser.add_argument("--base", default="1bc20bf", help="the old commit to compare with")
     parser.add_argument("--profile", default="quick", help="learner profile of the side-by-side runs")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--seeds", type=int, default=0, help="also run the quick profile on seeds 0..N-1")
+    parser.add_argument("--seeds", type=int, default=0, help="also run the quick profile on N seeds")
+    parser.add_argument("--first-seed", type=int, default=0,
+                        help="the first of them (0: docs/results/quick-seeds.md; else a page of its own, "
+                             "for seeds the profile was not tuned on)")
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time for --seeds")
     parser.add_argument("--work", type=Path, default=None, help="folder for the runs (default: a temporary one)")
     parser.add_argument("--skip-compare", action="store_true", help="only the seed table")
@@ -179,9 +182,13 @@ def main() -> None:
         print(body)
         publish(f"sim-cost-{args.profile}", f"Simulator cost per try, beside {args.base} ({args.profile})", body)
     if args.seeds:
-        body = seed_table("quick", args.seeds, args.jobs, work)
+        seeds = range(args.first_seed, args.first_seed + args.seeds)
+        body = seed_table("quick", seeds, args.jobs, work)
         print(body)
-        publish("quick-seeds", "The quick profile over seeds", body)
+        if args.first_seed:
+            publish(f"quick-seeds-{seeds[0]}-{seeds[-1]}", f"The quick profile on seeds {seeds[0]}-{seeds[-1]}", body)
+        else:
+            publish("quick-seeds", "The quick profile over seeds", body)
 
 
 if __name__ == "__main__":
