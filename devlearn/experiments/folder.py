@@ -1,6 +1,7 @@
 """The experiment folder on the driver: what was asked, which runs are done, and the run folders.
 
-    OUT/experiment.json   the spec as resolved (every run's job), its fingerprint, the engine last used
+    OUT/experiment.json   the spec as resolved (every run's job), its fingerprint, the code that made it
+                          (a folder of other code is refused), each invocation's engine
     OUT/spec.toml         the spec file as given
     OUT/runs/<run id>/    one ordinary run folder per run, as ``devlearn --backend ...`` writes it
     OUT/attempts.json     run id -> its last attempt: finished or failed (with the one-line error),
@@ -13,11 +14,13 @@ from __future__ import annotations
 
 import re
 import shutil
+import time
 from pathlib import Path
 
 from devlearn.errors import UsageError
 from devlearn.experiments.spec import Spec
 from devlearn.runs.checkpoint import MANIFEST, write_bytes_atomic, write_json_atomic
+from devlearn.runs.provenance import provenance
 from robot_hal import configfile
 
 EXPERIMENT_FILE = "experiment.json"
@@ -46,7 +49,8 @@ def read_meta(root: Path) -> dict | None:
                                              and isinstance(r.get("overrides"), dict) for r in runs):
         raise UsageError(f"{path}: runs: expected the list of the grid's runs (each with an id and overrides); "
                          f"not an experiment.json devlearn wrote")
-    for key, kind in (("name", str), ("swept", dict), ("engine", (dict, type(None)))):
+    for key, kind in (("name", str), ("swept", dict), ("engine", (dict, type(None))), ("code", dict),
+                      ("invocations", list)):
         if key in meta and not isinstance(meta[key], kind):
             raise UsageError(f"{path}: {key}: not as devlearn writes it (got {configfile.describe(meta[key])})")
     for key in meta.get("swept", {}):  # each names a figure file: a profile key, never a path
@@ -84,10 +88,16 @@ class ExperimentFolder:
         """Make this folder the spec's experiment, or check it already is; True when it was new.
         A folder holding another experiment, or anything else, is left untouched (UsageError)."""
         meta = self.read_meta()
+        code = provenance()
         if meta is not None:
             if meta.get("fingerprint") != spec.fingerprint:
                 raise UsageError(f"--out {self.root}: holds another experiment ({meta.get('name')!r} from "
                                  f"{meta.get('spec')}, or this spec or its profile changed); choose another --out")
+            made = meta.get("code")
+            if isinstance(made, dict) and made != code:  # a folder from before this check has none
+                raise UsageError(f"--out {self.root}: its runs are of devlearn {made.get('version')} at commit "
+                                 f"{made.get('commit') or 'none'}, this is {code['version']} at "
+                                 f"{code['commit'] or 'none'}; finish it on that code, or choose another --out")
             return False
         if self.root.exists() and (not self.root.is_dir() or any(self.root.iterdir())):
             raise UsageError(f"--out {self.root}: not empty and not an experiment folder; choose another --out")
@@ -97,14 +107,17 @@ class ExperimentFolder:
             write_json_atomic(self.root / EXPERIMENT_FILE, {
                 "name": spec.name, "spec": str(spec.path), "fingerprint": spec.fingerprint, "backend": spec.backend,
                 "profile": spec.profile, "record": spec.record, "fixed": spec.fixed, "swept": spec.swept,
-                "runs": [r.as_dict() for r in spec.runs], "engine": None})
+                "runs": [r.as_dict() for r in spec.runs], "code": code, "engine": None, "invocations": []})
         except OSError as e:
             raise UsageError(f"--out {self.root}: cannot write there ({e.strerror or e})") from None
         return True
 
     def set_engine(self, engine: dict) -> None:
+        """The engine of this invocation: ``engine`` is the last one, ``invocations`` each one's."""
         meta = self.read_meta() or {}
-        write_json_atomic(self.root / EXPERIMENT_FILE, {**meta, "engine": engine})
+        invocations = [*meta.get("invocations", []),
+                       {**engine, "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}]
+        write_json_atomic(self.root / EXPERIMENT_FILE, {**meta, "engine": engine, "invocations": invocations})
 
     # -- runs -----------------------------------------------------------------------------------------
     def run_dir(self, run_id: str) -> Path:

@@ -7,6 +7,9 @@ import sys
 from pathlib import Path
 
 from devlearn.app.cli import main
+from devlearn.experiments.folder import ExperimentFolder
+from devlearn.experiments.spec import load_spec
+from devlearn.runs.provenance import provenance
 
 HERE = Path(__file__).parent
 SPEC = 'profile = "micro.toml"\nseeds = [0]\ncurricula = ["developmental"]\n'
@@ -81,3 +84,17 @@ def test_without_ray_one_line_says_how_to_install_it(tmp_path):
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "pip install 'devlearn[experiments]'" in lines[0], lines
+
+
+def test_a_folder_of_other_code_is_not_resumed(tmp_path, capsys):
+    spec = spec_file(tmp_path)
+    out = tmp_path / "out"
+    ExperimentFolder(out).claim(load_spec(spec))
+    meta = json.loads((out / "experiment.json").read_text())
+    assert meta["code"] == provenance()
+    meta["code"] = {"version": "0.0.1", "commit": "0123456789ab"}
+    (out / "experiment.json").write_text(json.dumps(meta))
+    before = (out / "experiment.json").read_bytes()
+    assert main(["experiment", "run", str(spec), "--out", str(out)]) == 2
+    assert "runs are of devlearn 0.0.1 at commit 0123456789ab" in one_line_error(capsys)
+    assert (out / "experiment.json").read_bytes() == before
