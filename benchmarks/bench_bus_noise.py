@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import subprocess
 import sys
 import tempfile
@@ -22,23 +21,10 @@ import time
 from pathlib import Path
 
 from backends.emulated import DEFAULT_CONFIG
+from backends.emulated.config import write_variant
 from benchmarks.results import publish, table
 
 WHEEL_IDS = ("7", "8")
-
-
-def noisy_config(folder: Path, corrupt: float, drop: float) -> tuple[Path, Path]:
-    """config/emulated.toml with the fault rates set and the final servo state written to a file."""
-    final = folder / "final-state.json"
-    text = DEFAULT_CONFIG.read_text()
-    for key, value in (("corrupt_packet_rate", corrupt), ("drop_byte_rate", drop),
-                       ("final_state", json.dumps(str(final)))):
-        text, n = re.subn(rf"(?m)^#?\s*{key} = .*$", f"{key} = {value}", text)
-        if n != 1:
-            raise SystemExit(f"{DEFAULT_CONFIG}: no single '{key} = ' line to set")
-    path = folder / "emulated-noisy.toml"
-    path.write_text(text)
-    return path, final
 
 
 def unsafe_servos(final: dict) -> list[str]:
@@ -58,7 +44,8 @@ def main() -> int:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench-bus-noise-") as tmp:
         folder = Path(tmp)
-        config, final_path = noisy_config(folder, args.corrupt, args.drop)
+        config, final_path = write_variant(folder, DEFAULT_CONFIG, corrupt_packet_rate=str(args.corrupt),
+                                           drop_byte_rate=str(args.drop))
         run = folder / "run"
         t0 = time.monotonic()
         done = subprocess.run([sys.executable, "-m", "devlearn", "--backend", "emulated", "--config", str(config),

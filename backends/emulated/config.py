@@ -4,6 +4,8 @@ wire and time model, what it reports, its scheduled faults, and whether a digita
 from __future__ import annotations
 
 import dataclasses
+import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -116,3 +118,19 @@ def load_config(path: Path) -> EmulatedRobotConfig:
     if emulator.eeprom is not None and not emulator.eeprom.is_absolute():
         emulator = dataclasses.replace(emulator, eeprom=(path.parent / emulator.eeprom).resolve())
     return EmulatedRobotConfig(driver.description, driver.serial, emulator, path, driver.can_table, driver.sim_table)
+
+
+def write_variant(folder: Path, base: Path, **settings: str) -> tuple[Path, Path]:
+    """``base`` (an emulated robot's TOML) with each ``key = value`` line of ``settings`` set (a line the
+    file has once, commented out or not; each value as TOML text), saved in ``folder`` with the
+    emulator's final servo state written beside it: for fault-injection runs and the checks after them.
+    Returns (config, final-state file)."""
+    final = folder / "final-state.json"
+    text = base.read_text()
+    for key, value in {"final_state": json.dumps(str(final)), **settings}.items():
+        text, n = re.subn(rf"(?m)^#?\s*{key} = .*$", f"{key} = {value}", text)
+        if n != 1:
+            raise ConfigError(f"{base}: no single '{key} = ' line to set")
+    path = folder / "emulated.toml"
+    path.write_text(text)
+    return path, final

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from backends.emulated import DEFAULT_CONFIG
+from backends.emulated.config import write_variant
 
 PROFILE = str(Path(__file__).with_name("tiny_emulated.toml"))
 # Wall-time guards against a hang, not timing targets: emulated time does not race the wall, so a
@@ -36,17 +37,8 @@ def cli(*args: str) -> list[str]:
 
 
 def emulated_config(tmp: Path, **emulator: str) -> tuple[Path, Path]:
-    """config/emulated.toml with ``key = value`` lines of [emulator] and its faults replaced, and
-    the final servo state written to a file; returns (config, final-state file)."""
-    final = tmp / "final-state.json"
-    text = DEFAULT_CONFIG.read_text()
-    emulator = {"final_state": json.dumps(str(final)), **emulator}
-    for key, value in emulator.items():
-        text, n = re.subn(rf"(?m)^#?\s*{key} = .*$", f"{key} = {value}", text)
-        assert n == 1, key
-    path = tmp / "emulated.toml"
-    path.write_text(text)
-    return path, final
+    """config/emulated.toml with lines of [emulator] and its faults set; (config, final-state file)."""
+    return write_variant(tmp, DEFAULT_CONFIG, **emulator)
 
 
 def start(config: Path, out: Path, profile: str = PROFILE) -> subprocess.Popen:
