@@ -1,7 +1,11 @@
-"""Every test leaves Ctrl-C as it found it: Python's handler installed, SIGINT neither blocked nor
-ignored. A test that left it otherwise would make the later SIGINT tests of its worker fail (and
-every program it starts inherit a blocked or ignored SIGINT); this names the one that did it. On a
-loaded machine the torque-off and experiment Ctrl-C tests once failed so, on one xdist worker."""
+"""Every test starts with Ctrl-C as an interactive user has it, and leaves it as it found it.
+
+A shell without job control starts a background job (``sh -c 'pytest &'``, a CI script's ``&``) with
+SIGINT ignored, and Python then installs no KeyboardInterrupt handler: the torque-off and experiment
+Ctrl-C tests failed so on a loaded machine ("DID NOT RAISE KeyboardInterrupt", Ctrl-C ignored by the
+runs the test started, which inherit the ignore). The suite therefore installs Python's handler at
+start (the programs it starts then get the default disposition, and theirs). A test that changes the
+handler, the mask or the disposition and leaves it so is named by the fixture below."""
 
 from __future__ import annotations
 
@@ -19,6 +23,11 @@ def _ctrl_c_state() -> tuple[bool, bool, bool]:
     with open("/proc/self/status") as f:
         ignored = next(int(line.split()[1], 16) for line in f if line.startswith("SigIgn:")) >> (signal.SIGINT - 1) & 1
     return signal.getsignal(signal.SIGINT) is signal.default_int_handler, blocked, bool(ignored)
+
+
+def pytest_configure(config):
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(autouse=True)
