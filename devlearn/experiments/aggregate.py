@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from devlearn.errors import UsageError
+from devlearn.experiments import significance
 from devlearn.experiments.folder import REPORT_FILE, read_attempts, read_meta, read_object
 
 SUCCESS_ERROR = 0.1  # the paper: an average error below 0.1 is a success on robot hardware
@@ -176,8 +177,10 @@ PAPER_VALUES = {
 
 
 def claims(group_list: list[dict]) -> list[dict]:
-    """Fig. 9's claim (developmental learns faster than direct), in epochs and in samples, per
-    profile and overrides; every row carries n and says whether the claim holds here."""
+    """Fig. 9's claim (developmental learns faster than direct), in epochs and in samples, and Fig. 4's
+    after the release, per profile and overrides. Each carries the groups' mean, std and n, the
+    effect, its 95 % interval, the test and its p, and ``holds``: yes | no | undecided
+    (devlearn.experiments.significance)."""
     out = []
     by_setting: dict[str, dict[str, dict]] = {}
     for g in group_list:
@@ -188,38 +191,41 @@ def claims(group_list: list[dict]) -> list[dict]:
         where = (profile if profile is not None else "(no profile)") + "".join(
             f", {k} = {v}" for k, v in overrides.items())
         dev, direct = pair.get("developmental"), pair.get("direct")
+
+        def per_run(group: dict, key: str) -> list:
+            return [run_metrics(r).get(key) for r in group["_runs"]]
+
         if dev:
-            gap = dev["metrics"].get("fig9_gap_final", stats([]))
-            wins = sum(1 for r in dev["_runs"] if run_metrics(r).get("fig9_gap_final", 0) < 0)
+            gap = significance.below_zero(per_run(dev, "fig9_gap_final"))
             out.append({"claim": "Fig. 9 in epochs: after as many epochs, developmental R1's error is below R1 "
                                  "trained directly on the same near-body samples",
                         "setting": where, "paper": "developmental below direct over the first 2,000 epochs",
-                        "ours": f"gap {_fmt(gap)} (developmental - direct; below in {wins} of {gap['n']} runs)",
-                        "n": gap["n"], "holds": _holds(gap)})
+                        "ours": f"gap {_fmt(dev['metrics'].get('fig9_gap_final', stats([])))} "
+                                "(developmental - direct)",
+                        "n": gap["groups"]["runs"]["n"], **gap})
         if dev and direct:
             e_dev, e_dir = dev["metrics"]["near_body_test_error"], direct["metrics"]["near_body_test_error"]
+            error = significance.difference(per_run(dev, "near_body_test_error"),
+                                            per_run(direct, "near_body_test_error"), ("developmental", "direct"))
             out.append({"claim": "Fig. 4 after the release: the developmental curriculum's near-body R1 ends below "
-                                 "the direct curriculum's (held-out test error)",
+                                 "the direct curriculum's (test error)",
                         "setting": where, "paper": "error after the rise still lower than direct learning",
-                        "ours": f"{_fmt(e_dev)} against {_fmt(e_dir)}", "n": min(e_dev["n"], e_dir["n"]),
-                        "holds": e_dev["mean"] < e_dir["mean"]})
+                        "ours": f"{_fmt(e_dev)} against {_fmt(e_dir)}", "n": min(e_dev["n"], e_dir["n"]), **error})
             t_dev, t_dir = dev["metrics"]["reach_tries"], direct["metrics"]["reach_tries"]
-            lower = e_dev["mean"] < e_dir["mean"]
-            fewer = t_dev["mean"] <= t_dir["mean"]
-            holds = True if lower and fewer else False if not lower else None
+            tries = significance.difference(per_run(dev, "reach_tries"), per_run(direct, "reach_tries"),
+                                            ("developmental", "direct"))
+            # Better for its tries: lower error without significantly more tries; against it: higher
+            # error, or more tries for an error not significantly lower.
+            holds = ("yes" if error["holds"] == "yes" and tries["holds"] != "no" else
+                     "no" if error["holds"] == "no" or (tries["holds"] == "no" and error["holds"] != "yes") else
+                     "undecided")
             out.append({"claim": "Fig. 9 in samples: the developmental curriculum's R1 is better for the arm "
                                  "tries it used (hand-eye + near-body) than the direct curriculum's",
                         "setting": where, "paper": "not measured (epochs only)",
                         "ours": f"error {_fmt(e_dev)} with {_fmt(t_dev, 0)} tries against {_fmt(e_dir)} with "
                                 f"{_fmt(t_dir, 0)} tries",
-                        "n": min(e_dev["n"], e_dir["n"]), "holds": holds})
+                        "n": min(e_dev["n"], e_dir["n"]), **error, "tries": tries, "holds": holds})
     return out
-
-
-def _holds(gap: dict) -> bool | None:
-    if not gap["n"]:
-        return None
-    return gap["mean"] < 0
 
 
 def _fmt(s: dict, digits: int = 4) -> str:

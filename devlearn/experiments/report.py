@@ -77,12 +77,17 @@ def results_markdown(result: dict, figures: list[Path]) -> str:
             lines.append(f"| {metric} | " + " | ".join(_cell(c, metric) for c in cells) + f" | {paper} | {holds} |")
         lines.append("")
     if result["claims"]:
-        lines += ["## Fig. 9: does development help?", "", "| claim | setting | paper | ours | n | holds |",
-                  "|---|---|---|---|---|---|"]
+        lines += ["## Does development help?", "",
+                  "| claim | setting | paper | ours | n | effect, 95 % CI | p (test) | holds |",
+                  "|---|---|---|---|---|---|---|---|"]
         for c in result["claims"]:
-            holds = {True: "yes", False: "no", None: "undecided (more tries; see sample_efficiency.png)"}[c["holds"]]
-            lines.append(f"| {c['claim']} | {c['setting']} | {c['paper']} | {c['ours']} | {c['n']} | {holds} |")
-        lines.append("")
+            ci = (f"{c['effect']:.4g} [{c['ci95'][0]:.4g}, {c['ci95'][1]:.4g}]" if c["ci95"] else
+                  "-" if c["effect"] is None else f"{c['effect']:.4g}")
+            p = f"{c['p_value']:.3g} ({c['test']})" if c["p_value"] is not None else f"- ({c['test']}: too few runs)"
+            lines.append(f"| {c['claim']} | {c['setting']} | {c['paper']} | {c['ours']} | {c['n']} | {ci} | {p} "
+                         f"| {c['holds']} |")
+        lines += ["", "holds: yes only when significant at 0.05 in the paper's direction, no when significant "
+                  "against it, undecided otherwise.", ""]
     if result["failures"]:
         lines += ["## Failed runs", ""] + [f"- `{k}`: {v}" for k, v in sorted(result["failures"].items())] + [""]
     lines += ["## Figures", ""] + [f"![{p.stem}](figures/{p.name})" for p in figures] + [""]

@@ -18,33 +18,50 @@ def test_stats_are_mean_sample_std_and_n_ignoring_missing_values():
     assert stats([4]) == {"mean": 4.0, "std": 0.0, "n": 1} and stats([None]) == {"mean": None, "std": None, "n": 0}
 
 
-@pytest.mark.parametrize(("dev_error", "dev_tries", "direct_tries", "in_samples"), [
-    (0.01, 20, 20, True),     # lower error, no more tries: development helps in samples
-    (0.03, 20, 40, False),    # higher error: it does not
-    (0.01, 40, 20, None),     # lower error but more tries: this grid cannot say
+SEEDS = range(6)
+
+
+@pytest.mark.parametrize(("dev_error", "dev_tries", "direct_tries", "in_samples", "after_release"), [
+    (0.01, 20, 20, "yes", "yes"),              # lower error, no more tries: development helps in samples
+    (0.03, 20, 20, "no", "no"),                # higher error: it does not
+    (0.01, 40, 20, "undecided", "yes"),        # lower error but significantly more tries: cannot say
+    (0.02, 20, 20, "undecided", "undecided"),  # the same error: within noise
 ])
-def test_claims_in_epochs_and_in_samples(tmp_path, dev_error, dev_tries, direct_tries, in_samples):
-    for seed in (0, 1):
-        fake_run(tmp_path, f"developmental-s{seed}", "developmental", seed, dev_error + seed * 0.001, gap=0.005,
-                 tries=dev_tries // 2)
-        fake_run(tmp_path, f"direct-s{seed}", "direct", seed, 0.02, gap=0, tries=direct_tries)
+def test_claims_are_decided_by_a_test_in_the_papers_direction(tmp_path, dev_error, dev_tries, direct_tries,
+                                                             in_samples, after_release):
+    for seed in SEEDS:  # a spread over seeds, as real runs have
+        fake_run(tmp_path, f"developmental-s{seed}", "developmental", seed, dev_error + seed * 0.001,
+                 gap=0.005 + seed * 0.0005, tries=dev_tries // 2 + seed % 2)
+        fake_run(tmp_path, f"direct-s{seed}", "direct", seed, 0.02 + seed * 0.001, gap=0, tries=direct_tries + seed % 2)
     runs, meta, failures = load_runs(tmp_path)
     gs = groups(runs)
-    assert meta is None and failures == {} and [(g["curriculum"], g["n"]) for g in gs] == [("developmental", 2),
-                                                                                          ("direct", 2)]
+    assert meta is None and failures == {} and [(g["curriculum"], g["n"]) for g in gs] == [("developmental", 6),
+                                                                                          ("direct", 6)]
     dev = gs[0]["metrics"]
-    assert dev["near_body_test_error"] == {"mean": pytest.approx(dev_error + 0.0005),
-                                           "std": pytest.approx(np.std([dev_error, dev_error + 0.001], ddof=1)),
-                                           "n": 2}
-    assert dev["hand_eye_epochs_below_0.05"] == {"mean": 2.0, "std": 0.0, "n": 2}
+    errors = [dev_error + seed * 0.001 for seed in SEEDS]
+    assert dev["near_body_test_error"] == {"mean": pytest.approx(np.mean(errors)),
+                                           "std": pytest.approx(np.std(errors, ddof=1)), "n": 6}
+    assert dev["hand_eye_epochs_below_0.05"] == {"mean": 2.0, "std": 0.0, "n": 6}
     assert gs[1]["metrics"]["hand_eye_epochs_below_0.05"]["n"] == 0  # a direct run has no hand-eye stage
-    assert dev["reach_tries"]["mean"] == dev_tries and dev["near_body_test_below_0.1"]["mean"] == 0.5
     by_claim = {c["claim"].split(":")[0]: c for c in claims(gs)}
-    # The developmental runs' own direct baseline ends 0.005 lower: Fig. 9 in epochs does not hold.
-    assert by_claim["Fig. 9 in epochs"]["holds"] is False and by_claim["Fig. 9 in epochs"]["n"] == 2
-    assert by_claim["Fig. 9 in samples"]["holds"] is in_samples
-    assert by_claim["Fig. 4 after the release"]["holds"] is (dev_error < 0.02)
+    # The developmental runs' own direct baseline ends 0.005-0.0075 lower: significantly against the paper.
+    epochs = by_claim["Fig. 9 in epochs"]
+    assert epochs["holds"] == "no" and epochs["n"] == 6 and epochs["test"].startswith("one-sample t-test")
+    assert epochs["ci95"][0] > 0 and epochs["p_value"] < 0.05
+    assert by_claim["Fig. 9 in samples"]["holds"] == in_samples
+    release = by_claim["Fig. 4 after the release"]
+    assert release["holds"] == after_release and release["test"].startswith("Welch")
+    assert release["effect"] == pytest.approx(dev_error - 0.02, abs=1e-12)
+    assert release["ci95"][0] <= release["effect"] <= release["ci95"][1]
+    assert set(release["groups"]) == {"developmental", "direct"} and release["groups"]["direct"]["n"] == 6
 
+
+def test_one_run_per_group_is_undecided_whatever_its_difference():
+    from devlearn.experiments.significance import below_zero, difference
+
+    assert difference([0.01], [0.5], ("a", "b"))["holds"] == "undecided"
+    one = below_zero([-3.0])
+    assert one["holds"] == "undecided" and one["p_value"] is None and one["effect"] == -3.0
 
 
 def test_a_run_whose_report_names_no_profile_still_gets_its_claims(tmp_path):

@@ -1,0 +1,59 @@
+"""Whether a paper's claim holds over a group of runs: a named test, an interval, and a verdict.
+
+``holds`` is "yes" only when the test is significant at 0.05 in the paper's direction, "no" when it
+is significant against it, and "undecided" otherwise (too few runs, or a difference within noise).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import stats as st
+
+ALPHA = 0.05
+
+
+def summary(values: list[float]) -> dict:
+    v = clean(values)
+    return {"mean": float(np.mean(v)) if v else None, "std": float(np.std(v, ddof=1)) if len(v) > 1 else None,
+            "n": len(v)}
+
+
+def clean(values: list) -> list[float]:
+    return [float(x) for x in values if x is not None and math.isfinite(float(x))]
+
+
+def verdict(effect: float | None, p: float | None, paper_sign: int) -> str:
+    """``paper_sign`` -1 when the paper says the effect is negative (below), +1 when positive."""
+    if effect is None or p is None or not math.isfinite(p) or p >= ALPHA or effect == 0:
+        return "undecided"
+    return "yes" if (effect < 0) == (paper_sign < 0) else "no"
+
+
+def below_zero(values: list, paper_sign: int = -1) -> dict:
+    """One group's per-run differences against zero: a one-sample t-test (two-sided)."""
+    v = clean(values)
+    out = {"groups": {"runs": summary(v)}, "test": "one-sample t-test (two-sided)", "effect": None,
+           "ci95": None, "p_value": None}
+    if v:
+        out["effect"] = float(np.mean(v))
+    if len(v) >= 2 and np.std(v) > 0:
+        res = st.ttest_1samp(v, 0.0)
+        lo, hi = res.confidence_interval(0.95)
+        out.update(p_value=float(res.pvalue), ci95=[float(lo), float(hi)])
+    out["holds"] = verdict(out["effect"], out["p_value"], paper_sign)
+    return out
+
+
+def difference(a: list, b: list, names: tuple[str, str], paper_sign: int = -1) -> dict:
+    """mean(a) - mean(b) between two groups of runs: Welch's t-test (two-sided), its 95 % interval."""
+    va, vb = clean(a), clean(b)
+    out = {"groups": {names[0]: summary(va), names[1]: summary(vb)}, "test": "Welch t-test (two-sided)",
+           "effect": float(np.mean(va) - np.mean(vb)) if va and vb else None, "ci95": None, "p_value": None}
+    if len(va) >= 2 and len(vb) >= 2 and (np.std(va) > 0 or np.std(vb) > 0):
+        res = st.ttest_ind(va, vb, equal_var=False)
+        lo, hi = res.confidence_interval(0.95)
+        out.update(p_value=float(res.pvalue), ci95=[float(lo), float(hi)])
+    out["holds"] = verdict(out["effect"], out["p_value"], paper_sign)
+    return out
