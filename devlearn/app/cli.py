@@ -36,6 +36,7 @@ COMMANDS: dict[str, str] = {
     "calibrate": "calibrate the stereo cameras or the servos",
     "experiment": "run a grid of runs on Ray and report them (mean +- std over runs)",
     "export": "write a run's tries as a dataset for robot-learning tools (LeRobot v2.1)",
+    "replay": "learn again from a finished run's samples, with its profile or other learner keys (no robot)",
 }
 
 
@@ -66,6 +67,8 @@ def command_module(command: str) -> ModuleType:
             from devlearn.app import experiment as module
         case "export":
             from devlearn.app import export as module
+        case "replay":
+            from devlearn.app import replay as module
         case _:
             raise KeyError(command)
     return module

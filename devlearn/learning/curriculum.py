@@ -167,38 +167,12 @@ class Curriculum:
         return report
 
     def direct_comparison(self) -> dict:
-        """Fig. 9: R1 trained directly on the all-joints pool for as many epochs as the developmental
-        R1 had in stages 3 and 4 together, against the developmental curve. A direct run's own R1 is
-        the direct curve; it has no developmental one (run the developmental curriculum beside it)."""
-        by_name = {r["name"]: r for r in self.results}
-        hand_eye, near = by_name["shoulder_elbow"]["G"], by_name["wrist_gripper"]["G"]
-        if self.spec.curriculum == "direct":
-            return {"developmental": None, "direct": list(near), "lifted_at_epoch": 0}
-        cfg, d = self.cfg, self.learner.reach_split("near_body")
-        direct = make_network(cfg.r1, self.spec.seed + 7)
-        direct.init(d.X, n_out=4)
-        curve, test_curve = [], []
-        for _ in range(len(hand_eye) + len(near)):
-            direct.train_epoch(d.X, d.Y, batch_size=cfg.r1.batch_size or None)
-            curve.append(direct.mae(d.X_val, d.Y_val))
-            test_curve.append(direct.mae(d.X_test, d.Y_test))
-        # The curves are validation errors (the developmental one is its G); the direct network's test
-        # errors beside them, to compare with the stages' own test_error.
-        return {"developmental": list(hand_eye) + list(near), "direct": curve, "direct_test": test_curve,
-                "lifted_at_epoch": len(hand_eye)}
+        return direct_comparison(self.learner, self.results, self.spec.curriculum)
 
     def report(self, evaluation: dict, comparison: dict, wall_s: float, resumed_at: int | None) -> dict:
         learner = self.learner
-        stages = [{"constraint": r["name"], "ability": r["ability"], "saturated": r["saturated"],
-                   "epochs": r["epochs"], "samples": r["samples"], "G_final": r["final_G"], "wall_s": r["wall_s"],
-                   "G": r["G"], **{key: r[key] for key in TRY_KEYS + CURVE_KEYS if key in r}} for r in self.results]
-        nets = {}
-        for name, net, d in (("R1", learner.r1, learner.reach_split("near_body")),
-                             ("R2", learner.r2, learner.encoded_walks())):
-            per_sample = np.abs(net.predict(d.X_test) - d.Y_test).mean(axis=1)
-            nets[name] = {"centres": net.n_centres, "width": net.width, "test_error": float(per_sample.mean()),
-                          "test_samples": int(len(d.X_test)), "validation_error": net.mae(d.X_val, d.Y_val),
-                          "validation_samples": int(len(d.X_val)), "per_sample_error": per_sample.tolist()}
+        stages = [stage_report(r) for r in self.results]
+        nets = network_report(learner)
         return {"devlearn": provenance(), "numerics": numerics.state(),
                 "backend": self.spec.backend, "profile": self.cfg.profile, "curriculum": self.spec.curriculum,
                 "seed": self.spec.seed, "wall_s": wall_s,
@@ -223,3 +197,45 @@ class Curriculum:
                 save_npz_atomic(self.run_dir / "pools" / f"{name}.npz", **pool.state_dict())
         write_figures(report, self.run_dir / "figures")
         write_json_atomic(self.run_dir / "report.json", report)
+
+
+def stage_report(result: dict) -> dict:
+    """One stage of report.json, from the result its checkpoint saved."""
+    return {"constraint": result["name"], "ability": result["ability"], "saturated": result["saturated"],
+            "epochs": result["epochs"], "samples": result["samples"], "G_final": result["final_G"],
+            "wall_s": result["wall_s"], "G": result["G"],
+            **{key: result[key] for key in TRY_KEYS + CURVE_KEYS if key in result}}
+
+
+def network_report(learner: Learner) -> dict:
+    """R1 and R2 on their test sets (per sample, for Fig. 10) and validation sets."""
+    nets = {}
+    for name, net, d in (("R1", learner.r1, learner.reach_split("near_body")),
+                         ("R2", learner.r2, learner.encoded_walks())):
+        per_sample = np.abs(net.predict(d.X_test) - d.Y_test).mean(axis=1)
+        nets[name] = {"centres": net.n_centres, "width": net.width, "test_error": float(per_sample.mean()),
+                      "test_samples": int(len(d.X_test)), "validation_error": net.mae(d.X_val, d.Y_val),
+                      "validation_samples": int(len(d.X_val)), "per_sample_error": per_sample.tolist()}
+    return nets
+
+
+def direct_comparison(learner: Learner, results: list[dict], curriculum: str) -> dict:
+    """Fig. 9: R1 trained directly on the all-joints pool for as many epochs as the developmental
+    R1 had in stages 3 and 4 together, against the developmental curve. A direct run's own R1 is
+    the direct curve; it has no developmental one (run the developmental curriculum beside it)."""
+    by_name = {r["name"]: r for r in results}
+    hand_eye, near = by_name["shoulder_elbow"]["G"], by_name["wrist_gripper"]["G"]
+    if curriculum == "direct":
+        return {"developmental": None, "direct": list(near), "lifted_at_epoch": 0}
+    cfg, d = learner.cfg, learner.reach_split("near_body")
+    direct = make_network(cfg.r1, learner.seed + 7)
+    direct.init(d.X, n_out=4)
+    curve, test_curve = [], []
+    for _ in range(len(hand_eye) + len(near)):
+        direct.train_epoch(d.X, d.Y, batch_size=cfg.r1.batch_size or None)
+        curve.append(direct.mae(d.X_val, d.Y_val))
+        test_curve.append(direct.mae(d.X_test, d.Y_test))
+    # The curves are validation errors (the developmental one is its G); the direct network's test
+    # errors beside them, to compare with the stages' own test_error.
+    return {"developmental": list(hand_eye) + list(near), "direct": curve, "direct_test": test_curve,
+            "lifted_at_epoch": len(hand_eye)}

@@ -44,13 +44,15 @@ class SamplePool:
     def __len__(self) -> int:
         return len(self.inputs)
 
-    def split(self, n_validation: int, n_test: int, rng_seed: int) -> Split:
+    def split(self, n_validation: int, n_test: int, rng_seed: int, n_train: int | None = None) -> Split:
         """The pool in a random order: the first ``n_test`` samples test, the next ``n_validation``
-        validation, the rest training. A pool saved before validation sets existed gives, with
-        ``n_validation=0``, the held-out set its run reported."""
+        validation, the rest training (the first ``n_train`` of them: a replay learning from fewer).
+        A pool saved before validation sets existed gives, with ``n_validation=0``, the held-out set
+        its run reported."""
         X, Y = np.array(self.inputs), np.array(self.outputs)
         order = np.random.default_rng(rng_seed).permutation(len(X))
-        test, val, train = order[:n_test], order[n_test:n_test + n_validation], order[n_test + n_validation:]
+        test, val = order[:n_test], order[n_test:n_test + n_validation]
+        train = order[n_test + n_validation:][:n_train]
         return Split(X[train], Y[train], X[val], Y[val], X[test], Y[test])
 
     def state_dict(self) -> dict[str, np.ndarray]:
@@ -127,12 +129,12 @@ class Learner:
     def reach_split(self, pool: str) -> Split:
         """A reach pool (hand_eye, near_body) split as its stage trains on it."""
         c = getattr(self.cfg, pool)
-        return self.pools[pool].split(c.validation_samples, c.test_samples, self.seed)
+        return self.pools[pool].split(c.validation_samples, c.test_samples, self.seed, c.train_samples)
 
     def encoded_walks(self) -> Split:
         """The mobile pool split as stage 5 trains on it, encoded for R2 (inputs walks, outputs motor)."""
         c = self.cfg.mobile
-        s = self.pools["mobile"].split(c.validation_walks, c.test_walks, self.seed)
+        s = self.pools["mobile"].split(c.validation_walks, c.test_walks, self.seed, c.train_walks)
         return Split(*(self.encode_motor(a) if i % 2 else self.encode_walk(a) for i, a in enumerate(s)))
 
     @property

@@ -361,6 +361,10 @@ class MobileStage:
         """Random walks that brought a toy into reach."""
         return len(self.learner.pools["mobile"])
 
+    def prepare(self) -> None:
+        self.learner.body.lift("wheel")
+        self.learner.sink.log_event("game switched: simple -> complex (toys beyond reach, wheels free)")
+
     def collect(self) -> None:
         learner, cfg = self.learner, self.learner.cfg.mobile
         pool = learner.pools["mobile"]
@@ -389,8 +393,7 @@ class MobileStage:
     def run_epoch(self, i: int) -> float:
         learner = self.learner
         if self.data is None:
-            learner.body.lift("wheel")
-            learner.sink.log_event("game switched: simple -> complex (toys beyond reach, wheels free)")
+            self.prepare()
             self.collect()
             self.data = learner.encoded_walks()
             learner.r2.init(self.data.X, n_out=2)

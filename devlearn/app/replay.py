@@ -1,0 +1,81 @@
+"""``devlearn replay RUN [--set KEY=VALUE ...] [--out DIR]``: a finished run's learning again, from
+its saved sample pools, with its own profile or other learner keys (devlearn/learning/replay.py).
+Writes report.json and the figures into a new folder; the run is only read."""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+
+import numpy as np
+
+from devlearn.errors import UsageError
+from devlearn.runs.checkpoint import write_json_atomic
+from devlearn.runs.folder import REPORT_FILE, read_run_config
+from devlearn.runs.profile import apply_settings
+from robot_hal import ConfigError, configfile
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("run", type=Path, metavar="RUN", help="a finished run folder")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a learner key to change (r1.*, r2.*, lcas.*, fewer training samples); repeatable")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="the folder to write (new, or empty; default RUN/replays/<the settings>)")
+    parser.set_defaults(func=run)
+
+
+def default_out(run_dir: Path, dotted: dict) -> Path:
+    name = "_".join(f"{k}={v}" for k, v in dotted.items()) or "own-profile"
+    return run_dir / "replays" / re.sub(r"[^A-Za-z0-9_.=+-]", "-", name)
+
+
+def read_pools(run_dir: Path) -> dict:
+    from devlearn.learning.learner import SamplePool
+
+    pools = {}
+    for path in sorted((run_dir / "pools").glob("*.npz")):
+        try:
+            with np.load(path) as z:
+                pools[path.stem] = SamplePool.from_state_dict({k: z[k] for k in z.files})
+        except (OSError, ValueError, KeyError) as e:
+            raise UsageError(f"replay {path}: not a sample pool devlearn wrote ({str(e)[:80]})") from None
+    return pools
+
+
+def run(args: argparse.Namespace) -> int:
+    run_dir = args.run
+    if not run_dir.is_dir():
+        raise UsageError(f"replay {run_dir}: no such run folder")
+    saved, cfg = read_run_config(run_dir, "replay")
+    report_path = run_dir / REPORT_FILE
+    if not report_path.is_file():
+        raise UsageError(f"replay {run_dir}: the run has not finished (no {REPORT_FILE}); finish it with --resume")
+    original = configfile.read_json(report_path)
+    if not isinstance(original, dict) or not isinstance(original.get("stages"), list) or len(original["stages"]) != 5:
+        raise UsageError(f"replay {report_path}: not a report devlearn wrote (no five stages)")
+    # Imported only now: the learner is what this command alone needs.
+    from devlearn.learning.replay import check_settings, replay
+    from devlearn.recording.figures import write_figures
+
+    try:
+        new_cfg, dotted = apply_settings(cfg, args.set)
+    except ConfigError as e:
+        raise UsageError(str(e)) from None
+    check_settings(dotted, cfg)
+    out = args.out or default_out(run_dir, dotted)
+    if out.exists() and not (out.is_dir() and not any(out.iterdir())):
+        raise UsageError(f"replay --out {out}: exists and is not an empty folder (nothing was written)")
+    report = replay(new_cfg, saved["seed"], saved.get("curriculum", "developmental"), read_pools(run_dir), original)
+    report["replay"] = {"run": str(run_dir), "set": dotted}
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_figures(report, out / "figures")
+        write_json_atomic(out / REPORT_FILE, report)
+    except OSError as e:
+        raise UsageError(f"replay --out {out}: cannot write there ({e.strerror or e})") from None
+    for name, net in report["networks"].items():
+        print(f"{name}: test error {net['test_error']:.4f} (the run: {original['networks'][name]['test_error']:.4f})")
+    print(f"replay folder: {out}")
+    return 0

@@ -1,0 +1,55 @@
+"""`devlearn replay`: a finished run's learning again from its pools, exactly with its own profile."""
+
+import json
+
+import pytest
+
+from devlearn.app.cli import main
+
+
+def read(folder):
+    return json.loads((folder / "report.json").read_text())
+
+
+def test_a_replay_with_the_runs_own_profile_is_the_run_digit_for_digit(micro_run, tmp_path, capsys):
+    out = tmp_path / "own"
+    assert main(["replay", str(micro_run["dir"]), "--out", str(out)]) == 0
+    run, again = micro_run["report"], read(out)
+    assert again["networks"] == run["networks"] and again["comparison"] == run["comparison"]
+    for a, b in zip(run["stages"], again["stages"], strict=True):
+        assert (b["constraint"], b["G"], b["epochs"], b["saturated"]) == (a["constraint"], a["G"], a["epochs"],
+                                                                            a["saturated"])
+        assert b.get("train_error") == a.get("train_error") and b.get("test_error") == a.get("test_error")
+    assert again["evaluation"] is None and again["replay"] == {"run": str(micro_run["dir"]), "set": {}}
+    assert (out / "figures" / "developmental_vs_direct.png").is_file()
+
+
+def test_other_learner_keys_give_another_complete_report(micro_run, tmp_path):
+    out = tmp_path / "gd"
+    assert main(["replay", str(micro_run["dir"]), "--out", str(out), "--set", "r1.optimizer=gd",
+                 "--set", "r1.lr_scale=lipschitz"]) == 0
+    run, gd = micro_run["report"], read(out)
+    assert gd["networks"]["R1"]["test_error"] != run["networks"]["R1"]["test_error"]
+    assert gd["networks"]["R2"] == run["networks"]["R2"]  # R2 learns from the walks alone
+    assert [s["constraint"] for s in gd["stages"]] == [s["constraint"] for s in run["stages"]]
+    assert all(s["G"] for s in gd["stages"][2:]) and gd["replay"]["set"] == {"r1.optimizer": "gd",
+                                                                            "r1.lr_scale": "lipschitz"}
+
+
+@pytest.mark.parametrize(("setting", "message"), [
+    ("vision.pan_range=[0, 1]", "--set vision.pan_range: changes what the robot collects"),
+    ("near_body.train_samples=100000", "a replay learns from at most the run's own"),
+    ("r1.centres=abc", "r1.centres: expected an integer"),
+    ("r1.nope=1", "unknown profile key 'r1.nope'"),
+])
+def test_a_key_a_replay_cannot_honour_is_one_line_and_nothing_written(micro_run, tmp_path, capsys, setting, message):
+    out = tmp_path / "bad"
+    assert main(["replay", str(micro_run["dir"]), "--out", str(out), "--set", setting]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_an_unfinished_run_or_no_run_is_refused(tmp_path, capsys):
+    assert main(["replay", str(tmp_path / "none")]) == 2
+    assert "no such run folder" in capsys.readouterr().err
