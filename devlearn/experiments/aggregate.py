@@ -71,6 +71,16 @@ def run_metrics(run: Run) -> dict[str, float | None]:
     below = _first_below(hand_eye["G"], HAND_EYE_LEARNED) if hand_eye["G"] else None
     m[f"hand_eye_epochs_below_{HAND_EYE_LEARNED}"] = below
     m["near_body_final_G"] = near["G_final"]
+    m["near_body_final_train_error"] = near["train_error"][-1] if near.get("train_error") else None
+    # Fig. 7: R1's curve (hand-eye then near-body; near-body alone in a direct run) against R2's.
+    r1_curve, r2_curve = list(hand_eye["G"]) + list(near["G"]), run.stage("wheel")["G"]
+    if r1_curve and r2_curve:
+        def fall(curve):
+            return (curve[0] - curve[min(FIG7_EPOCHS, len(curve)) - 1]) / curve[0] if curve[0] else None
+
+        m["fig7_start_gap"] = r2_curve[0] - r1_curve[0]
+        f1, f2 = fall(r1_curve), fall(r2_curve)
+        m["fig7_fall_gap"] = f2 - f1 if f1 is not None and f2 is not None else None
     for st in r["stages"]:
         name = STAGE_NAMES.get(st["constraint"], st["constraint"])
         m[f"epochs_{name}"] = st["epochs"] if st["G"] else None
@@ -91,6 +101,30 @@ def run_metrics(run: Run) -> dict[str, float | None]:
     m["wall_s"] = r["wall_s"]
     m["cpu_s"] = r.get("cpu_s")
     return m
+
+
+def fig10_metrics(run: Run) -> dict[str, float | None]:
+    """Fig. 10 within one run: how often a near-body test sample's error is above 0.1 when at least
+    two of j1-j3 lie near an end of the range the run's pool covers (within NEAR_EXTREME of it), and
+    when fewer do; {} for a run without its pool."""
+    try:
+        Y, err = run.near_body_test()
+        with np.load(run.folder / "pools" / "near_body.npz") as z:
+            outputs = np.asarray(z["outputs"], dtype=float)[:, :3]
+    except (OSError, KeyError, ValueError):
+        return {}
+    if len(Y) != len(err) or not len(Y):
+        return {}
+    lo, hi = outputs.min(axis=0), outputs.max(axis=0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    near = (np.minimum(Y[:, :3] - lo, hi - Y[:, :3]) / span < NEAR_EXTREME).sum(axis=1) >= 2
+    high = err > SUCCESS_ERROR
+    rate_near = float(high[near].mean()) if near.any() else None
+    rate_else = float(high[~near].mean()) if (~near).any() else None
+    return {"fig10_high_error_rate_two_near": rate_near, "fig10_high_error_rate_else": rate_else,
+            "fig10_rate_gap": rate_near - rate_else if rate_near is not None and rate_else is not None else None,
+            "fig10_high_error_with_two_near": float(near[high].mean()) if high.any() else None,
+            "fig10_high_error_samples": int(high.sum())}
 
 
 def stats(values: list) -> dict:
@@ -167,13 +201,17 @@ def groups(runs: list[Run]) -> list[dict]:
 # -- the paper's claims ------------------------------------------------------------------------------
 # metric -> (paper's value, claim, test): a test on our mean, None for "every run reaches it", or
 # "value only" where the paper gives a number but no claim to test. The numbers are from section 4.
+# metric -> (the paper's value, its claim, how ours is tested: (threshold, -1 below | +1 above), None
+# for "reached at all by every run", or "value only").
 PAPER_VALUES = {
     "near_body_test_error": (0.07, "near-body test error below 0.1 (a success; paper: about 0.07 on 512 samples)",
-                             lambda m: m < SUCCESS_ERROR),
+                             (SUCCESS_ERROR, -1)),
     f"hand_eye_epochs_below_{HAND_EYE_LEARNED}": (500, "hand-eye error falls below 0.05 (paper: after ~500 epochs)",
                                                   None),
-    "near_body_final_G": (0.06, "near-body training error converges (paper: to about 0.06)", "value only"),
+    "near_body_final_train_error": (0.06, "near-body training error converges (paper: to about 0.06)", "value only"),
 }
+FIG7_EPOCHS = 10  # Fig. 7's "falls faster": the relative fall over the first psi epochs
+NEAR_EXTREME = 0.1  # Fig. 10: a joint within this fraction of its sampled range of either end
 
 
 def claims(group_list: list[dict]) -> list[dict]:
@@ -196,7 +234,7 @@ def claims(group_list: list[dict]) -> list[dict]:
             return [run_metrics(r).get(key) for r in group["_runs"]]
 
         if dev:
-            gap = significance.below_zero(per_run(dev, "fig9_gap_final"))
+            gap = significance.against_zero(per_run(dev, "fig9_gap_final"))
             out.append({"claim": "Fig. 9 in epochs: after as many epochs, developmental R1's error is below R1 "
                                  "trained directly on the same near-body samples",
                         "setting": where, "paper": "developmental below direct over the first 2,000 epochs",
@@ -225,6 +263,24 @@ def claims(group_list: list[dict]) -> list[dict]:
                         "ours": f"error {_fmt(e_dev)} with {_fmt(t_dev, 0)} tries against {_fmt(e_dir)} with "
                                 f"{_fmt(t_dir, 0)} tries",
                         "n": min(e_dev["n"], e_dir["n"]), **error, "tries": tries, "holds": holds})
+    for g in group_list:  # the claims of one curriculum's runs
+        where = (g["profile"] if g["profile"] is not None else "(no profile)") + "".join(
+            f", {k} = {v}" for k, v in g["overrides"].items()) + f", {g['curriculum']}"
+        ms = [run_metrics(r) for r in g["_runs"]]
+        f10 = [fig10_metrics(r) for r in g["_runs"]]
+        for claim, paper, values in (
+                ("Fig. 7: R2's error starts above R1's (first epoch of each network)",
+                 "R2 starts higher than R1", [m.get("fig7_start_gap") for m in ms]),
+                (f"Fig. 7: R2's error falls faster than R1's (relative fall over the first {FIG7_EPOCHS} epochs)",
+                 "R2 falls faster than R1", [m.get("fig7_fall_gap") for m in ms]),
+                ("Fig. 10: near-body test samples with at least two of j1-j3 near an end of their range have "
+                 "errors above 0.1 more often than the others", "large errors where at least two joints are near "
+                 "the extremum", [f.get("fig10_rate_gap") for f in f10])):
+            result = significance.against_zero(values, paper_sign=+1)
+            s = result["groups"]["runs"]
+            out.append({"claim": claim, "setting": where, "paper": paper,
+                        "ours": "-" if s["mean"] is None else f"{s['mean']:.4f} ± {s['std'] or 0:.4f} [{s['n']}]",
+                        "n": s["n"], **result})
     return out
 
 

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 from devlearn.errors import UsageError
+from devlearn.experiments import significance
 from devlearn.experiments.aggregate import HAND_EYE_LEARNED, PAPER_VALUES, claims, groups, load_runs
 from devlearn.experiments.plots import write_figures
 from devlearn.runs.checkpoint import write_bytes_atomic, write_json_atomic
@@ -19,7 +20,8 @@ MD_STAMP = "Written by `devlearn experiment report` at commit"
 JSON_STAMP = ("commit", "machine", "date")
 
 # The metrics results.md tabulates, in this order (results.json has every metric).
-TABLE = ["near_body_test_error", "near_body_test_below_0.1", "near_body_final_G", "hand_eye_final_error",
+TABLE = ["near_body_test_error", "near_body_test_below_0.1", "near_body_final_G", "near_body_final_train_error",
+         "hand_eye_final_error",
          f"hand_eye_epochs_below_{HAND_EYE_LEARNED}", "fig9_developmental_final", "fig9_direct_final",
          "fig9_gap_final", "mobile_test_error", "grasp_near_body", "grasp_mobile", "epochs_fixation",
          "epochs_saccade", "epochs_hand_eye", "epochs_near_body", "epochs_mobile", "tries_hand_eye",
@@ -51,7 +53,9 @@ def _paper_holds(metric: str, s: dict, n_group: int) -> tuple[str, str]:
         return str(value), ""
     if test is None:  # reached at all, by every run?
         return str(value), "yes" if s["n"] == n_group else f"no ({n_group - s['n']} of {n_group} runs never)"
-    return str(value), "yes" if test(s["mean"]) else "no"
+    threshold, sign = test
+    t = significance.against_threshold(s["mean"], s["std"], s["n"], threshold, sign)
+    return str(value), t["holds"] + (f" (p {t['p_value']:.2g})" if t["p_value"] is not None else "")
 
 
 def results_markdown(result: dict, figures: list[Path]) -> str:
@@ -77,13 +81,14 @@ def results_markdown(result: dict, figures: list[Path]) -> str:
             lines.append(f"| {metric} | " + " | ".join(_cell(c, metric) for c in cells) + f" | {paper} | {holds} |")
         lines.append("")
     if result["claims"]:
-        lines += ["## Does development help?", "",
+        lines += ["## The paper's claims", "",
                   "| claim | setting | paper | ours | n | effect, 95 % CI | p (test) | holds |",
                   "|---|---|---|---|---|---|---|---|"]
         for c in result["claims"]:
             ci = (f"{c['effect']:.4g} [{c['ci95'][0]:.4g}, {c['ci95'][1]:.4g}]" if c["ci95"] else
                   "-" if c["effect"] is None else f"{c['effect']:.4g}")
-            p = f"{c['p_value']:.3g} ({c['test']})" if c["p_value"] is not None else f"- ({c['test']}: too few runs)"
+            why = "too few runs" if c["n"] < 2 else "no spread"
+            p = f"{c['p_value']:.3g} ({c['test']})" if c["p_value"] is not None else f"- ({c['test']}: {why})"
             lines.append(f"| {c['claim']} | {c['setting']} | {c['paper']} | {c['ours']} | {c['n']} | {ci} | {p} "
                          f"| {c['holds']} |")
         lines += ["", "holds: yes only when significant at 0.05 in the paper's direction, no when significant "

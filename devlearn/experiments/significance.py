@@ -31,8 +31,9 @@ def verdict(effect: float | None, p: float | None, paper_sign: int) -> str:
     return "yes" if (effect < 0) == (paper_sign < 0) else "no"
 
 
-def below_zero(values: list, paper_sign: int = -1) -> dict:
-    """One group's per-run differences against zero: a one-sample t-test (two-sided)."""
+def against_zero(values: list, paper_sign: int = -1) -> dict:
+    """One group's per-run differences against zero (``paper_sign``: the sign the paper says they
+    have): a one-sample t-test (two-sided)."""
     v = clean(values)
     out = {"groups": {"runs": summary(v)}, "test": "one-sample t-test (two-sided)", "effect": None,
            "ci95": None, "p_value": None}
@@ -44,6 +45,22 @@ def below_zero(values: list, paper_sign: int = -1) -> dict:
         out.update(p_value=float(res.pvalue), ci95=[float(lo), float(hi)])
     out["holds"] = verdict(out["effect"], out["p_value"], paper_sign)
     return out
+
+
+def against_threshold(mean: float | None, std: float | None, n: int, threshold: float, paper_sign: int) -> dict:
+    """A group (as mean, std, n) against a threshold the paper names, ``paper_sign`` -1 for "below":
+    a one-sample t-test (two-sided) of the runs' values minus the threshold."""
+    out = {"test": f"one-sample t-test against {threshold:g} (two-sided)", "effect": None, "ci95": None,
+           "p_value": None}
+    if mean is None:
+        return {**out, "holds": "undecided"}
+    out["effect"] = mean - threshold
+    if n >= 2 and std:
+        se = std / math.sqrt(n)
+        half = st.t.ppf(0.975, n - 1) * se
+        out.update(p_value=float(2 * st.t.sf(abs(out["effect"]) / se, n - 1)),
+                   ci95=[out["effect"] - half, out["effect"] + half])
+    return {**out, "holds": verdict(out["effect"], out["p_value"], paper_sign)}
 
 
 def difference(a: list, b: list, names: tuple[str, str], paper_sign: int = -1) -> dict:

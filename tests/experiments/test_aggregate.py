@@ -57,10 +57,10 @@ def test_claims_are_decided_by_a_test_in_the_papers_direction(tmp_path, dev_erro
 
 
 def test_one_run_per_group_is_undecided_whatever_its_difference():
-    from devlearn.experiments.significance import below_zero, difference
+    from devlearn.experiments.significance import against_zero, difference
 
     assert difference([0.01], [0.5], ("a", "b"))["holds"] == "undecided"
-    one = below_zero([-3.0])
+    one = against_zero([-3.0])
     assert one["holds"] == "undecided" and one["p_value"] is None and one["effect"] == -3.0
 
 
@@ -73,7 +73,7 @@ def test_a_run_whose_report_names_no_profile_still_gets_its_claims(tmp_path):
         report = tmp_path / rel / "report.json"
         report.write_text(json.dumps({**json.loads(report.read_text()), "profile": None}))
     runs, _, _ = load_runs(tmp_path)
-    assert {c["setting"] for c in claims(groups(runs))} == {"(no profile)"}
+    assert {c["setting"].split(",")[0] for c in claims(groups(runs))} == {"(no profile)"}
 
 def test_report_of_a_numeric_sweep_writes_a_figure_per_swept_key(tmp_path):
     from devlearn.experiments.report import write_report
@@ -95,7 +95,32 @@ def test_report_of_a_numeric_sweep_writes_a_figure_per_swept_key(tmp_path):
     assert [(g["curriculum"], g["overrides"]) for g in result["groups"]] == [
         ("developmental", {"lcas.phi": 0.01}), ("direct", {"lcas.phi": 0.01}),
         ("developmental", {"lcas.phi": 0.02}), ("direct", {"lcas.phi": 0.02})]
-    assert len(result["claims"]) == 3 * 2  # three claims per swept value
+    # Per swept value: three claims comparing the curricula, and three (Figs. 7 and 10) per curriculum.
+    assert len(result["claims"]) == (3 + 2 * 3) * 2
+    assert all(c["holds"] == "undecided" for c in result["claims"])  # one run per group decides nothing
     for name in ("fig4", "fig5", "fig7", "fig9", "fig10", "sample_efficiency", "sweep_lcas.phi"):
         assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 5_000, name
     assert "`direct-s1-lcas.phi=0.01`: LearningError: boom" in (tmp_path / "results.md").read_text()
+
+
+def test_fig10_counts_large_errors_where_two_joints_are_near_an_end_of_their_range(tmp_path):
+    from devlearn.experiments.aggregate import Run, fig10_metrics
+    from devlearn.learning.learner import SamplePool
+
+    rng = np.random.default_rng(0)
+    outputs = rng.uniform(0.4, 0.6, (60, 4))  # the middle of the range...
+    outputs[:10, :2] = 0.2  # ...but ten samples with shoulder and elbow at its low end
+    outputs[10:12, :3] = 0.8  # and two with shoulder, elbow and wrist at its high end
+    pool = SamplePool([np.zeros(3)] * 60, list(outputs))
+    folder = tmp_path / "run"
+    (folder / "pools").mkdir(parents=True)
+    np.savez(folder / "pools" / "near_body.npz", **pool.state_dict())
+    config = {"learner": {"near_body": {"validation_samples": 10, "test_samples": 30}}}
+    Y = pool.split(10, 30, 0).Y_test
+    two_near = ((np.abs(Y[:, :3] - 0.2) < 1e-12) | (np.abs(Y[:, :3] - 0.8) < 1e-12)).sum(axis=1) >= 2
+    errors = np.where(two_near, 0.3, 0.01)  # the large errors sit where two joints are at an end
+    report = {"seed": 0, "networks": {"R1": {"per_sample_error": errors.tolist()}}}
+    m = fig10_metrics(Run("r", folder, report, config))
+    assert two_near.any() and m["fig10_high_error_rate_two_near"] == 1.0 and m["fig10_high_error_rate_else"] == 0.0
+    assert m["fig10_rate_gap"] == 1.0 and m["fig10_high_error_with_two_near"] == 1.0
+    assert fig10_metrics(Run("r", tmp_path / "no-pools", report, config)) == {}
