@@ -36,8 +36,6 @@ def check_out(out: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     run_dir, out = args.run, args.out
-    if not run_dir.is_dir():
-        raise UsageError(f"export {run_dir}: no such run folder")
     saved, _ = read_run_config(run_dir, "export")
     recording = run_dir / RECORDING
     if not recording.is_file():

@@ -46,8 +46,6 @@ def read_pools(run_dir: Path) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     run_dir = args.run
-    if not run_dir.is_dir():
-        raise UsageError(f"replay {run_dir}: no such run folder")
     saved, cfg = read_run_config(run_dir, "replay")
     report_path = run_dir / REPORT_FILE
     if not report_path.is_file():

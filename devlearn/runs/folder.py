@@ -24,6 +24,8 @@ def read_run_config(run_dir: Path, option: str) -> tuple[dict, LearnerConfig]:
     """The ``config.json`` a run wrote and its learner profile; a UsageError naming ``option`` when
     it is not there or not of the shape devlearn writes."""
     path = run_dir / CONFIG_FILE
+    if not run_dir.is_dir():
+        raise UsageError(f"{option} {run_dir}: no such run folder (not a devlearn run folder)")
     if not path.is_file():
         raise UsageError(f"{option} {run_dir}: not a devlearn run folder (no {CONFIG_FILE})")
     saved = configfile.read_json(path)
