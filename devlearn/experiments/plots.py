@@ -62,11 +62,11 @@ def _finish(fig, ax, path: Path) -> Path:
 
 
 def fig4(groups: list[dict], path: Path) -> Path:
-    """R1's test error per epoch through hand-eye and near-body. Runs release the wrist and gripper
+    """R1's validation error (G) per epoch through hand-eye and near-body. Runs release the wrist and gripper
     at different epochs, so the curves are aligned at the release (epoch 0): hand-eye to the left,
     near-body to the right; a direct run has near-body only, from epoch 1."""
     fig, ax = _axes("R1 through hand-eye and near-body (Fig. 4)", "epoch, counted from the wrist/gripper release",
-                    "test error (normalised joints)", log=True)
+                    "validation error G (normalised joints)", log=True)
     for g in groups:
         runs = g["_runs"]
         if g["curriculum"] == "developmental":
@@ -78,6 +78,7 @@ def fig4(groups: list[dict], path: Path) -> Path:
             band(ax, [r.report["comparison"]["direct"] for r in runs], _label(g, "(near-body only)"), ls="--")
     ax.axvline(0.5, color="grey", ls=":", lw=1, label="wrist, gripper released")
     ax.axhline(0.05, color="red", lw=0.8, ls="-.", label="0.05 (hand-eye learned, paper)")
+    ax.axhline(0.06, color="purple", lw=0.8, ls=":", label="about 0.06 (near-body training error, paper)")
     return _finish(fig, ax, path)
 
 
@@ -90,9 +91,11 @@ def fig5(groups: list[dict], path: Path) -> Path:
             ok = np.mean([np.mean(np.asarray(c) < SUCCESS_ERROR) for c in curves])
             band(ax, curves, f"{_label(g)}, {ok:.0%} < 0.1", ls=STYLE[g["curriculum"]])
         ax.axhline(SUCCESS_ERROR, color="red", lw=1, ls="--", label="0.1 (success)")
+        if net == "R1":
+            ax.axhline(0.07, color="purple", lw=0.8, ls=":", label="about 0.07 (mean test error, paper)")
         n_test = max((len(r.report["networks"][net]["per_sample_error"]) for g in groups for r in g["_runs"]),
                      default=0)
-        ax.set(title=f"{net} test errors, {n_test} held-out {pool} samples (Fig. 5)",
+        ax.set(title=f"{net} test errors, {n_test} test {pool} samples (Fig. 5)",
                xlabel="test sample (sorted by error)", ylabel="mean abs error")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
@@ -101,7 +104,7 @@ def fig5(groups: list[dict], path: Path) -> Path:
 
 
 def fig7(groups: list[dict], path: Path) -> Path:
-    fig, ax = _axes("Eye-mobile network R2 (Fig. 7)", "epoch", "test error (normalised motor)")
+    fig, ax = _axes("Eye-mobile network R2 (Fig. 7)", "epoch", "validation error G (normalised motor)")
     for g in groups:
         band(ax, [r.report["stages"][-1]["G"] for r in g["_runs"]], _label(g), ls=STYLE[g["curriculum"]])
     return _finish(fig, ax, path)
@@ -110,7 +113,7 @@ def fig7(groups: list[dict], path: Path) -> Path:
 def fig9(groups: list[dict], path: Path) -> Path:
     """Developmental R1 against direct: the baseline trained in each developmental run on the same
     near-body pool for as many epochs (dotted), and the direct curriculum's own R1 (dashed)."""
-    fig, ax = _axes("Developmental vs direct (Fig. 9)", "epoch (R1 training)", "test error (normalised joints)",
+    fig, ax = _axes("Developmental vs direct (Fig. 9)", "epoch (R1 training)", "validation error (normalised joints)",
                     log=True)
     for g in groups:
         runs = g["_runs"]
