@@ -1,5 +1,7 @@
 """``devlearn experiment run SPEC.toml`` runs a grid of ordinary runs on Ray (this machine, or a
-cluster by ``--address``); ``devlearn experiment report DIR`` aggregates the run folders it finds."""
+cluster by ``--address``); ``devlearn experiment replay SOURCE SPEC.toml`` replays every finished run
+of SOURCE under a grid of learner keys, on Ray likewise; ``devlearn experiment report DIR``
+aggregates the run folders it finds."""
 
 from __future__ import annotations
 
@@ -11,21 +13,25 @@ from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="action", required=True, metavar="{run,report}", parser_class=type(parser))
+    sub = parser.add_subparsers(dest="action", required=True, metavar="{run,replay,report}",
+                                parser_class=type(parser))
     run_p = sub.add_parser("run", help="run (or resume) every run of a spec",
                            description="Run every run of SPEC (a .toml path, or a shipped spec by name: quick-smoke, "
                                        "default-5, paper, sample-efficiency, lcas-sweep). Rerun the same command to "
                                        "resume: finished runs are skipped, half-finished ones resume.")
     run_p.add_argument("spec", help="experiment spec: a TOML path or a shipped spec name")
     run_p.add_argument("--out", type=Path, default=None, help="experiment folder (default: runs/experiment-<name>)")
-    run_p.add_argument("--address", default=None,
-                       help="an existing Ray cluster (HOST:PORT of `ray start --head`, or auto); default: "
-                            "a local Ray on this machine's cores")
-    run_p.add_argument("--workers", type=int, default=None, help="runs at once (default: one per CPU)")
-    run_p.add_argument("--nice", type=int, default=0,
-                       help="the local Ray's workers' niceness, 0..19 (default 0: the driver's priority; 19 "
-                            "yields the CPU to everything else); a cluster's is set by its ray start")
+    _engine_arguments(run_p)
     run_p.set_defaults(func=run)
+    rp = sub.add_parser("replay", help="replay every finished run of a folder under a grid of learner keys",
+                        description="Replay (devlearn replay) every finished run under SOURCE once per point of "
+                                    "SPEC's [overrides] grid of learner keys (r1.*, r2.*, lcas.*, fewer training "
+                                    "samples), without a robot. Rerun the same command to resume.")
+    rp.add_argument("source", type=Path, help="a folder of finished runs (an experiment folder, or any)")
+    rp.add_argument("spec", help="replay spec: a TOML file with name and [overrides]")
+    rp.add_argument("--out", type=Path, default=None, help="replay folder (default: runs/replay-<name>)")
+    _engine_arguments(rp)
+    rp.set_defaults(func=replay)
     rep = sub.add_parser("report", help="aggregate an experiment folder: figures, results.md, results.json")
     rep.add_argument("dir", type=Path, help="experiment folder (finished or not)")
     rep.add_argument("--out", type=Path, default=None,
@@ -33,14 +39,51 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rep.set_defaults(func=report)
 
 
+def _engine_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--address", default=None,
+                   help="an existing Ray cluster (HOST:PORT of `ray start --head`, or auto); default: "
+                        "a local Ray on this machine's cores")
+    p.add_argument("--workers", type=int, default=None, help="runs at once (default: one per CPU)")
+    p.add_argument("--nice", type=int, default=0,
+                   help="the local Ray's workers' niceness, 0..19 (default 0: the driver's priority; 19 "
+                        "yields the CPU to everything else); a cluster's is set by its ray start")
+
+
 def run(args: argparse.Namespace) -> int:
+    from devlearn.experiments.spec import load_spec
+
+    spec = load_spec(args.spec)  # spec errors: one line, exit 2, before anything is written
+    return _drive(args, spec, args.out or Path("runs") / f"experiment-{spec.name}")
+
+
+def replay(args: argparse.Namespace) -> int:
+    from devlearn.errors import UsageError
+    from devlearn.experiments.aggregate import load_runs
+    from devlearn.experiments.spec import load_replay_spec
+    from devlearn.experiments.task import folder_files, replay_job
+
+    if not args.source.is_dir():
+        raise UsageError(f"experiment replay {args.source}: no such folder")
+    sources, _, _ = load_runs(args.source)
+    if not sources:
+        raise UsageError(f"experiment replay {args.source}: no finished run in it")
+    spec, folders = load_replay_spec(args.spec, sources)
+
+    def source_files(job) -> dict:  # what a replay reads of its run: no checkpoint, no recording
+        return {rel: data for rel, data in folder_files(folders[job.id], False).items()
+                if rel in ("config.json", "report.json") or rel.startswith("pools/")}
+
+    return _drive(args, spec, args.out or Path("runs") / f"replay-{spec.name}", task=replay_job,
+                  inputs=source_files, meta={"replay_of": str(args.source.resolve())})
+
+
+def _drive(args: argparse.Namespace, spec, out: Path, task=None, inputs=None, meta: dict | None = None) -> int:
+    """Run ``spec``'s jobs into the folder ``out`` on Ray, resuming what is there; the exit code."""
     from devlearn.errors import UsageError
     from devlearn.experiments.engine import RayEngine, Stopped, check_address, import_ray
     from devlearn.experiments.folder import ExperimentFolder
-    from devlearn.experiments.spec import load_spec
     from devlearn.experiments.status import ExperimentProgress
 
-    spec = load_spec(args.spec)  # spec errors: one line, exit 2, before anything is written
     import_ray()  # without Ray: the install hint, exit 2
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: need at least 1")
@@ -48,16 +91,15 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--nice {args.nice}: expected 0 (the driver's priority) to 19")
     if args.address:
         check_address(args.address)  # before the folder is made: an unreachable cluster writes nothing
-    out = args.out or Path("runs") / f"experiment-{spec.name}"
     folder = ExperimentFolder(out)
-    folder.claim(spec)
+    folder.claim(spec, meta)
     todo = [job for job in spec.runs if not folder.finished(job.id)]
     resuming = sum(folder.partial(job.id) is not None for job in todo)
     if not todo:
         print(f"experiment {spec.name}: all {len(spec.runs)} runs finished in {out}; "
               f"devlearn experiment report {out}", file=sys.stderr)
         return 0
-    engine = RayEngine(args.address, args.workers, args.nice)
+    engine = RayEngine(args.address, args.workers, args.nice, task)
     try:
         info = engine.info()
         folder.set_engine(info)
@@ -83,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         terminated = threading.Event()
         previous = signal.signal(signal.SIGTERM, lambda signum, frame: terminated.set())
         try:
-            engine.run(todo, folder, on_result, stop=terminated.is_set)
+            engine.run(todo, folder, on_result, stop=terminated.is_set, inputs=inputs)
         except (KeyboardInterrupt, Stopped) as e:
             done = sum(folder.finished(j.id) for j in spec.runs)
             print(f"devlearn experiment: {'interrupted' if isinstance(e, KeyboardInterrupt) else 'terminated'}; "

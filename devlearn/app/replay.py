@@ -1,19 +1,23 @@
 """``devlearn replay RUN [--set KEY=VALUE ...] [--out DIR]``: a finished run's learning again, from
 its saved sample pools, with its own profile or other learner keys (devlearn/learning/replay.py).
-Writes report.json and the figures into a new folder; the run is only read."""
+Writes config.json, report.json, the figures and a copy of the pools into a new folder; the run is
+only read."""
 
 from __future__ import annotations
 
 import argparse
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
 
 from devlearn.errors import UsageError
-from devlearn.runs.checkpoint import write_json_atomic
-from devlearn.runs.folder import REPORT_FILE, read_run_config
+from devlearn.learning.curriculum import RunSpec
+from devlearn.runs.checkpoint import config_fingerprint, write_json_atomic
+from devlearn.runs.folder import CONFIG_FILE, REPORT_FILE, read_run_config
 from devlearn.runs.profile import apply_settings
+from devlearn.runs.provenance import provenance
 from robot_hal import ConfigError, configfile
 
 
@@ -67,9 +71,17 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"replay --out {out}: exists and is not an empty folder (nothing was written)")
     report = replay(new_cfg, saved["seed"], saved.get("curriculum", "developmental"), read_pools(run_dir), original)
     report["replay"] = {"run": str(run_dir), "set": dotted}
+    # The replay's own config.json: the run's, with the profile it learned under.
+    config = {**saved, "learner": configfile.to_plain(new_cfg), "set": {**saved.get("set", {}), **dotted},
+              "replay": report["replay"], "devlearn": provenance()}
+    config["fingerprint"] = config_fingerprint(RunSpec.from_saved(config).as_dict())
     try:
         out.mkdir(parents=True, exist_ok=True)
         write_figures(report, out / "figures")
+        for pool in sorted((run_dir / "pools").glob("*.npz")):  # what it learned from, beside it
+            (out / "pools").mkdir(exist_ok=True)
+            shutil.copyfile(pool, out / "pools" / pool.name)
+        write_json_atomic(out / CONFIG_FILE, config)
         write_json_atomic(out / REPORT_FILE, report)
     except OSError as e:
         raise UsageError(f"replay --out {out}: cannot write there ({e.strerror or e})") from None

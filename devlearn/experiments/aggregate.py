@@ -96,7 +96,7 @@ def run_metrics(run: Run) -> dict[str, float | None]:
         m["fig9_direct_final"] = c["direct"][-1]
         m["fig9_gap_final"] = c["developmental"][-1] - c["direct"][-1]
         m["fig9_gap_mean"] = float(np.mean(np.subtract(c["developmental"], c["direct"])))
-    for name, ev in r["evaluation"].items():
+    for name, ev in (r["evaluation"] or {}).items():  # a replay has none
         m[f"grasp_{name}"] = ev["success_rate"]
     m["wall_s"] = r["wall_s"]
     m["cpu_s"] = r.get("cpu_s")
@@ -148,6 +148,8 @@ def load_runs(root: Path) -> tuple[list[Run], dict | None, dict[str, str]]:
             continue
         run = Run(folder.name, folder, read_object(report), read_object(folder / "config.json"),
                   overrides.get(folder.name, {}))
+        if "replay" in run.report and not (meta and meta.get("replay_of")):
+            continue  # a run's replay (RUN/replays/...) is not one of its experiment's runs
         _check_run(run, report)
         runs.append(run)
     failures = {k: v for k, v in failures.items() if k not in {r.id for r in runs}}

@@ -57,7 +57,8 @@ class Stopped(BaseException):
 
 
 class RayEngine:
-    def __init__(self, address: str | None = None, workers: int | None = None, nice: int = 0):
+    def __init__(self, address: str | None = None, workers: int | None = None, nice: int = 0,
+                 task: Callable | None = None):
         if workers is not None and workers < 1:
             raise UsageError(f"--workers {workers}: need at least 1")
         if not 0 <= nice <= 19:
@@ -87,8 +88,9 @@ class RayEngine:
         from devlearn.experiments.task import run_job
 
         # One CPU per run; no automatic retry: a run whose node died is recorded as failed and
-        # resumes from its last checkpoint when the experiment is run again.
-        self._remote = self.ray.remote(num_cpus=1, max_retries=0)(run_job)
+        # resumes from its last checkpoint when the experiment is run again. ``task`` (a generator
+        # of the items run_job yields) is what each job runs: run_job, or replay_job.
+        self._remote = self.ray.remote(num_cpus=1, max_retries=0)(task or run_job)
 
     def info(self) -> dict:
         nodes = [n for n in self.ray.nodes() if n.get("Alive")]
@@ -108,7 +110,7 @@ class RayEngine:
             self.temp_dir = None
 
     def run(self, jobs: list[RunJob], folder: ExperimentFolder, on_result: Callable[[str, dict], None],
-            stop: Callable[[], bool] = lambda: False) -> None:
+            stop: Callable[[], bool] = lambda: False, inputs: Callable[[RunJob], dict] | None = None) -> None:
         """Run ``jobs`` (at most ``slots`` at once), writing every snapshot into ``folder``; calls
         ``on_result(run_id, item)`` as each run is sent (kind "started"), after each stage (kind
         "checkpoint", with the stage index) and as
@@ -125,10 +127,13 @@ class RayEngine:
                     raise Stopped()
                 while queue and len(inflight) < self.slots:
                     job = queue.pop(0)
-                    partial = folder.partial(job.id)
-                    if partial is None:
-                        folder.reset(job.id)  # a folder without a checkpoint has nothing to resume
-                    inflight[self._remote.remote(job.as_dict(), partial)] = job
+                    if inputs is not None:  # what the task needs besides the job (a replay: its run's files)
+                        given = inputs(job)
+                    else:
+                        given = folder.partial(job.id)
+                        if given is None:
+                            folder.reset(job.id)  # a folder without a checkpoint has nothing to resume
+                    inflight[self._remote.remote(job.as_dict(), given)] = job
                     on_result(job.id, {"kind": "started"})
                 ready, _ = self.ray.wait(list(inflight), num_returns=1, timeout=1.0)
                 for gen in ready:

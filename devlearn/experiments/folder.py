@@ -84,8 +84,9 @@ class ExperimentFolder:
         path = self.root / EXPERIMENT_FILE
         return read_object(path) if path.is_file() else None
 
-    def claim(self, spec: Spec) -> bool:
-        """Make this folder the spec's experiment, or check it already is; True when it was new.
+    def claim(self, spec: Spec, extra: dict | None = None) -> bool:
+        """Make this folder the spec's experiment (with ``extra`` in its experiment.json), or check it
+        already is; True when it was new.
         A folder holding another experiment, or anything else, is left untouched (UsageError)."""
         meta = self.read_meta()
         code = provenance()
@@ -107,7 +108,8 @@ class ExperimentFolder:
             write_json_atomic(self.root / EXPERIMENT_FILE, {
                 "name": spec.name, "spec": str(spec.path), "fingerprint": spec.fingerprint, "backend": spec.backend,
                 "profile": spec.profile, "record": spec.record, "fixed": spec.fixed, "swept": spec.swept,
-                "runs": [r.as_dict() for r in spec.runs], "code": code, "engine": None, "invocations": []})
+                "runs": [r.as_dict() for r in spec.runs], "code": code, "engine": None, "invocations": [],
+                **(extra or {})})
         except OSError as e:
             raise UsageError(f"--out {self.root}: cannot write there ({e.strerror or e})") from None
         return True

@@ -218,3 +218,50 @@ def load_spec(given: str | Path) -> Spec:
     if len({r.id for r in runs}) != len(runs):
         raise _fail(path, "overrides", "two swept values give the same run folder name")
     return Spec(path, name, backend, profile_name, seeds, curricula, record, fixed, swept, tuple(runs))
+
+
+REPLAY_KEYS = ("name", "overrides")
+
+
+def load_replay_spec(given: str | Path, sources: list) -> tuple[Spec, dict[str, Path]]:
+    """A replay spec (``name`` and an ``[overrides]`` grid of learner keys, as an experiment spec's)
+    applied to every run of ``sources`` (aggregate.Run: the finished runs of a folder): one job per
+    run and grid point, and each job's run folder. Every error is one line naming the file and the key."""
+    from devlearn.learning.replay import check_settings
+    from devlearn.runs.profile import LearnerConfig
+
+    path = spec_path(str(given))
+    data = configfile.read_toml(path)
+    unknown = sorted(set(data) - set(REPLAY_KEYS))
+    if unknown:
+        raise _fail(path, unknown[0], f"unknown key of a replay spec (expected one of: {', '.join(REPLAY_KEYS)}; "
+                                      "what the runs collected comes from the source folder)")
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not NAME.fullmatch(name):
+        raise _fail(path, "name", f"expected a name of letters, digits, '.', '_' and '-', got "
+                                  f"{configfile.describe(name)}")
+    fixed, swept = _overrides(path, data.get("overrides", {}))
+    size = len(sources) * math.prod(len(v) for v in swept.values())
+    if size > MAX_RUNS:
+        raise _fail(path, "overrides", f"the grid has {size} replays ({len(sources)} runs"
+                                       f"{''.join(f' x {len(v)} {k}' for k, v in swept.items())}); at most {MAX_RUNS}")
+    runs, folders = [], {}
+    for values in itertools.product(*swept.values()):
+        point = dict(zip(swept, values, strict=True))
+        overrides = {**fixed, **point}
+        for src in sources:
+            saved = configfile.build(LearnerConfig, src.config["learner"], source=str(src.folder), key="learner")
+            check_settings(overrides, saved, where=f"{path}: overrides.")
+            learner = configfile.to_plain(configfile.build(
+                LearnerConfig, configfile.merge(src.config["learner"], nest(overrides)), source=str(path),
+                key="overrides"))
+            runs.append(RunJob("-".join([src.id, *(f"{k}={_value_text(v)}" for k, v in point.items())]),
+                               src.config["backend"], src.config["seed"], src.curriculum, overrides, learner, False))
+            folders[runs[-1].id] = src.folder
+    if len({r.id for r in runs}) != len(runs):
+        raise _fail(path, "overrides", "two replays get the same folder name (two source runs of one name?)")
+    profiles = sorted({str(r.learner.get("profile")) for r in runs})
+    spec = Spec(path, name, "+".join(sorted({r.backend for r in runs})), "+".join(profiles),
+                tuple(sorted({r.seed for r in runs})), tuple(sorted({r.curriculum for r in runs})), False, fixed,
+                swept, tuple(runs))
+    return spec, folders

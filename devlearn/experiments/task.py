@@ -105,6 +105,30 @@ def devlearn_argv(job: dict, run_dir: Path, profile: Path, resume: bool) -> list
             "--curriculum", job["curriculum"], *rerun, "--out", str(run_dir)]
 
 
+def replay_job(job: dict, source: dict[str, bytes]) -> Iterator[dict]:
+    """One replay (``devlearn replay``) of the run whose files are ``source``, under the job's
+    overrides; yields one ``{"kind": "finished" | "failed", "files", "wall_s", "error"}``."""
+    t0 = time.monotonic()
+    scratch = Path(tempfile.mkdtemp(prefix="devlearn-replay-"))
+    try:
+        for rel, data in source.items():
+            (scratch / "source" / rel).parent.mkdir(parents=True, exist_ok=True)
+            (scratch / "source" / rel).write_bytes(data)
+        out = scratch / "out"
+        argv = [sys.executable, "-m", "devlearn", "replay", str(scratch / "source"), "--out", str(out)]
+        for key, value in job["overrides"].items():
+            argv += ["--set", f"{key}={_toml_value(value)}"]
+        done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+                              text=True, preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+        lines = [ln for ln in done.stderr.splitlines() if ln.strip()]
+        ok = done.returncode == 0 and (out / "report.json").exists()
+        error = None if ok else (lines[-1].strip() if lines else f"devlearn replay exited with code {done.returncode}")
+        yield {"kind": "finished" if ok else "failed", "error": error, "wall_s": time.monotonic() - t0,
+               "node": _node(), "files": folder_files(out, False) if ok else {}}
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
 def run_job(job: dict, partial: dict[str, bytes] | None) -> Iterator[dict]:
     """Make one run folder; yields ``{"kind": "checkpoint", "files"}`` after each stage, then one
     ``{"kind": "finished" | "failed", "files", "wall_s", "error"}``."""

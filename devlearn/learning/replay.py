@@ -29,18 +29,18 @@ TRAINING_SIZES = {"hand_eye.train_samples": "hand_eye", "near_body.train_samples
 POOLS = ("hand_eye", "near_body", "mobile")
 
 
-def check_settings(dotted: dict, saved: LearnerConfig) -> None:
-    """Refuse (UsageError) a key a replay cannot honour, naming it."""
+def check_settings(dotted: dict, saved: LearnerConfig, where: str = "--set ") -> None:
+    """Refuse (UsageError) a key a replay cannot honour, naming it after ``where``."""
     for key, value in dotted.items():
         if key.startswith(LEARNING_PREFIXES):
             continue
         if key in TRAINING_SIZES:
             recorded = getattr(getattr(saved, TRAINING_SIZES[key]), key.split(".")[1])
             if not isinstance(value, int) or isinstance(value, bool) or value > recorded:
-                raise UsageError(f"--set {key}={value}: a replay learns from at most the run's own {recorded} "
+                raise UsageError(f"{where}{key}={value}: a replay learns from at most the run's own {recorded} "
                                  "training samples")
             continue
-        raise UsageError(f"--set {key}: changes what the robot collects, which a replay cannot; it may set "
+        raise UsageError(f"{where}{key}: changes what the robot collects, which a replay cannot; it may set "
                          f"{', '.join(p + '*' for p in LEARNING_PREFIXES)} and {', '.join(TRAINING_SIZES)}")
 
 

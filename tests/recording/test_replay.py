@@ -1,10 +1,14 @@
 """`devlearn replay`: a finished run's learning again from its pools, exactly with its own profile."""
 
 import json
+import shutil
+import subprocess
 
 import pytest
 
 from devlearn.app.cli import main
+
+from .helpers import cli
 
 
 def read(folder):
@@ -53,3 +57,37 @@ def test_a_key_a_replay_cannot_honour_is_one_line_and_nothing_written(micro_run,
 def test_an_unfinished_run_or_no_run_is_refused(tmp_path, capsys):
     assert main(["replay", str(tmp_path / "none")]) == 2
     assert "no such run folder" in capsys.readouterr().err
+
+
+def test_experiment_replay_replays_every_run_of_a_folder_under_a_grid_on_ray(micro_run, tmp_path, capsys):
+    source = tmp_path / "source"
+    shutil.copytree(micro_run["dir"], source / "m0", ignore=shutil.ignore_patterns("*.rrd"))
+    spec = tmp_path / "grid.toml"
+    spec.write_text('name = "grid"\n[overrides]\n"r1.optimizer" = ["cg", "gd"]\n"r1.lr_scale" = "lipschitz"\n')
+    out = tmp_path / "out"
+    argv = cli("experiment", "replay", str(source), str(spec), "--out", str(out), "--workers", "2")
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    # The micro profile's own optimiser is cg, which lr_scale does not touch: that replay is the run.
+    assert read(out / "runs" / "m0-r1.optimizer=cg")["networks"] == micro_run["report"]["networks"]
+    gd = read(out / "runs" / "m0-r1.optimizer=gd")
+    assert gd["networks"]["R1"]["test_error"] != micro_run["report"]["networks"]["R1"]["test_error"]
+    again = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and "all 2 runs finished" in again.stderr
+    assert main(["experiment", "report", str(out)]) == 0
+    result = json.loads((out / "results.json").read_text())
+    assert [g["overrides"]["r1.optimizer"] for g in result["groups"]] == ["cg", "gd"]
+    # Nor is a run's replay one of its experiment's runs: the source folder still holds one run.
+    assert main(["replay", str(source / "m0")]) == 0 and main(["experiment", "report", str(source)]) == 0
+    assert len(json.loads((source / "results.json").read_text())["groups"]) == 1
+
+
+def test_a_replay_grid_that_changes_what_the_robot_collects_is_refused(micro_run, tmp_path, capsys):
+    source = tmp_path / "source"
+    shutil.copytree(micro_run["dir"], source / "m0", ignore=shutil.ignore_patterns("*.rrd"))
+    spec = tmp_path / "grid.toml"
+    spec.write_text('[overrides]\n"vision.pan_range" = [[0.0, 1.0], [0.1, 0.9]]\n')
+    assert main(["experiment", "replay", str(source), str(spec), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "overrides.vision.pan_range: changes what the robot collects" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "out").exists()
