@@ -24,6 +24,12 @@ def clean(values: list) -> list[float]:
     return [float(x) for x in values if x is not None and math.isfinite(float(x))]
 
 
+def spread(v: list[float]) -> bool:
+    """Whether values differ by more than rounding: a t-test on values equal but for their last bits
+    is a division by noise (SciPy warns of catastrophic cancellation)."""
+    return len(v) >= 2 and float(np.ptp(v)) > 1e-12 * max(1.0, float(np.max(np.abs(v))))
+
+
 def verdict(effect: float | None, p: float | None, paper_sign: int) -> str:
     """``paper_sign`` -1 when the paper says the effect is negative (below), +1 when positive."""
     if effect is None or p is None or not math.isfinite(p) or p >= ALPHA or effect == 0:
@@ -39,7 +45,7 @@ def against_zero(values: list, paper_sign: int = -1) -> dict:
            "ci95": None, "p_value": None}
     if v:
         out["effect"] = float(np.mean(v))
-    if len(v) >= 2 and np.std(v) > 0:
+    if spread(v):
         res = st.ttest_1samp(v, 0.0)
         lo, hi = res.confidence_interval(0.95)
         out.update(p_value=float(res.pvalue), ci95=[float(lo), float(hi)])
@@ -68,7 +74,7 @@ def difference(a: list, b: list, names: tuple[str, str], paper_sign: int = -1) -
     va, vb = clean(a), clean(b)
     out = {"groups": {names[0]: summary(va), names[1]: summary(vb)}, "test": "Welch t-test (two-sided)",
            "effect": float(np.mean(va) - np.mean(vb)) if va and vb else None, "ci95": None, "p_value": None}
-    if len(va) >= 2 and len(vb) >= 2 and (np.std(va) > 0 or np.std(vb) > 0):
+    if len(va) >= 2 and len(vb) >= 2 and (spread(va) or spread(vb)):
         res = st.ttest_ind(va, vb, equal_var=False)
         lo, hi = res.confidence_interval(0.95)
         out.update(p_value=float(res.pvalue), ci95=[float(lo), float(hi)])
