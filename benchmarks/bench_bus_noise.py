@@ -7,7 +7,8 @@ of the bytes on the wire dropped, to the end.
 Checks what the robustness issue asks of it: exit 0, every stage saturated, the retries counted in
 the report, and after exit every servo with torque off and both wheels at zero (read from the
 emulator's final state, written after the backend's torque-off). Publishes
-docs/results/bus-noise-PROFILE.md (stamped); ``--profile default`` is the soak.
+docs/results/bus-noise-PROFILE.md (stamped); ``--profile default`` is the soak, and with
+``--corrupt 0 --drop 0`` the same run on a quiet bus (bus-noise-PROFILE-quiet.md).
 """
 
 from __future__ import annotations
@@ -80,7 +81,9 @@ def main() -> int:
             + table(["counter", "value"], counters) + "\n\n"
             + table(["network", "test error"], [(k, f"{v['test_error']:.4f}") for k, v in report["networks"].items()])
             + "\n\n" + table(["game", "success"], [(k, f"{v['successes']}/{v['trials']}") for k, v in ev.items()]))
-    publish(f"bus-noise-{args.profile}", f"A noisy bus ({args.profile} profile, emulated robot)", body)
+    quiet = not args.corrupt and not args.drop  # the same run without noise, to compare with
+    publish(f"bus-noise-{args.profile}{'-quiet' if quiet else ''}",
+            f"A {'quiet' if quiet else 'noisy'} bus ({args.profile} profile, emulated robot)", body)
     print(body)
     return 0 if all_saturated and not unsafe else 1
 
