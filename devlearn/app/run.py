@@ -249,7 +249,7 @@ def print_summary(report: dict, run_dir: Path, recording: Path | None = None) ->
     console.print(table)
     for name, net in report["networks"].items():
         console.print(f"{name}: {net['centres']} centres, test error {net['test_error']:.4f} "
-                      f"on {net['test_samples']} test samples (never used for a decision)")
+                      f"on {net['test_samples']} test samples")
     for name, ev in report["evaluation"].items():
         console.print(f"evaluation {name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.0%}")
     console.print(f"run folder: {run_dir}")
