@@ -91,3 +91,16 @@ def test_a_replay_grid_that_changes_what_the_robot_collects_is_refused(micro_run
     err = capsys.readouterr().err.strip()
     assert "overrides.vision.pan_range: changes what the robot collects" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_the_shipped_replay_studies_load_against_a_finished_run(micro_run):
+    from devlearn.experiments.aggregate import load_runs
+    from devlearn.experiments.spec import load_replay_spec
+    from robot_hal import ConfigError
+
+    sources, _, _ = load_runs(micro_run["dir"].parent)
+    spec, folders = load_replay_spec("replay-lcas", sources)
+    assert len(spec.runs) == 27 * len(sources) and set(folders.values()) == {micro_run["dir"]}
+    # A grid point the run cannot learn under is refused before anything runs, naming the key.
+    with pytest.raises(ConfigError, match="r1.centres: 40 centres need at least as many hand_eye training"):
+        load_replay_spec("replay-development", sources)
