@@ -175,7 +175,10 @@ def load_spec(given: str | Path) -> Spec:
         raise _fail(path, unknown[0], f"unknown key (expected one of: {', '.join(SPEC_KEYS)})")
     for key in ("profile", "seeds", "curricula"):
         if key not in data:
-            raise _fail(path, key, "missing required key")
+            replay = set(data) <= set(REPLAY_KEYS)  # a replay spec names no runs of its own
+            raise _fail(path, key, "missing required key" + (
+                " (a spec of name and [overrides] alone is a replay spec: devlearn experiment replay SOURCE "
+                "SPEC)" if replay else ""))
     backend = data.get("backend", "sim")
     if backend not in backend_names():
         raise _fail(path, "backend", f"expected one of {', '.join(backend_names())}, got {backend!r}")

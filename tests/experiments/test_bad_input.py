@@ -98,3 +98,9 @@ def test_a_folder_of_other_code_is_not_resumed(tmp_path, capsys):
     assert main(["experiment", "run", str(spec), "--out", str(out)]) == 2
     assert "runs are of devlearn 0.0.1 at commit 0123456789ab" in one_line_error(capsys)
     assert (out / "experiment.json").read_bytes() == before
+
+
+def test_a_replay_spec_given_to_experiment_run_says_which_command_takes_it(capsys):
+    assert main(["experiment", "run", "replay-lcas", "--out", "/nonexistent/never"]) == 2
+    err = one_line_error(capsys)
+    assert "profile: missing required key" in err and "devlearn experiment replay SOURCE SPEC" in err
