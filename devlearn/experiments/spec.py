@@ -231,7 +231,7 @@ def load_replay_spec(given: str | Path, sources: list) -> tuple[Spec, dict[str, 
     applied to every run of ``sources`` (aggregate.Run: the finished runs of a folder): one job per
     run and grid point, and each job's run folder. Every error is one line naming the file and the key."""
     from devlearn.learning.replay import check_settings
-    from devlearn.runs.profile import LearnerConfig
+    from devlearn.runs.profile import LearnerConfig, with_settings
 
     path = spec_path(str(given))
     data = configfile.read_toml(path)
@@ -248,16 +248,15 @@ def load_replay_spec(given: str | Path, sources: list) -> tuple[Spec, dict[str, 
     if size > MAX_RUNS:
         raise _fail(path, "overrides", f"the grid has {size} replays ({len(sources)} runs"
                                        f"{''.join(f' x {len(v)} {k}' for k, v in swept.items())}); at most {MAX_RUNS}")
+    saved = {src.id: configfile.build(LearnerConfig, src.config["learner"], source=str(src.folder), key="learner")
+             for src in sources}
     runs, folders = [], {}
     for values in itertools.product(*swept.values()):
         point = dict(zip(swept, values, strict=True))
         overrides = {**fixed, **point}
         for src in sources:
-            saved = configfile.build(LearnerConfig, src.config["learner"], source=str(src.folder), key="learner")
-            check_settings(overrides, saved, where=f"{path}: overrides.")
-            learner = configfile.to_plain(configfile.build(
-                LearnerConfig, configfile.merge(src.config["learner"], nest(overrides)), source=str(path),
-                key="overrides"))
+            check_settings(overrides, saved[src.id], where=f"{path}: overrides.")
+            learner = configfile.to_plain(with_settings(saved[src.id], overrides, f"{path}: overrides"))
             runs.append(RunJob("-".join([src.id, *(f"{k}={_value_text(v)}" for k, v in point.items())]),
                                src.config["backend"], src.config["seed"], src.curriculum, overrides, learner, False))
             folders[runs[-1].id] = src.folder

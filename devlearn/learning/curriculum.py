@@ -85,10 +85,7 @@ class Curriculum:
         return arrays
 
     def _save(self, k: int, stage, hist: StageHistory) -> None:
-        result = hist.as_dict()
-        result["samples"] = stage.samples
-        result.update({key: getattr(stage, key) for key in TRY_KEYS + CURVE_KEYS if hasattr(stage, key)})
-        self.results.append(result)
+        self.results.append(stage_result(stage, hist))
         world = self.robot.world_state()
         extra = {**self.learner.state_dict(), "world": world, "counters": self.counters()}
         self.store.save(k, self.fingerprint, self.results, self._arrays(), extra)
@@ -197,6 +194,14 @@ class Curriculum:
                 save_npz_atomic(self.run_dir / "pools" / f"{name}.npz", **pool.state_dict())
         write_figures(report, self.run_dir / "figures")
         write_json_atomic(self.run_dir / "report.json", report)
+
+
+def stage_result(stage, hist: StageHistory) -> dict:
+    """What a finished stage leaves in the checkpoint: its history, samples, tries and curves."""
+    result = hist.as_dict()
+    result["samples"] = stage.samples
+    result.update({key: getattr(stage, key) for key in TRY_KEYS + CURVE_KEYS if hasattr(stage, key)})
+    return result
 
 
 def stage_report(result: dict) -> dict:

@@ -13,7 +13,7 @@ import time
 
 from devlearn import numerics
 from devlearn.errors import UsageError
-from devlearn.learning.curriculum import CURVE_KEYS, direct_comparison, network_report, stage_report
+from devlearn.learning.curriculum import direct_comparison, network_report, stage_report, stage_result
 from devlearn.learning.lcas import LCASScheduler, Saturation
 from devlearn.learning.learner import Learner, SamplePool, make_network
 from devlearn.learning.stages import HandEyeStage, LiftedWithNext, MobileStage, NearBodyStage
@@ -92,15 +92,9 @@ def replay(cfg: LearnerConfig, seed: int, curriculum: str, pools: dict[str, Samp
     reach = _Skipped(learner) if curriculum == "direct" else _HandEye(learner)
     stages = [reach, _NearBody(learner), _Mobile(learner)]
     results: list[dict] = []
-
-    def done(k: int, stage, hist) -> None:
-        result = hist.as_dict()
-        result["samples"] = stage.samples
-        result.update({key: getattr(stage, key) for key in CURVE_KEYS if hasattr(stage, key)})
-        results.append(result)
-
     lc = cfg.lcas
-    LCASScheduler(stages, lambda s: Saturation(lc.psi, lc.eps, lc.phi), lc.max_epochs, on_stage_done=done).run()
+    LCASScheduler(stages, lambda s: Saturation(lc.psi, lc.eps, lc.phi), lc.max_epochs,
+                  on_stage_done=lambda k, stage, hist: results.append(stage_result(stage, hist))).run()
     recorded = {s["constraint"]: s for s in original["stages"]}
     replayed = [stage_report(r) for r in results]
     for st in replayed:  # the tries are the run's own: the robot made them
@@ -108,6 +102,6 @@ def replay(cfg: LearnerConfig, seed: int, curriculum: str, pools: dict[str, Samp
     return {"devlearn": provenance(), "numerics": numerics.state(), "replay_of": original.get("devlearn"),
             "backend": original.get("backend"), "profile": cfg.profile, "curriculum": curriculum, "seed": seed,
             "wall_s": time.monotonic() - t0, "cpu_s": time.process_time() - cpu0,
-            "stages": [s for s in original["stages"][:2]] + replayed,
+            "stages": list(original["stages"][:2]) + replayed,
             "networks": network_report(learner), "comparison": direct_comparison(learner, results, curriculum),
             "evaluation": None}

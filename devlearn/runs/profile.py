@@ -422,7 +422,9 @@ def apply_settings(cfg: LearnerConfig, settings: list[str]) -> tuple[LearnerConf
     """``cfg`` with each ``--set KEY=VALUE`` applied in order (a later one wins), validated exactly
     as a profile file is; and the settings as ``{dotted key: value}``, for the run's config.json."""
     dotted = dict(parse_setting(s) for s in settings)
-    if not dotted:
-        return cfg, {}
-    data = configfile.merge(configfile.to_plain(cfg), nest(dotted))
-    return configfile.build(LearnerConfig, data, source="--set"), dotted
+    return (with_settings(cfg, dotted, "--set") if dotted else cfg), dotted
+
+
+def with_settings(cfg: LearnerConfig, dotted: Mapping[str, Any], source: str) -> LearnerConfig:
+    """``cfg`` with ``{dotted key: value}`` applied, validated exactly as a profile file is."""
+    return configfile.build(LearnerConfig, configfile.merge(configfile.to_plain(cfg), nest(dotted)), source=source)
