@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from devlearn.errors import UsageError
-from devlearn.runs.folder import read_run_config
+from devlearn.runs.folder import read_run_config, require_new_folder
 
 FORMATS = ("lerobot",)
 RECORDING = "recording.rrd"
@@ -28,8 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def check_out(out: Path) -> None:
-    if out.exists() and not (out.is_dir() and not any(out.iterdir())):
-        raise UsageError(f"export --out {out}: exists and is not an empty folder (nothing was written)")
+    require_new_folder(out, "export --out")
     if not out.parent.is_dir():
         raise UsageError(f"export --out {out}: no folder {out.parent} to write it in")
 

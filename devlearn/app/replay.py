@@ -10,12 +10,10 @@ import re
 import shutil
 from pathlib import Path
 
-import numpy as np
-
 from devlearn.errors import UsageError
 from devlearn.learning.curriculum import RunSpec
 from devlearn.runs.checkpoint import config_fingerprint, write_json_atomic
-from devlearn.runs.folder import CONFIG_FILE, REPORT_FILE, read_run_config
+from devlearn.runs.folder import CONFIG_FILE, REPORT_FILE, read_run_config, require_new_folder
 from devlearn.runs.profile import apply_settings
 from devlearn.runs.provenance import provenance
 from robot_hal import ConfigError, configfile
@@ -41,8 +39,7 @@ def read_pools(run_dir: Path) -> dict:
     pools = {}
     for path in sorted((run_dir / "pools").glob("*.npz")):
         try:
-            with np.load(path) as z:
-                pools[path.stem] = SamplePool.from_state_dict({k: z[k] for k in z.files})
+            pools[path.stem] = SamplePool.load(path)
         except (OSError, ValueError, KeyError) as e:
             raise UsageError(f"replay {path}: not a sample pool devlearn wrote ({str(e)[:80]})") from None
     return pools
@@ -67,8 +64,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(str(e)) from None
     check_settings(dotted, cfg)
     out = args.out or default_out(run_dir, dotted)
-    if out.exists() and not (out.is_dir() and not any(out.iterdir())):
-        raise UsageError(f"replay --out {out}: exists and is not an empty folder (nothing was written)")
+    require_new_folder(out, "replay --out")
     report = replay(new_cfg, saved["seed"], saved.get("curriculum", "developmental"), read_pools(run_dir), original)
     report["replay"] = {"run": str(run_dir), "set": dotted}
     # The replay's own config.json: the run's, with the profile it learned under.

@@ -40,13 +40,16 @@ class Run:
     def stage(self, name: str) -> dict:
         return next(s for s in self.report["stages"] if s["constraint"] == name)
 
-    def near_body_test(self) -> tuple[np.ndarray, np.ndarray]:
-        """R1's held-out near-body samples (normalised joints) and each one's error, in the order the
-        run's report lists them: the pool split again exactly as the run split it."""
+    def near_body_pool(self):
         from devlearn.learning.learner import SamplePool
 
-        with np.load(self.folder / "pools" / "near_body.npz") as z:
-            pool = SamplePool.from_state_dict({k: z[k] for k in z.files})
+        return SamplePool.load(self.folder / "pools" / "near_body.npz")
+
+    def near_body_test(self, pool=None) -> tuple[np.ndarray, np.ndarray]:
+        """R1's held-out near-body samples (normalised joints) and each one's error, in the order the
+        run's report lists them: the pool (read from the run unless given) split again exactly as the
+        run split it."""
+        pool = pool if pool is not None else self.near_body_pool()
         near = self.config["learner"]["near_body"]
         # A run from before validation sets held out one set, its test set: no validation samples.
         Y = pool.split(near.get("validation_samples", 0), near["test_samples"], self.report["seed"]).Y_test
@@ -108,9 +111,9 @@ def fig10_metrics(run: Run) -> dict[str, float | None]:
     two of j1-j3 lie near an end of the range the run's pool covers (within NEAR_EXTREME of it), and
     when fewer do; {} for a run without its pool."""
     try:
-        Y, err = run.near_body_test()
-        with np.load(run.folder / "pools" / "near_body.npz") as z:
-            outputs = np.asarray(z["outputs"], dtype=float)[:, :3]
+        pool = run.near_body_pool()
+        Y, err = run.near_body_test(pool)
+        outputs = np.array(pool.outputs)[:, :3]
     except (OSError, KeyError, ValueError):
         return {}
     if len(Y) != len(err) or not len(Y):

@@ -4,6 +4,7 @@ networks R1 and R2, the sample pools and the normalisations of its visual and jo
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -57,6 +58,12 @@ class SamplePool:
 
     def state_dict(self) -> dict[str, np.ndarray]:
         return {"inputs": np.array(self.inputs), "outputs": np.array(self.outputs)}
+
+    @classmethod
+    def load(cls, path: Path) -> SamplePool:
+        """A pool a run saved (``pools/NAME.npz``)."""
+        with np.load(path) as z:
+            return cls.from_state_dict({k: z[k] for k in z.files})
 
     @classmethod
     def from_state_dict(cls, state: dict[str, np.ndarray]) -> SamplePool:

@@ -20,6 +20,12 @@ KIND_NAMES = {str: "a string", int: "an integer", dict: "an object", list: "a li
 REPORT_FILE = "report.json"
 
 
+def require_new_folder(out: Path, option: str) -> None:
+    """A command writes only into a folder that does not exist yet or is empty (UsageError)."""
+    if out.exists() and not (out.is_dir() and not any(out.iterdir())):
+        raise UsageError(f"{option} {out}: exists and is not an empty folder (nothing was written)")
+
+
 def read_run_config(run_dir: Path, option: str) -> tuple[dict, LearnerConfig]:
     """The ``config.json`` a run wrote and its learner profile; a UsageError naming ``option`` when
     it is not there or not of the shape devlearn writes."""
