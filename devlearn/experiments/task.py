@@ -105,6 +105,12 @@ def devlearn_argv(job: dict, run_dir: Path, profile: Path, resume: bool) -> list
             "--curriculum", job["curriculum"], *rerun, "--out", str(run_dir)]
 
 
+def last_line(stderr: str, otherwise: str) -> str:
+    """A failed devlearn's one-line error: the last line it wrote, or ``otherwise``."""
+    lines = [ln.strip() for ln in stderr.splitlines() if ln.strip()]
+    return lines[-1] if lines else otherwise
+
+
 def replay_job(job: dict, source: dict[str, bytes]) -> Iterator[dict]:
     """One replay (``devlearn replay``) of the run whose files are ``source``, under the job's
     overrides; yields one ``{"kind": "finished" | "failed", "files", "wall_s", "error"}``."""
@@ -120,9 +126,8 @@ def replay_job(job: dict, source: dict[str, bytes]) -> Iterator[dict]:
             argv += ["--set", f"{key}={_toml_value(value)}"]
         done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
                               text=True, preexec_fn=_die_with_parent if sys.platform == "linux" else None)
-        lines = [ln for ln in done.stderr.splitlines() if ln.strip()]
         ok = done.returncode == 0 and (out / "report.json").exists()
-        error = None if ok else (lines[-1].strip() if lines else f"devlearn replay exited with code {done.returncode}")
+        error = None if ok else last_line(done.stderr, f"devlearn replay exited with code {done.returncode}")
         yield {"kind": "finished" if ok else "failed", "error": error, "wall_s": time.monotonic() - t0,
                "node": _node(), "files": folder_files(out, False) if ok else {}}
     finally:
@@ -159,9 +164,8 @@ def run_job(job: dict, partial: dict[str, bytes] | None) -> Iterator[dict]:
                 if stamp != seen and (run_dir / CONFIG_FILE).exists():
                     seen = stamp
                     yield {"kind": "checkpoint", "files": folder_files(run_dir, job["record"])}
-        lines = [ln for ln in log.read_text(errors="replace").splitlines() if ln.strip()]
         ok = proc.returncode == 0 and (run_dir / "report.json").exists()
-        error = None if ok else (lines[-1].strip() if lines else f"devlearn exited with code {proc.returncode}")
+        error = None if ok else last_line(log.read_text(errors="replace"), f"devlearn exited with code {proc.returncode}")
         yield {"kind": "finished" if ok else "failed", "error": error, "wall_s": time.monotonic() - t0,
                "node": _node(),
                "files": folder_files(run_dir, job["record"]) if run_dir.exists() else {}}
