@@ -165,7 +165,8 @@ def run_job(job: dict, partial: dict[str, bytes] | None) -> Iterator[dict]:
                     seen = stamp
                     yield {"kind": "checkpoint", "files": folder_files(run_dir, job["record"])}
         ok = proc.returncode == 0 and (run_dir / "report.json").exists()
-        error = None if ok else last_line(log.read_text(errors="replace"), f"devlearn exited with code {proc.returncode}")
+        error = None if ok else last_line(log.read_text(errors="replace"),
+                                          f"devlearn exited with code {proc.returncode}")
         yield {"kind": "finished" if ok else "failed", "error": error, "wall_s": time.monotonic() - t0,
                "node": _node(),
                "files": folder_files(run_dir, job["record"]) if run_dir.exists() else {}}
