@@ -42,6 +42,6 @@ __all__ = [
     "WheelBase", "WheelOdometry", "backend_names", "check_robot", "create_robot", "robot_class",
 ]
 
-from robot_hal.description import CameraConfig, RobotDescription  # noqa: E402
+from robot_hal.description import CameraConfig, HandMarker, RobotDescription  # noqa: E402
 
-__all__ += ["CameraConfig", "RobotDescription"]
+__all__ += ["CameraConfig", "HandMarker", "RobotDescription"]

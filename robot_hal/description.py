@@ -33,6 +33,21 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
+class HandMarker:
+    """A coloured ball on a short stalk on the side of the hand by the wrist, where both eyes see it
+    past the upper arm at the poses before a grasp (docs/hardware.md says where to fix it). The robot learns its
+    appearance from what moves when the hand moves; the colour here only says which of the moving
+    colours it is."""
+
+    # RGB 0..1: cyan keeps clear of the arm's blue, the fingers' red and every toy hue the sim draws.
+    color: tuple[float, float, float] = field(default=(0.05, 0.85, 0.85), metadata=bounds(ge=0.0, le=1.0))
+    radius: float = field(default=0.015, metadata=bounds(gt=0.0, le=0.1))
+    # Centre in the hand frame (m): x from the wrist axis toward the fingers, y to the left finger's
+    # side. On the back of the hand (-z) the upper arm hid it from the head in 12 of 12 grasps.
+    position: tuple[float, float, float] = (0.02, 0.045, 0.0)
+
+
+@dataclass(frozen=True)
 class RobotDescription:
     name: str
     head: Mapping[str, JointSpec]
@@ -45,6 +60,8 @@ class RobotDescription:
     # Wheel radius and track (metres): odometry in SI, and what the sim model is built with.
     wheel_radius: float = field(default=0.04, metadata=bounds(gt=0.0))
     track: float = field(default=0.2, metadata=bounds(gt=0.0))
+    # The hand marker, or None for a robot without one (its grasps stay open loop).
+    marker: HandMarker | None = None
 
     def __post_init__(self) -> None:
         # The name becomes part of file names (e.g. <name>-servos.json beside the config): no paths.

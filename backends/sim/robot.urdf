@@ -11,6 +11,7 @@
   <material name="finger"><color rgba="0.75 0.15 0.15 1"/></material>
   <material name="head"><color rgba="0.3 0.3 0.32 1"/></material>
   <material name="lens"><color rgba="0.05 0.05 0.05 1"/></material>
+  <material name="marker"><color rgba="0.05 0.85 0.85 1"/></material>
   <link name="base_link">
     <inertial><origin xyz="-0.09 0 0.02"/><mass value="2.0"/><inertia ixx="0.00486667" iyy="0.0156" izz="0.0192667" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="-0.09 0 0.02" rpy="0 0 0"/><geometry><box size="0.3 0.16 0.06"/></geometry><material name="chassis"/></visual>
@@ -94,6 +95,11 @@
     <collision><origin xyz="0.17 -0.004 0.012" rpy="0 1.5708 0"/><geometry><capsule radius="0.004" length="0.024"/></geometry></collision>
   </link>
   <joint name="right_finger_joint" type="prismatic"><parent link="hand"/><child link="right_finger"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 -1 0"/><limit lower="0" upper="0.04" effort="20" velocity="1"/></joint>
+  <link name="hand_marker">
+    <inertial><origin xyz="0 0 0"/><mass value="0.002"/><inertia ixx="1.8e-07" iyy="1.8e-07" izz="1.8e-07" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.015"/></geometry><material name="marker"/></visual>
+  </link>
+  <joint name="hand_marker_joint" type="fixed"><parent link="hand"/><child link="hand_marker"/><origin xyz="0.02 0.045 0" rpy="0 0 0"/></joint>
   <link name="mast">
     <inertial><origin xyz="0 0 0.17"/><mass value="0.1"/><inertia ixx="0.000966667" iyy="0.000966667" izz="6.66667e-06" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.17" rpy="0 0 0"/><geometry><box size="0.02 0.02 0.34"/></geometry><material name="head"/></visual>

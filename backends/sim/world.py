@@ -33,9 +33,11 @@ LENS_FORWARD = 0.02
 
 
 # Seeded toy hues keep at least this far (degrees) from the robot's own saturated colours: the
-# arm's blue (224 deg) and the fingers' red (0 deg), which a toy of the same hue would merge with.
+# arm's blue (224 deg), the fingers' red (0 deg) and the hand marker's cyan (180 deg), which a toy
+# of the same hue would merge with; the distractor (the opposite hue) then keeps clear of them too.
 TOY_HUE_GAP = 35.0
-BODY_HUES = (0.0, 224.0)
+BODY_HUES = (0.0, 180.0, 224.0)
+MARKER_JOINT = "hand_marker_joint"  # the marker's link is the child of this fixed joint
 
 
 def body_hue_gap(deg: float) -> float:
@@ -146,6 +148,7 @@ class World:
         self._apply_friction()
         self._couple_fingers()
         self._filter_self_collisions()
+        self._dress_marker()
         self.toys, self.distractors = [], []
         self._toy_shapes = None
         self._motors = {}
@@ -174,6 +177,33 @@ class World:
             p.changeDynamics(self.robot, self.joint[name], frictionAnchor=1,
                              contactStiffness=cfg.finger_contact_stiffness,
                              contactDamping=cfg.finger_contact_damping, physicsClientId=cid)
+
+    def _dress_marker(self) -> None:
+        """Paint the hand marker the description's colour, or hide it for a robot described without
+        one. Its size and place are the model's: a description that moves it is refused."""
+        marker, cid = self.description.marker, self.client
+        link_index = self.joint[MARKER_JOINT]
+        if marker is None:
+            p.changeVisualShape(self.robot, link_index, rgbaColor=(0, 0, 0, 0), physicsClientId=cid)
+            return
+        shape = p.getVisualShapeData(self.robot, physicsClientId=cid)
+        radius = next(s[3][0] for s in shape if s[1] == link_index)
+        # PyBullet gives the joint's place from the hand's centre of mass, not from its frame.
+        com = p.getDynamicsInfo(self.robot, self.joint[HAND_LINK], physicsClientId=cid)[3]
+        place = np.add(p.getJointInfo(self.robot, link_index, physicsClientId=cid)[14], com)
+        if abs(radius - marker.radius) > 1e-6 or np.abs(place - marker.position).max() > 1e-6:
+            raise HalConnectionError(f"sim: robot.marker radius {marker.radius} at {list(marker.position)} is not "
+                                     f"the model's ({radius:g} at {[round(v, 6) for v in place]}); change "
+                                     f"config/body.toml and run python -m backends.sim.build_urdf")
+        p.changeVisualShape(self.robot, link_index, rgbaColor=(*marker.color, 1), physicsClientId=cid)
+
+    def marker_point(self) -> np.ndarray | None:
+        """World centre of the hand marker (evaluation and benchmarks only), None without one."""
+        if self.description.marker is None:
+            return None
+        state = p.getLinkState(self.robot, self.joint[MARKER_JOINT], computeForwardKinematics=1,
+                               physicsClientId=self.client)
+        return np.array(state[4])
 
     def _filter_self_collisions(self) -> None:
         """Arm links cannot reach each other inside the joint limits; skipping those pairs saves the
