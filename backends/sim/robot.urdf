@@ -96,10 +96,10 @@
   </link>
   <joint name="right_finger_joint" type="prismatic"><parent link="hand"/><child link="right_finger"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 -1 0"/><limit lower="0" upper="0.04" effort="20" velocity="1"/></joint>
   <link name="hand_marker">
-    <inertial><origin xyz="0 0 0"/><mass value="0.002"/><inertia ixx="1.8e-07" iyy="1.8e-07" izz="1.8e-07" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.015"/></geometry><material name="marker"/></visual>
+    <inertial><origin xyz="0 0 0"/><mass value="0.002"/><inertia ixx="3.2e-07" iyy="3.2e-07" izz="3.2e-07" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry><material name="marker"/></visual>
   </link>
-  <joint name="hand_marker_joint" type="fixed"><parent link="hand"/><child link="hand_marker"/><origin xyz="0.02 0.045 0" rpy="0 0 0"/></joint>
+  <joint name="hand_marker_joint" type="fixed"><parent link="hand"/><child link="hand_marker"/><origin xyz="0.12 0.07 0" rpy="0 0 0"/></joint>
   <link name="mast">
     <inertial><origin xyz="0 0 0.17"/><mass value="0.1"/><inertia ixx="0.000966667" iyy="0.000966667" izz="6.66667e-06" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.17" rpy="0 0 0"/><geometry><box size="0.02 0.02 0.34"/></geometry><material name="head"/></visual>

@@ -13,6 +13,7 @@ from devlearn.app.options import add_set_argument, robot_options
 from devlearn.errors import UsageError
 from devlearn.learning.curriculum import Curriculum, RunSpec
 from devlearn.learning.evaluation import evaluate
+from devlearn.learning.hand import learn_hand
 from devlearn.learning.skills import learn_toy_appearance
 from devlearn.recording.progress import ProgressSink
 from devlearn.recording.telemetry import NullSink, counts_in_words
@@ -32,6 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tracking", choices=("on", "off"), default=None,
                         help="the fixation filter on or off (default: as the run learned); writes "
                              "evaluation-s<seed>-tracking-<on|off>.json, to compare the same games")
+    parser.add_argument("--loop", choices=("open", "closed"), default="open",
+                        help="open: the paper's grasps, R1 and R2 trusted blind; closed: the arm and the "
+                             "approach corrected from the hand marker (needs robot.marker); writes "
+                             "evaluation-s<seed>-loop-closed.json")
     parser.add_argument("--gui", action="store_true", help="sim only: open the PyBullet window")
     add_set_argument(parser)
     parser.set_defaults(func=run)
@@ -47,11 +52,16 @@ def run(args: argparse.Namespace) -> int:
     # The skills play with the settings; the networks stay the run's (a key they depend on fails restore).
     cfg, settings = apply_settings(cfg, args.set)
     tag = "-set-" + config_fingerprint(settings)[:8] if settings else ""
-    out_path = args.run / f"evaluation-s{seed}{'' if args.tracking is None else '-tracking-' + args.tracking}{tag}.json"
+    loop = "-loop-closed" if args.loop == "closed" else ""
+    out_path = args.run / (f"evaluation-s{seed}{'' if args.tracking is None else '-tracking-' + args.tracking}"
+                           f"{loop}{tag}.json")
     if out_path.exists():  # an evaluation is never overwritten: another seed plays other games
         raise UsageError(f"--run {args.run}: {out_path.name} exists already (choose another --seed)")
     robot_path = saved_robot_path(saved, args.run, "--run")
     robot = create_robot(saved["backend"], robot_path, seed=seed, **robot_options(args))
+    if args.loop == "closed" and robot.description.marker is None:
+        raise UsageError(f"--loop closed: the robot of {args.run} ({robot_path}) has no hand marker; add a "
+                         f"[robot.marker] table (docs/hardware.md, 'The hand marker') or use --loop open")
     spec = RunSpec.from_saved(saved)
     console = Console(stderr=True)
     curriculum = Curriculum(robot, cfg, spec, args.run, NullSink(), saved["fingerprint"])
@@ -66,16 +76,18 @@ def run(args: argparse.Namespace) -> int:
             # New games may bring a new toy (in the sim, each seed's toys have a colour of their own):
             # the caretaker shows it first, as at the start of the run.
             learn_toy_appearance(curriculum.learner)
+        hand = learn_hand(curriculum.learner) if args.loop == "closed" else None
         near = args.trials or cfg.evaluation.near_body_trials
         mobile = args.trials or cfg.evaluation.mobile_trials
         # A bar per game on a terminal; piped, only the one line per game below.
         progress = ProgressSink(console, cfg) if console.is_terminal else None
         try:
-            result = evaluate(curriculum.learner, near, mobile, progress and progress.evaluation)
+            result = evaluate(curriculum.learner, near, mobile, progress and progress.evaluation, hand)
         finally:
             if progress is not None:
                 progress.close()
-    out = {"seed": seed, "tracking": cfg.tracking.enabled, "set": settings, "evaluation": result}
+    out = {"seed": seed, "tracking": cfg.tracking.enabled, "set": settings, "loop": args.loop,
+           "hand": None if hand is None else hand.summary(), "evaluation": result}
     write_json_atomic(out_path, out)
     for name, ev in result.items():
         print(f"{name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.1%}, "

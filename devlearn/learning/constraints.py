@@ -21,6 +21,7 @@ from robot_hal import (
     Clock,
     CommandResult,
     ConstraintError,
+    HandMarker,
     JointGroup,
     JointSpec,
     MoveResult,
@@ -163,6 +164,11 @@ class ConstrainedRobot:
     def playground(self) -> Playground:
         """The caretaker is not the learner: what it does is not constrained."""
         return self._robot.playground
+
+    @property
+    def marker(self) -> HandMarker | None:
+        """The hand marker the robot is built with (its colour seeds what the learner learns of it)."""
+        return self._robot.description.marker
 
     @property
     def locked(self) -> set[str]:

@@ -6,12 +6,14 @@ touch after the lift; in simulation the oracle also confirms the toy is up (eval
 from __future__ import annotations
 
 from dataclasses import asdict
+from functools import partial
 
+from devlearn.learning.hand import HandModel, closed_reach_and_grasp
 from devlearn.learning.learner import Learner
 from devlearn.learning.skills import park_arm, play_round, release
 
 
-def _trial(learner: Learner, game: str) -> dict:
+def _trial(learner: Learner, game: str, hand: HandModel | None) -> dict:
     pg = learner.body.playground
     pg.reset()
     learner.sink.log_chassis_reset()
@@ -19,24 +21,31 @@ def _trial(learner: Learner, game: str) -> dict:
     park_arm(learner)
     pg.scatter(1, pg.regions["reach" if game == "simple" else "beyond_reach"])
     learner.clock.sleep(learner.cfg.timing.trial_settle_s)
-    attempt = play_round(learner, game)
     # Ground truth is the evaluation's, never the learner's: it is outside the constraint layer.
     oracle = learner.body.unwrapped.oracle
+    placement = None if oracle is None else [round(float(v), 5) for v in oracle.toy_positions()[0][:2]]
+    if hand is None:
+        attempt = play_round(learner, game)
+    else:
+        attempt = play_round(learner, game, partial(closed_reach_and_grasp, hand=hand),
+                             learner.cfg.closed_loop.approach_drives)
     if attempt.success and oracle is not None and not oracle.holding(learner.cfg.grasp.min_lift):
         attempt.success = False
         attempt.reason = "touch said held, but the toy was not lifted"
     release(learner)
-    return asdict(attempt)
+    return {**asdict(attempt), "placement": placement}
 
 
-def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progress=None) -> dict:
-    """Success rates over fresh placements: near-body (toys in reach) and mobile (beyond reach)."""
+def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progress=None,
+             hand: HandModel | None = None) -> dict:
+    """Success rates over fresh placements: near-body (toys in reach) and mobile (beyond reach), open
+    loop as in the paper, or closed on the hand marker with ``hand``."""
     results = {}
     for name, game, n in (("near_body", "simple", near_body_trials), ("mobile", "complex", mobile_trials)):
         attempts, looked = [], learner.eyes.stats.as_dict()
         for k in range(n):
             learner.sink.begin_try()
-            attempts.append(_trial(learner, game))
+            attempts.append(_trial(learner, game, hand))
             learner.sink.end_try(f"evaluation_{name}", "none", "success" if attempts[-1]["success"]
                                  else attempts[-1]["reason"], attempts[-1])
             if progress is not None:
@@ -47,6 +56,7 @@ def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progre
             if not a["success"]:
                 reasons[a["reason"]] = reasons.get(a["reason"], 0) + 1
         results[name] = {"trials": n, "successes": successes, "success_rate": successes / n if n else 0.0,
-                         "failures": reasons, "eyes": learner.eyes.stats.since(looked)}
+                         "failures": reasons, "eyes": learner.eyes.stats.since(looked),
+                         "corrections": sum(a["corrections"] for a in attempts), "attempts": attempts}
         learner.sink.log_event(f"evaluation {name}: {successes}/{n} toys picked up")
     return results

@@ -146,6 +146,7 @@ class GraspAttempt:
     joints: dict[str, float] | None
     approach_steps: int = 0
     reason: str = ""
+    corrections: int = 0  # arm corrections from the hand marker (closed loop only)
 
 
 def hand_above(learner: Learner, q: dict[str, float]) -> dict[str, float]:
@@ -165,10 +166,16 @@ def hand_above(learner: Learner, q: dict[str, float]) -> dict[str, float]:
 def grasp_at(learner: Learner, q: dict[str, float], game: str = "simple") -> GraspAttempt:
     """Open loop, as in the paper: go above the joints ``q`` with the hand open, descend, close,
     lift, and let touch say whether the toy is held."""
+    q = hand_above(learner, q)
+    learner.body.arm.move(q, timeout=learner.cfg.timing.arm_move_s)
+    return close_and_lift(learner, q, game)
+
+
+def close_and_lift(learner: Learner, q: dict[str, float], game: str) -> GraspAttempt:
+    """With the open hand at the grasp joints ``q``: close, lift, and let touch say whether the toy
+    is held."""
     g, wait = learner.cfg.grasp, learner.cfg.timing
     arm = learner.body.arm
-    q = hand_above(learner, q)
-    arm.move(q, timeout=wait.arm_move_s)
     arm.move({"gripper": arm.specs["gripper"].lower}, timeout=wait.gripper_move_s)  # stalls on the toy
     touched = learner.body.arm.tactile().contact
     arm.move({"elbow": q["elbow"] + g.lift_elbow}, timeout=wait.arm_move_s)
@@ -220,14 +227,18 @@ def release(learner: Learner, put_down: dict[str, float] | None = None) -> None:
     park_arm(learner, q["shoulder"])
 
 
-def approach(learner: Learner, fix: Fixation) -> tuple[Fixation, int]:
-    """Drive with R2 until the toy is within reach (or the iterations run out)."""
+def approach(learner: Learner, fix: Fixation, drives: int | None = None) -> tuple[Fixation, int]:
+    """Drive with R2, look, and drive again on what remains, until the toy is within reach or
+    ``drives`` (default: the profile's approach iterations) are spent; each drive is logged."""
     steps = 0
     limit = learner.body.base.specs["m1"].max_step
-    for _ in range(learner.cfg.mobile.approach_iterations):
+    for k in range(drives or learner.cfg.mobile.approach_iterations):
         P = learner.visual.normalise(fix.P)
         if in_reach(learner, P):
             return fix, steps
+        if k:
+            learner.sink.log_event(f"approach, drive {k + 1}: the toy is {np.linalg.norm(learner.reach_goal - P):.3f} "
+                                   f"from the reach goal")
         PA = learner.reach_goal - P
         MA = learner.decode_motor(learner.r2.predict(learner.encode_walk(PA)[None, :])[0])
         n = max(1, int(np.ceil(np.max(np.abs(MA)) / limit)))
@@ -251,9 +262,10 @@ def clear_view(learner: Learner, fix: Fixation) -> Fixation:
     return learner.eyes.fixate()
 
 
-def play_round(learner: Learner, game: str) -> GraspAttempt:
+def play_round(learner: Learner, game: str, grasp=reach_and_grasp, drives: int | None = None) -> GraspAttempt:
     """One round of a game: find a toy, drive to it if it is out of reach (and once more if the clear
-    view shows it just outside), grasp it."""
+    view shows it just outside), grasp it with ``grasp(learner, P, game)``: R1 open loop unless the
+    caller closes the loop (devlearn.learning.hand); ``drives`` bounds each approach."""
     fix = find_toy(learner)
     if not fix.ok:
         return GraspAttempt(game, False, False, False, None, None, reason="toy not found")
@@ -263,7 +275,7 @@ def play_round(learner: Learner, game: str) -> GraspAttempt:
         if game == "complex":
             if round_:
                 learner.sink.log_event(f"final approach {round_}: the toy is just outside reach once the view is clear")
-            fix, more = approach(learner, fix)
+            fix, more = approach(learner, fix, drives)
             steps += more
             if not fix.ok:
                 return GraspAttempt(game, False, False, False, None, None, steps, "toy lost while approaching")
@@ -275,7 +287,7 @@ def play_round(learner: Learner, game: str) -> GraspAttempt:
             break
     else:
         return GraspAttempt(game, False, False, False, [float(v) for v in P], None, steps, "toy not in reach")
-    attempt = reach_and_grasp(learner, P, game)
+    attempt = grasp(learner, P, game)
     attempt.approach_steps = steps
     if not attempt.success:
         attempt.reason = "not held after lift" if attempt.touched else "missed"

@@ -1,6 +1,7 @@
 """The toy's colour, learned by the robot from the pixels that appeared when a toy was put in its
-hand, and adapted as it plays. No colour is configured: a window in the profile is only used with
-``vision.appearance = "window"``.
+hand, and adapted as it plays; the hand marker's, from the pixels that moved when the arm moved.
+No toy colour is configured: a window in the profile is only used with ``vision.appearance =
+"window"``; the marker's configured colour only says which moving colour is the marker.
 
 The model is a hue band with saturation and value floors (OpenCV HSV: hue 0-179, circular). Hue
 and saturation barely change with the scene's brightness (a 0.6-1.5x scale of every channel keeps
@@ -32,6 +33,8 @@ MODE_HALF_WIDTH = 15
 HUE_FLOOR = 3.0
 HUE_CEILING = 12.0
 BAND_SIGMAS = 3.0
+# A configured marker colour seeds the learned one: the moving pixels within this many hue units of it.
+SEED_REACH = 15
 
 
 class AppearanceError(ValueError):
@@ -51,6 +54,17 @@ def _circular_stats(h: np.ndarray) -> tuple[float, float]:
     r = min(1.0, float(np.hypot(c, s)))
     std = np.sqrt(-2 * np.log(max(r, 1e-12))) * HUE_PERIOD / (2 * np.pi)
     return float(mean), float(std)
+
+
+def _moved_pixels(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """HSV of the saturated pixels that changed, in both images: where a moving part was, and
+    where it is now."""
+    changed = np.abs(after.astype(int) - before.astype(int)).sum(axis=2) > CHANGE_LEVELS
+    out = []
+    for image in (before, after):
+        hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+        out.append(hsv[changed & (hsv[..., 1] >= MIN_SATURATION) & (hsv[..., 2] >= MIN_VALUE)])
+    return np.concatenate(out)
 
 
 def _new_colour_pixels(before: np.ndarray, after: np.ndarray) -> np.ndarray:
@@ -107,17 +121,35 @@ class ToyAppearance:
         if len(toy) < min_pixels:
             raise AppearanceError(f"{len(toy)} pixels of a new colour appeared where the toy was put "
                                   f"(need {min_pixels})")
+        return cls.fit(toy)
+
+    @classmethod
+    def learn_moving(cls, before: list[np.ndarray], after: list[np.ndarray], seed_hue: float,
+                     min_pixels: int) -> ToyAppearance:
+        """From RGB images taken before and after the arm moved (same head pose, one pair per eye):
+        the colour of what moved that lies nearest ``seed_hue`` (OpenCV units), the hand marker's.
+        Every saturated part of the arm moves too; the seed says which of them is the marker."""
+        moved = np.concatenate([_moved_pixels(b, a) for b, a in zip(before, after, strict=True)])
+        near = moved[_hue_distance(moved[:, 0], seed_hue) <= SEED_REACH] if len(moved) else moved
+        if len(near) < min_pixels:
+            raise AppearanceError(f"{len(near)} pixels near hue {2 * seed_hue:.0f} deg moved with the arm "
+                                  f"(need {min_pixels})")
+        return cls.fit(near)
+
+    @classmethod
+    def fit(cls, pixels: np.ndarray) -> ToyAppearance:
+        """The band of one colour from HSV ``pixels`` that are mostly of it."""
         # Pixels the toy covers only in part blend its colour with what is behind it (at low acuity
         # the red fingers can pull the hue by 40 degrees); they are less saturated: the most saturated
         # half of the new pixels says what the toy's hue is.
-        pure = toy[toy[:, 1] >= np.median(toy[:, 1])]
+        pure = pixels[pixels[:, 1] >= np.median(pixels[:, 1])]
         counts = np.bincount(pure[:, 0].astype(int) // HUE_BIN, minlength=HUE_PERIOD // HUE_BIN).astype(float)
         mode = (float(np.argmax(counts + np.roll(counts, 1) + np.roll(counts, -1))) + 0.5) * HUE_BIN
         hue, spread = _circular_stats(pure[_hue_distance(pure[:, 0], mode) <= MODE_HALF_WIDTH, 0])
-        toy = toy[_hue_distance(toy[:, 0], hue) <= MODE_HALF_WIDTH]
+        pixels = pixels[_hue_distance(pixels[:, 0], hue) <= MODE_HALF_WIDTH]
         # Edge pixels blend the toy with what is behind it: floors well below the typical pixel.
-        s_min = max(MIN_SATURATION, 0.6 * float(np.percentile(toy[:, 1], 25)))
-        v_min = max(MIN_VALUE * 0.75, 0.4 * float(np.percentile(toy[:, 2], 25)))
+        s_min = max(MIN_SATURATION, 0.6 * float(np.percentile(pixels[:, 1], 25)))
+        v_min = max(MIN_VALUE * 0.75, 0.4 * float(np.percentile(pixels[:, 2], 25)))
         return cls(hue, spread, s_min, v_min)
 
     def adapt(self, image_rgb: np.ndarray, u: float, v: float, radius: float, rate: float) -> None:

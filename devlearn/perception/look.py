@@ -10,6 +10,8 @@ move the saccade model says the residual offset still needs, and the disparity i
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -106,6 +108,7 @@ class Eyes:
         self.tracking = tracking
         self.vision = vision
         self.detector = BallDetector(hsv_low=vision.hsv_low, hsv_high=vision.hsv_high)
+        self._watched: BallDetector | None = None  # another target than the toy (see watching)
         # The learned toy colour (vision.appearance = "learned"): None until a toy was put in the hand.
         self.appearance: ToyAppearance | None = None
         self.last_look: Look | None = None
@@ -131,13 +134,24 @@ class Eyes:
         self.set_appearance(appearance)
         return appearance
 
+    @contextmanager
+    def watching(self, detector: BallDetector) -> Iterator[None]:
+        """Look at and fixate another target (the hand marker) with the same saccades and filter, so
+        its visual position is measured as the toy's is; the toy's colour is not adapted meanwhile."""
+        self._watched = detector
+        try:
+            yield
+        finally:
+            self._watched = None
+
     def look(self) -> Look:
-        if not self.knows_toy:
+        if self._watched is None and not self.knows_toy:
             raise LearningError("eyes: no toy colour learned yet (a toy must be put in the hand first)")
         self.stats.looks += 1
         frame = self.head.capture()
         cam = self.head.camera_model
-        left, right = self.detector.detect(frame.left), self.detector.detect(frame.right)
+        detector = self._watched or self.detector
+        left, right = detector.detect(frame.left), detector.detect(frame.right)
         self.sink.log_stereo(frame, [left, right])
         eyes = tuple(None if d is None else retinal_offset(d.u, d.v, c)
                      for d, c in ((left, cam.left), (right, cam.right)))
@@ -150,7 +164,7 @@ class Eyes:
     def _adapt(self) -> None:
         """A fixated toy is the toy: its pixels pull the learned colour toward how it looks now."""
         look, rate = self.last_look, self.vision.adapt_rate
-        if self.appearance is None or rate <= 0 or not look.both:
+        if self.appearance is None or self._watched is not None or rate <= 0 or not look.both:
             return
         for image, d in ((look.frame.left, look.left), (look.frame.right, look.right)):
             self.appearance.adapt(image, d.u, d.v, d.radius, rate)

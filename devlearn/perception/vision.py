@@ -138,3 +138,7 @@ class VisualSpace:
     def normalise(self, P: np.ndarray) -> np.ndarray:
         """``P`` (3,) or (N, 3) to the unit cube (values outside the ranges fall outside it)."""
         return (np.asarray(P, dtype=float) - self._lo) / self._span
+
+    def denormalise(self, unit: np.ndarray) -> np.ndarray:
+        """The inverse of :meth:`normalise`."""
+        return np.asarray(unit, dtype=float) * self._span + self._lo

@@ -220,6 +220,27 @@ class MobileConfig:
 
 
 @dataclass(frozen=True)
+class ClosedLoopConfig:
+    """The grasp and the approach with the loop closed on the hand marker (``devlearn evaluate
+    --loop closed``, docs/learner.md). Learning stays the paper's; only these skills use it."""
+
+    # Near-body poses revisited without a toy, to learn where the marker appears at a right grasp.
+    calibration_poses: int = field(default=16, metadata=bounds(ge=6, le=200))
+    # Corrections of the arm from what the eyes see: at the pose above the toy, then at the grasp pose.
+    corrections_above: int = field(default=3, metadata=bounds(ge=0, le=10))
+    corrections_grasp: int = field(default=1, metadata=bounds(ge=0, le=10))
+    # The marker's disparity counts this much in its error: repeated looks at one pose scatter it 0.019
+    # (normalised), 16x its pan and tilt, and as much as the whole reach region spans in disparity.
+    disparity_weight: float = field(default=0.1, metadata=bounds(ge=0, le=1))
+    # A correction is skipped when the marker is this close (weighted, normalised) to its goal.
+    tolerance: float = field(default=0.004, metadata=bounds(gt=0, le=0.5))
+    # Largest joint change of one correction (rad): a bad look cannot swing the arm.
+    max_correction: float = field(default=0.25, metadata=bounds(gt=0, le=1.0))
+    # Drives of the closed approach before the toy must be in reach.
+    approach_drives: int = field(default=8, metadata=bounds(ge=1, le=50))
+
+
+@dataclass(frozen=True)
 class EvaluationConfig:
     near_body_trials: int = field(default=100, metadata=bounds(ge=1))
     mobile_trials: int = field(default=100, metadata=bounds(ge=1))
@@ -275,6 +296,7 @@ class LearnerConfig:
     grasp: GraspConfig = GraspConfig()
     mobile: MobileConfig = MobileConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
+    closed_loop: ClosedLoopConfig = ClosedLoopConfig()
     recording: RecordingConfig = RecordingConfig()
     timing: TimingConfig = TimingConfig()
     # Fixed wrist angle (rad) while the wrist/gripper constraint holds.
