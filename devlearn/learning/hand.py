@@ -24,32 +24,74 @@ from devlearn.perception.vision import BallDetector
 # How far the shoulder turns from home while the eyes watch what moves (rad).
 SHOULDER_SWING = 0.3
 # Fewest revisited poses at which the marker must be seen for the offsets to be fitted.
-MIN_POSES = 6
+MIN_POSES = 12  # more than the 10 coefficients of the quadratic forward model
+GOAL_NEIGHBOURS = 15  # revisited toys each goal is fitted to
+# Tikhonov damping of a correction, relative to the weighted Jacobian's mean squared gain.
+DAMPING = 0.01
 POSES = ("above", "grasp")  # the hand above the toy (elbow raised), and where it closes
+MOVED = ("shoulder", "elbow", "wrist")  # the joints a correction moves (the gripper stays open)
 
 
 @dataclass
 class HandModel:
-    """What the robot knows of its hand: the marker's colour, and where the marker appears (minus the
-    toy, normalised visual space) when the hand is right for a toy at ``P``: an affine map of ``P``
-    for each pose, fitted to the revisited poses, with the rms of the fit."""
+    """What the robot knows of its hand: the marker's colour, and what it saw at the revisited
+    near-body poses: where each toy lay (``toys``, normalised visual space), the joints that put it
+    there, and where the marker appeared with the hand at them, above and at the grasp."""
 
     appearance: ToyAppearance
-    offsets: dict[str, np.ndarray]  # pose -> (4, 3): [P, 1] @ W = marker minus toy
-    rms: dict[str, float]
-    poses: int
+    toys: np.ndarray  # (N, 3)
+    joints: np.ndarray  # (N, 3): shoulder, elbow, wrist
+    markers: dict[str, np.ndarray]  # pose -> (N, 3)
+    r1_rms: np.ndarray  # (3,): R1's joint error (rad) at the revisited poses
+
+    def __post_init__(self) -> None:
+        # Where the marker appears for the joints: its slopes are the Jacobian a correction inverts
+        # (R1's own is nearly flat where its kernels are wide: it moved the arm by nothing).
+        self.forward = {pose: np.linalg.lstsq(quadratic(self.joints), m, rcond=None)[0]
+                        for pose, m in self.markers.items()}
+        self.goal_rms = {pose: self._goal_rms(pose) for pose in self.markers}
 
     @property
     def detector(self) -> BallDetector:
         return BallDetector(colour=self.appearance)
 
-    def goal(self, P: np.ndarray, pose: str) -> np.ndarray:
-        """Where the marker should appear for the toy at ``P`` (normalised visual space)."""
-        return P + np.append(P, 1.0) @ self.offsets[pose]
+    def goal(self, P: np.ndarray, pose: str, exclude: int | None = None) -> np.ndarray:
+        """Where the marker should appear for the toy at ``P``: an affine fit of the marker's offset
+        from the toy over the ``GOAL_NEIGHBOURS`` revisited toys nearest ``P`` (leave-one-out on 77
+        poses: 0.023 rms in disparity, against 0.036 for one affine and 0.028 for one quadratic fit
+        over all). ``exclude`` leaves one revisited pose out, to measure the fit."""
+        keep = np.arange(len(self.toys)) != exclude
+        toys, offsets = self.toys[keep], (self.markers[pose] - self.toys)[keep]
+        near = np.argsort(np.linalg.norm(toys - P, axis=1))[:GOAL_NEIGHBOURS]
+        A = np.column_stack([toys[near], np.ones(len(near))])
+        return P + np.append(P, 1.0) @ np.linalg.lstsq(A, offsets[near], rcond=None)[0]
+
+    def jacobian(self, q: dict[str, float], pose: str) -> np.ndarray:
+        """d marker / d (shoulder, elbow, wrist) at the joints ``q``, from the forward model."""
+        x = np.array([q[name] for name in MOVED])
+        h = 1e-3
+        cols = [(quadratic((x + e)[None]) - quadratic((x - e)[None]))[0] @ self.forward[pose] / (2 * h)
+                for e in np.eye(3) * h]
+        return np.column_stack(cols)
+
+    def _goal_rms(self, pose: str) -> np.ndarray:
+        """Leave-one-out error of :meth:`goal` per visual axis (pan, tilt, disparity): how well the
+        marker's place at a right grasp is known, its measurement's scatter included."""
+        errors = [self.goal(P, pose, exclude=i) - self.markers[pose][i] for i, P in enumerate(self.toys)]
+        return np.sqrt(np.mean(np.square(errors), axis=0))
 
     def summary(self) -> dict:
-        return {"marker_hue_deg": 2 * self.appearance.hue, "poses": self.poses,
-                "rms": {k: round(v, 5) for k, v in self.rms.items()}}
+        return {"marker_hue_deg": round(2 * self.appearance.hue, 1), "poses": len(self.toys),
+                "goal_rms": {pose: self.goal_rms[pose].round(4).tolist() for pose in POSES},
+                "r1_rms_rad": self.r1_rms.round(4).tolist()}
+
+
+def quadratic(X: np.ndarray) -> np.ndarray:
+    """Quadratic features of (N, 3) rows: where the marker appears bends with the joints (an affine
+    model of it sent two of 12 corrected grasps 40 mm away)."""
+    X = np.asarray(X, dtype=float)
+    i, j = np.triu_indices(3)
+    return np.column_stack([X, X[:, i] * X[:, j], np.ones(len(X))])
 
 
 def learn_marker_appearance(learner: Learner) -> ToyAppearance:
@@ -120,7 +162,7 @@ def learn_hand(learner: Learner) -> HandModel:
     n = min(learner.cfg.closed_loop.calibration_poses, len(X))
     wait = learner.cfg.timing.arm_move_s
     learner.body.playground.remove_toys()
-    toys, seen = [], {pose: [] for pose in POSES}
+    toys, joints, seen = [], [], {pose: [] for pose in POSES}
     for i in np.linspace(0, len(X) - 1, n).round().astype(int):
         P, q = X[i], learner.joints.denormalise(Y[i])
         turn_eyes_to(learner, P)
@@ -131,21 +173,20 @@ def learn_hand(learner: Learner) -> HandModel:
         learner.body.arm.move(above(learner, q), timeout=wait)
         if m_above is not None and m_grasp is not None:
             toys.append(P)
-            seen["above"].append(m_above - P)
-            seen["grasp"].append(m_grasp - P)
+            joints.append([q[name] for name in MOVED])
+            seen["above"].append(m_above)
+            seen["grasp"].append(m_grasp)
     park_arm(learner)
     if len(toys) < MIN_POSES:
         raise LearningError(f"closed loop: the hand marker was seen at {len(toys)} of {n} near-body poses "
                             f"(need {MIN_POSES}); see docs/hardware.md, 'The hand marker'")
-    A = np.column_stack([np.array(toys), np.ones(len(toys))])
-    offsets, rms = {}, {}
-    for pose in POSES:
-        D = np.array(seen[pose])
-        offsets[pose] = np.linalg.lstsq(A, D, rcond=None)[0]
-        rms[pose] = float(np.sqrt(np.mean(np.sum((A @ offsets[pose] - D) ** 2, axis=1))))
-    hand = HandModel(appearance, offsets, rms, len(toys))
-    learner.sink.log_event(f"hand learned from {len(toys)} of {n} near-body poses: marker offset rms "
-                           f"{rms['above']:.4f} above, {rms['grasp']:.4f} at the grasp")
+    toys, joints = np.array(toys), np.array(joints)
+    answers = np.array([[q[name] for name in MOVED] for q in map(learner.joints.denormalise, learner.r1.predict(toys))])
+    r1_rms = np.sqrt(np.mean((answers - joints) ** 2, axis=0))
+    hand = HandModel(appearance, toys, joints, {k: np.array(v) for k, v in seen.items()}, r1_rms)
+    rms = hand.summary()["goal_rms"]
+    learner.sink.log_event(f"hand learned from {len(toys)} of {n} near-body poses; the marker's goal is "
+                           f"known to {rms['grasp']} (pan, tilt, disparity rms) at the grasp")
     return hand
 
 
@@ -161,11 +202,12 @@ def r1_jacobian(learner: Learner, P: np.ndarray, h: float = 0.01) -> np.ndarray:
 
 def correct_arm(learner: Learner, hand: HandModel, P: np.ndarray, q: dict[str, float], pose: str,
                 limit: int) -> tuple[dict[str, float], int]:
-    """At ``pose``, up to ``limit`` corrections: look at the marker, and move the arm by R1's
-    Jacobian times the marker's visual error from its goal. Returns the corrected grasp joints and
-    how many corrections were made; a marker not seen ends the corrections."""
+    """At ``pose``, up to ``limit`` corrections of the joints ``q``: look at the marker, and move the
+    arm by the damped least-squares step that the marker's learned Jacobian says brings it to its
+    goal. The disparity, which the eyes measure poorly at the hand, counts only beyond its dead band
+    and at ``disparity_weight``. Returns the corrected joints and how many corrections were made; a
+    marker not seen ends the corrections."""
     cfg = learner.cfg.closed_loop
-    J = r1_jacobian(learner, P)
     goal, detector = hand.goal(P, pose), hand.detector
     weight = np.array([1.0, 1.0, cfg.disparity_weight])
     arm, wait = learner.body.arm, learner.cfg.timing.arm_move_s
@@ -176,16 +218,20 @@ def correct_arm(learner: Learner, hand: HandModel, P: np.ndarray, q: dict[str, f
             learner.sink.log_event(f"closed loop, {pose}: the marker is not in view; the grasp goes on as it is",
                                    "WARN")
             break
-        error = (m - goal) * weight
+        error = goal - m
+        error[2] = np.sign(error[2]) * max(0.0, abs(error[2]) - cfg.disparity_deadband)
+        error *= weight
         learner.sink.log_scalar(f"closed_loop/{pose}_error", float(np.linalg.norm(error)))
         if np.linalg.norm(error) <= cfg.tolerance:
             break
-        step = np.clip(-J @ error, -cfg.max_correction, cfg.max_correction)
-        q = {s.name: q[s.name] + (float(d) if s.name != "gripper" else 0.0)
-             for s, d in zip(learner.joints.specs, step, strict=True)}
+        J = hand.jacobian(q, pose) * weight[:, None]
+        # Damped, so a direction the marker barely shows moves little.
+        step = np.linalg.solve(J.T @ J + DAMPING * np.trace(J.T @ J) / 3 * np.eye(3), J.T @ error)
+        step = np.clip(step, -cfg.max_correction, cfg.max_correction)
+        q = dict(q, **{name: q[name] + float(d) for name, d in zip(MOVED, step, strict=True)})
         made += 1
         learner.sink.log_event(f"closed loop, {pose}, correction {k + 1}: marker {np.linalg.norm(error):.4f} "
-                               f"from its goal; joints moved by {np.round(step[:3], 3).tolist()} rad")
+                               f"from its goal; joints moved by {np.round(step, 3).tolist()} rad")
         arm.move(above(learner, q) if pose == "above" else q, timeout=wait)
     return q, made
 

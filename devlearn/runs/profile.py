@@ -225,13 +225,16 @@ class ClosedLoopConfig:
     --loop closed``, docs/learner.md). Learning stays the paper's; only these skills use it."""
 
     # Near-body poses revisited without a toy, to learn where the marker appears at a right grasp.
-    calibration_poses: int = field(default=16, metadata=bounds(ge=6, le=200))
+    calibration_poses: int = field(default=40, metadata=bounds(ge=12, le=200))
     # Corrections of the arm from what the eyes see: at the pose above the toy, then at the grasp pose.
     corrections_above: int = field(default=3, metadata=bounds(ge=0, le=10))
     corrections_grasp: int = field(default=1, metadata=bounds(ge=0, le=10))
-    # The marker's disparity counts this much in its error: repeated looks at one pose scatter it 0.019
-    # (normalised), 16x its pan and tilt, and as much as the whole reach region spans in disparity.
-    disparity_weight: float = field(default=0.1, metadata=bounds(ge=0, le=1))
+    # The marker's disparity counts this much in its error, and only beyond the dead band: fixations
+    # of one pose scatter it by 0.011 (normalised), 10x its pan and tilt, and its goal is known to
+    # 0.025 rms; but a hand 60 mm off shows there as 0.03-0.08. Weights 0.3, 0.5 and 1.0 held 25, 28
+    # and 21 of 30 toys with a paper-sized R1 (docs/decisions.md).
+    disparity_weight: float = field(default=0.5, metadata=bounds(ge=0, le=1))
+    disparity_deadband: float = field(default=0.02, metadata=bounds(ge=0, le=0.5))
     # A correction is skipped when the marker is this close (weighted, normalised) to its goal.
     tolerance: float = field(default=0.004, metadata=bounds(gt=0, le=0.5))
     # Largest joint change of one correction (rad): a bad look cannot swing the arm.
