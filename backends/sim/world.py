@@ -38,6 +38,7 @@ LENS_FORWARD = 0.02
 TOY_HUE_GAP = 35.0
 BODY_HUES = (0.0, 180.0, 224.0)
 MARKER_JOINT = "hand_marker_joint"  # the marker's link is the child of this fixed joint
+HAND_GREY = (0.85, 0.85, 0.88, 1)  # the hand's own colour (build_urdf.MATERIALS)
 
 
 def body_hue_gap(deg: float) -> float:
@@ -179,12 +180,13 @@ class World:
                              contactDamping=cfg.finger_contact_damping, physicsClientId=cid)
 
     def _dress_marker(self) -> None:
-        """Paint the hand marker the description's colour, or hide it for a robot described without
-        one. Its size and place are the model's: a description that moves it is refused."""
+        """Paint the hand marker the description's colour; for a robot described without one, the
+        hand's grey, which no colour detector finds (TinyRenderer draws a transparent shape opaque).
+        Its size and place are the model's: a description that moves it is refused."""
         marker, cid = self.description.marker, self.client
         link_index = self.joint[MARKER_JOINT]
         if marker is None:
-            p.changeVisualShape(self.robot, link_index, rgbaColor=(0, 0, 0, 0), physicsClientId=cid)
+            p.changeVisualShape(self.robot, link_index, rgbaColor=HAND_GREY, physicsClientId=cid)
             return
         shape = p.getVisualShapeData(self.robot, physicsClientId=cid)
         radius = next(s[3][0] for s in shape if s[1] == link_index)
@@ -193,7 +195,7 @@ class World:
         place = np.add(p.getJointInfo(self.robot, link_index, physicsClientId=cid)[14], com)
         if abs(radius - marker.radius) > 1e-6 or np.abs(place - marker.position).max() > 1e-6:
             raise HalConnectionError(f"sim: robot.marker radius {marker.radius} at {list(marker.position)} is not "
-                                     f"the model's ({radius:g} at {[round(v, 6) for v in place]}); change "
+                                     f"the model's ({radius:g} at {[round(float(v), 6) for v in place]}); change "
                                      f"config/body.toml and run python -m backends.sim.build_urdf")
         p.changeVisualShape(self.robot, link_index, rgbaColor=(*marker.color, 1), physicsClientId=cid)
 

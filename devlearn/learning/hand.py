@@ -18,8 +18,16 @@ import numpy as np
 from devlearn.errors import LearningError
 from devlearn.learning.learner import Learner
 from devlearn.learning.skills import GraspAttempt, close_and_lift, hand_above, park_arm
-from devlearn.perception.appearance import HUE_PERIOD, AppearanceError, ToyAppearance
+from devlearn.perception.appearance import (
+    HUE_FLOOR,
+    HUE_PERIOD,
+    MIN_SATURATION,
+    MIN_VALUE,
+    AppearanceError,
+    ToyAppearance,
+)
 from devlearn.perception.vision import BallDetector
+from robot_hal import HandMarker
 
 # How far the shoulder turns from home while the eyes watch what moves (rad).
 SHOULDER_SWING = 0.3
@@ -94,6 +102,12 @@ def quadratic(X: np.ndarray) -> np.ndarray:
     return np.column_stack([X, X[:, i] * X[:, j], np.ones(len(X))])
 
 
+def configured_colour(marker: HandMarker) -> ToyAppearance:
+    """The marker's configured colour as the narrowest band a learned one gets (+-18 deg: the arm's
+    blue is 44 deg away): what ``devlearn check`` looks for before anything is learned."""
+    return ToyAppearance(colorsys.rgb_to_hsv(*marker.color)[0] * HUE_PERIOD, HUE_FLOOR, MIN_SATURATION, MIN_VALUE)
+
+
 def learn_marker_appearance(learner: Learner) -> ToyAppearance:
     """The hand at home is in view of the eyes at home: turn the shoulder and learn the colour that
     moved nearest the configured one. Raises LearningError when the marker was not seen moving or is
@@ -102,7 +116,7 @@ def learn_marker_appearance(learner: Learner) -> ToyAppearance:
     marker = body.marker
     if marker is None:
         raise LearningError("closed loop: the robot has no hand marker (robot.marker in its config)")
-    seed_hue = colorsys.rgb_to_hsv(*marker.color)[0] * HUE_PERIOD
+    seed_hue = configured_colour(marker).hue
     body.go_home()
     acuity = body.resolution
     body.set_resolution(None)  # the marker is a few pixels: seen at native resolution, as the toy is
