@@ -10,6 +10,7 @@ import numpy as np
 from rich.console import Console
 
 from devlearn.app.options import add_set_argument, robot_options
+from devlearn.app.run import make_recorder
 from devlearn.errors import UsageError
 from devlearn.learning.curriculum import Curriculum, RunSpec
 from devlearn.learning.evaluation import evaluate
@@ -37,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="open: the paper's grasps, R1 and R2 trusted blind; closed: the arm and the "
                              "approach corrected from the hand marker (needs robot.marker); writes "
                              "evaluation-s<seed>-loop-closed.json")
+    parser.add_argument("--rerun", choices=("off", "save"), default="off",
+                        help="save: record the games (the eyes' detections, the marker's, every correction) "
+                             "beside the evaluation file as a Rerun .rrd")
     parser.add_argument("--gui", action="store_true", help="sim only: open the PyBullet window")
     add_set_argument(parser)
     parser.set_defaults(func=run)
@@ -64,13 +68,33 @@ def run(args: argparse.Namespace) -> int:
                          f"[robot.marker] table (docs/hardware.md, 'The hand marker') or use --loop open")
     spec = RunSpec.from_saved(saved)
     console = Console(stderr=True)
-    curriculum = Curriculum(robot, cfg, spec, args.run, NullSink(), saved["fingerprint"])
-    try:  # the checkpoint is checked whole before the robot connects
-        if curriculum.restore(world=False) < len(curriculum.stages):
-            raise UsageError(f"--run {args.run}: the curriculum has not finished (resume it first)")
-    except CheckpointError as e:
-        raise UsageError(str(e)) from None
+    recorder = make_recorder(args.rerun, None, out_path.with_suffix(".rrd"), cfg.recording.image_every)
+    sink = recorder or NullSink()
+    curriculum = Curriculum(robot, cfg, spec, args.run, sink, saved["fingerprint"])
+    try:
+        try:  # the checkpoint is checked whole before the robot connects
+            if curriculum.restore(world=False) < len(curriculum.stages):
+                raise UsageError(f"--run {args.run}: the curriculum has not finished (resume it first)")
+        except CheckpointError as e:
+            raise UsageError(str(e)) from None
+        result, hand = _play(args, robot, curriculum, cfg, seed, sink, console)
+    finally:
+        sink.close()
+    out = {"seed": seed, "tracking": cfg.tracking.enabled, "set": settings, "loop": args.loop,
+           "hand": None if hand is None else hand.summary(), "evaluation": result}
+    write_json_atomic(out_path, out)
+    for name, ev in result.items():
+        print(f"{name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.1%}, "
+              f"misses: {counts_in_words(ev['failures'])}")
+    if recorder is not None:
+        print(f"recording: {out_path.with_suffix('.rrd')}")
+    return 0
+
+
+def _play(args, robot, curriculum, cfg, seed, sink, console):
+    """The games on the connected robot: the toy shown first, the hand learned for a closed loop."""
     with robot:
+        sink.describe_robot(robot)
         curriculum.learner.rng = np.random.default_rng(seed)
         if cfg.vision.appearance == "learned":
             # New games may bring a new toy (in the sim, each seed's toys have a colour of their own):
@@ -86,10 +110,4 @@ def run(args: argparse.Namespace) -> int:
         finally:
             if progress is not None:
                 progress.close()
-    out = {"seed": seed, "tracking": cfg.tracking.enabled, "set": settings, "loop": args.loop,
-           "hand": None if hand is None else hand.summary(), "evaluation": result}
-    write_json_atomic(out_path, out)
-    for name, ev in result.items():
-        print(f"{name}: {ev['successes']}/{ev['trials']} = {ev['success_rate']:.1%}, "
-              f"misses: {counts_in_words(ev['failures'])}")
-    return 0
+    return result, hand

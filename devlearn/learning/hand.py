@@ -36,6 +36,7 @@ MIN_POSES = 12  # more than the 10 coefficients of the quadratic forward model
 GOAL_NEIGHBOURS = 15  # revisited toys each goal is fitted to
 # Tikhonov damping of a correction, relative to the weighted Jacobian's mean squared gain.
 DAMPING = 0.01
+MIN_STEP = 0.002  # rad: a smaller correction is not worth a move
 POSES = ("above", "grasp")  # the hand above the toy (elbow raised), and where it closes
 MOVED = ("shoulder", "elbow", "wrist")  # the joints a correction moves (the gripper stays open)
 
@@ -214,16 +215,19 @@ def r1_jacobian(learner: Learner, P: np.ndarray, h: float = 0.01) -> np.ndarray:
     return np.column_stack(cols) * spans[:, None]
 
 
-def correct_arm(learner: Learner, hand: HandModel, P: np.ndarray, q: dict[str, float], pose: str,
-                limit: int) -> tuple[dict[str, float], int]:
+def correct_arm(learner: Learner, hand: HandModel, P: np.ndarray, start: dict[str, float], q: dict[str, float],
+                pose: str, limit: int) -> tuple[dict[str, float], int]:
     """At ``pose``, up to ``limit`` corrections of the joints ``q``: look at the marker, and move the
     arm by the damped least-squares step that the marker's learned Jacobian says brings it to its
     goal. The disparity, which the eyes measure poorly at the hand, counts only beyond its dead band
-    and at ``disparity_weight``. Returns the corrected joints and how many corrections were made; a
-    marker not seen ends the corrections."""
+    and at ``disparity_weight``. No joint goes further from R1's answer ``start`` than ``trust`` times
+    R1's error at the revisited poses: a good R1 is barely moved (without that bound, a default run
+    held 18 of 20 toys closed against 20 of 20 open), a poor one as far as it is wrong. Returns the
+    corrected joints and how many corrections were made; a marker not seen ends the corrections."""
     cfg = learner.cfg.closed_loop
     goal, detector = hand.goal(P, pose), hand.detector
     weight = np.array([1.0, 1.0, cfg.disparity_weight])
+    bound = cfg.trust * hand.r1_rms
     arm, wait = learner.body.arm, learner.cfg.timing.arm_move_s
     made = 0
     for k in range(limit):
@@ -242,6 +246,10 @@ def correct_arm(learner: Learner, hand: HandModel, P: np.ndarray, q: dict[str, f
         # Damped, so a direction the marker barely shows moves little.
         step = np.linalg.solve(J.T @ J + DAMPING * np.trace(J.T @ J) / 3 * np.eye(3), J.T @ error)
         step = np.clip(step, -cfg.max_correction, cfg.max_correction)
+        now = np.array([q[name] - start[name] for name in MOVED])
+        step = np.clip(now + step, -bound, bound) - now
+        if np.abs(step).max() < MIN_STEP:
+            break
         q = dict(q, **{name: q[name] + float(d) for name, d in zip(MOVED, step, strict=True)})
         made += 1
         learner.sink.log_event(f"closed loop, {pose}, correction {k + 1}: marker {np.linalg.norm(error):.4f} "
@@ -254,10 +262,10 @@ def closed_reach_and_grasp(learner: Learner, P: np.ndarray, game: str, hand: Han
     """R1's answer for the toy at ``P`` (remembered from before the arm came: the arm hides it),
     corrected from the marker above the toy, then at the grasp pose; then the grasp as open loop."""
     cfg = learner.cfg.closed_loop
-    q = hand_above(learner, learner.joints.denormalise(learner.r1.predict(P[None])[0]))
-    q, above_made = correct_arm(learner, hand, P, q, "above", cfg.corrections_above)
+    start = hand_above(learner, learner.joints.denormalise(learner.r1.predict(P[None])[0]))
+    q, above_made = correct_arm(learner, hand, P, start, start, "above", cfg.corrections_above)
     learner.body.arm.move(q, timeout=learner.cfg.timing.arm_move_s)
-    q, grasp_made = correct_arm(learner, hand, P, q, "grasp", cfg.corrections_grasp)
+    q, grasp_made = correct_arm(learner, hand, P, start, q, "grasp", cfg.corrections_grasp)
     attempt = close_and_lift(learner, q, game)
     attempt.P = [float(v) for v in P]
     attempt.corrections = above_made + grasp_made

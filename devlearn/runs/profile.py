@@ -237,6 +237,8 @@ class ClosedLoopConfig:
     disparity_deadband: float = field(default=0.02, metadata=bounds(ge=0, le=0.5))
     # A correction is skipped when the marker is this close (weighted, normalised) to its goal.
     tolerance: float = field(default=0.004, metadata=bounds(gt=0, le=0.5))
+    # No joint goes further from R1's answer than this many times R1's rms error at the revisited poses.
+    trust: float = field(default=2.5, metadata=bounds(gt=0, le=10))
     # Largest joint change of one correction (rad): a bad look cannot swing the arm.
     max_correction: float = field(default=0.25, metadata=bounds(gt=0, le=1.0))
     # Drives of the closed approach before the toy must be in reach.

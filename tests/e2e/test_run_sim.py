@@ -140,13 +140,47 @@ def test_evaluate_plays_new_games_with_the_learned_skills(run_dir):
     assert "near_body: " in proc.stdout and "mobile: " in proc.stdout
 
 
+def test_evaluate_closes_the_loop_on_the_hand_marker(run_dir):
+    proc = subprocess.run(cli("evaluate", "--run", str(run_dir), "--trials", "2", "--seed", "12", "--loop", "closed"),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads((run_dir / "evaluation-s12-loop-closed.json").read_text())
+    assert result["loop"] == "closed" and result["hand"]["poses"] >= 12
+    assert abs(result["hand"]["marker_hue_deg"] - 180) < 10, "the marker's cyan, learned from the arm moving"
+    near = result["evaluation"]["near_body"]
+    assert near["trials"] == 2 and len(near["attempts"]) == 2
+    assert all(a["placement"] is not None for a in near["attempts"])
+
+
+def robot_without_marker(folder: Path) -> Path:
+    """The shipped sim robot with its [robot.marker] table taken out: a body file beside a sim file."""
+    shipped = Path(__file__).resolve().parents[2] / "config"
+    body = (shipped / "body.toml").read_text()
+    start = body.index("[robot.marker]")
+    (folder / "body.toml").write_text(body[:start] + body[body.index("\n[", start):])
+    sim = (shipped / "sim.toml").read_text().replace('extends = "devlearn:body.toml"', 'extends = "body.toml"')
+    (folder / "sim.toml").write_text(sim)
+    return folder / "sim.toml"
+
+
 @pytest.fixture(scope="module")
 def direct_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("direct") / "r"
-    proc = subprocess.run(cli("--backend", "sim", "--profile", TINY, "--out", str(out), "--seed", "2",
-                              "--curriculum", "direct", "--rerun", "off"), capture_output=True, text=True, timeout=600)
+    """A run of the direct curriculum, on a robot without a hand marker (its grasps stay open loop)."""
+    root = tmp_path_factory.mktemp("direct")
+    out = root / "r"
+    proc = subprocess.run(cli("--backend", "sim", "--config", str(robot_without_marker(root)), "--profile", TINY,
+                              "--out", str(out), "--seed", "2", "--curriculum", "direct", "--rerun", "off"),
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return out
+
+
+def test_closed_loop_on_a_robot_without_a_marker_is_one_line_and_exit_2(direct_run):
+    proc = subprocess.run(cli("evaluate", "--run", str(direct_run), "--trials", "1", "--loop", "closed"),
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--loop closed: the robot of" in lines[0] and "has no hand marker" in lines[0]
 
 
 def test_direct_curriculum_learns_r1_without_the_hand_eye_stage(direct_run):

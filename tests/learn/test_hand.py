@@ -62,7 +62,7 @@ def synthetic_hand(n: int = 40, seed: int = 0) -> tuple[HandModel, callable]:
     toys = markers - np.array([0.0, 0.05, 0.1]) - 0.02 * markers[:, [0]]  # a smooth offset
     noise = lambda: rng.normal(0, 0.001, (n, 3))  # noqa: E731
     model = HandModel(configured_colour(HandMarker()), toys + noise(), joints,
-                      {"above": markers + noise(), "grasp": markers + noise()}, np.full(3, 0.05))
+                      {"above": markers + noise(), "grasp": markers + noise()}, np.full(3, 0.1))
     return model, marker_at
 
 
@@ -118,7 +118,7 @@ def test_a_correction_brings_the_marker_to_its_goal(monkeypatch):
     arm.q = start
     monkeypatch.setattr(hand_module, "look_at_marker",
                         lambda learner, detector: marker_at(np.array([[arm.q[n] for n in MOVED]]))[0])
-    q, made = hand_module.correct_arm(learner, model, toy, start, "grasp", 3)
+    q, made = hand_module.correct_arm(learner, model, toy, start, start, "grasp", 3)
     assert 1 <= made <= 3 and len(arm.moves) == made
     seen = lambda joints: marker_at(np.array([[joints[n] for n in MOVED]]))[0]  # noqa: E731
     off = np.linalg.norm((seen(q) - truth)[:2])
