@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.recording.helpers import Recording
+
 TINY = str(Path(__file__).with_name("tiny.toml"))
 STAGES = ["visual_resolution", "eye_joint", "shoulder_elbow", "wrist_gripper", "wheel"]
 
@@ -141,10 +143,13 @@ def test_evaluate_plays_new_games_with_the_learned_skills(run_dir):
 
 
 def test_evaluate_closes_the_loop_on_the_hand_marker(run_dir):
-    proc = subprocess.run(cli("evaluate", "--run", str(run_dir), "--trials", "2", "--seed", "12", "--loop", "closed"),
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(cli("evaluate", "--run", str(run_dir), "--trials", "2", "--seed", "12", "--loop", "closed",
+                              "--rerun", "save"), capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     result = json.loads((run_dir / "evaluation-s12-loop-closed.json").read_text())
+    recording = Recording(run_dir / "evaluation-s12-loop-closed.rrd")
+    assert recording.rows["/closed_loop/above_error"], "each look at the marker is a point of its error"
+    assert recording.rows["/camera/left/ball"], "the detections, the marker's among them"
     assert result["loop"] == "closed" and result["hand"]["poses"] >= 12
     assert abs(result["hand"]["marker_hue_deg"] - 180) < 10, "the marker's cyan, learned from the arm moving"
     near = result["evaluation"]["near_body"]
