@@ -4,8 +4,9 @@ close-loop method may be used to improve the success rate of grasping").
 The robot learns what its marker looks like from what moves when its arm moves, and where the
 marker appears when the hand is right for a toy, by revisiting the near-body stage's own put-down
 poses without a toy. A grasp then starts from R1's open-loop answer and corrects the arm until the
-marker appears there, by R1's local Jacobian. The curriculum's learning stays the paper's: only the
-skills that use the learned maps call this module (docs/learner.md, "Closing the loop").
+marker appears there, by a model learned from the same looks of where the marker appears for the
+joints. The curriculum's learning stays the paper's: only the skills that use the learned maps call
+this module (docs/learner.md, "Closing the loop").
 """
 
 from __future__ import annotations
