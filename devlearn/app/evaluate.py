@@ -20,7 +20,7 @@ from devlearn.recording.progress import ProgressSink
 from devlearn.recording.telemetry import NullSink, counts_in_words
 from devlearn.runs.checkpoint import CheckpointError, config_fingerprint, write_json_atomic
 from devlearn.runs.folder import read_run_config, saved_robot_path
-from devlearn.runs.profile import apply_settings
+from devlearn.runs.profile import CLOSED_LOOP, apply_settings, closed_loop_settings
 from robot_hal import create_robot
 
 MAX_TRIALS = 100_000
@@ -54,7 +54,10 @@ def run(args: argparse.Namespace) -> int:
     if args.tracking is not None:
         cfg = replace(cfg, tracking=replace(cfg.tracking, enabled=args.tracking == "on"))
     # The skills play with the settings; the networks stay the run's (a key they depend on fails restore).
-    cfg, settings = apply_settings(cfg, args.set)
+    loop_set = [s for s in args.set if s.strip().startswith(CLOSED_LOOP)]
+    cfg, settings = apply_settings(cfg, [s for s in args.set if s not in loop_set])
+    closed_loop, loop_settings = closed_loop_settings(loop_set)
+    settings = {**settings, **loop_settings}
     tag = "-set-" + config_fingerprint(settings)[:8] if settings else ""
     loop = "-loop-closed" if args.loop == "closed" else ""
     out_path = args.run / (f"evaluation-s{seed}{'' if args.tracking is None else '-tracking-' + args.tracking}"
@@ -77,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
                 raise UsageError(f"--run {args.run}: the curriculum has not finished (resume it first)")
         except CheckpointError as e:
             raise UsageError(str(e)) from None
-        result, hand = _play(args, robot, curriculum, cfg, seed, sink, console)
+        result, hand = _play(args, robot, curriculum, cfg, closed_loop, seed, sink, console)
     finally:
         sink.close()
     out = {"seed": seed, "tracking": cfg.tracking.enabled, "set": settings, "loop": args.loop,
@@ -91,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _play(args, robot, curriculum, cfg, seed, sink, console):
+def _play(args, robot, curriculum, cfg, closed_loop, seed, sink, console):
     """The games on the connected robot: the toy shown first, the hand learned for a closed loop."""
     with robot:
         sink.describe_robot(robot)
@@ -100,7 +103,7 @@ def _play(args, robot, curriculum, cfg, seed, sink, console):
             # New games may bring a new toy (in the sim, each seed's toys have a colour of their own):
             # the caretaker shows it first, as at the start of the run.
             learn_toy_appearance(curriculum.learner)
-        hand = learn_hand(curriculum.learner) if args.loop == "closed" else None
+        hand = learn_hand(curriculum.learner, closed_loop) if args.loop == "closed" else None
         near = args.trials or cfg.evaluation.near_body_trials
         mobile = args.trials or cfg.evaluation.mobile_trials
         # A bar per game on a terminal; piped, only the one line per game below.

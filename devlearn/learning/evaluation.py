@@ -28,7 +28,7 @@ def _trial(learner: Learner, game: str, hand: HandModel | None) -> dict:
         attempt = play_round(learner, game)
     else:
         attempt = play_round(learner, game, partial(closed_reach_and_grasp, hand=hand),
-                             learner.cfg.closed_loop.approach_drives)
+                             hand.settings.approach_drives)
     if attempt.success and oracle is not None and not oracle.holding(learner.cfg.grasp.min_lift):
         attempt.success = False
         attempt.reason = "touch said held, but the toy was not lifted"

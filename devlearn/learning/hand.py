@@ -28,6 +28,7 @@ from devlearn.perception.appearance import (
     ToyAppearance,
 )
 from devlearn.perception.vision import BallDetector
+from devlearn.runs.profile import ClosedLoopConfig
 from robot_hal import HandMarker
 
 # How far the shoulder turns from home while the eyes watch what moves (rad).
@@ -53,6 +54,7 @@ class HandModel:
     joints: np.ndarray  # (N, 3): shoulder, elbow, wrist
     markers: dict[str, np.ndarray]  # pose -> (N, 3)
     r1_rms: np.ndarray  # (3,): R1's joint error (rad) at the revisited poses
+    settings: ClosedLoopConfig = ClosedLoopConfig()
 
     def __post_init__(self) -> None:
         # Where the marker appears for the joints: its slopes are the Jacobian a correction inverts
@@ -165,7 +167,7 @@ def above(learner: Learner, q: dict[str, float]) -> dict[str, float]:
     return dict(q, elbow=q["elbow"] + learner.cfg.grasp.approach_elbow)
 
 
-def learn_hand(learner: Learner) -> HandModel:
+def learn_hand(learner: Learner, settings: ClosedLoopConfig) -> HandModel:
     """The marker's colour, then its offsets from a toy at a right grasp, from ``calibration_poses``
     near-body samples spread over the pool: at each, the eyes turn to where the toy lay, the open hand
     goes above and down to the joints that put the toy there, and the eyes fixate the marker."""
@@ -175,7 +177,7 @@ def learn_hand(learner: Learner) -> HandModel:
     if len(pool) < MIN_POSES:
         raise LearningError(f"closed loop: the near-body pool has {len(pool)} samples (need {MIN_POSES})")
     X, Y = np.array(pool.inputs), np.array(pool.outputs)
-    n = min(learner.cfg.closed_loop.calibration_poses, len(X))
+    n = min(settings.calibration_poses, len(X))
     wait = learner.cfg.timing.arm_move_s
     learner.body.playground.remove_toys()
     toys, joints, seen = [], [], {pose: [] for pose in POSES}
@@ -199,7 +201,7 @@ def learn_hand(learner: Learner) -> HandModel:
     toys, joints = np.array(toys), np.array(joints)
     answers = np.array([[q[name] for name in MOVED] for q in map(learner.joints.denormalise, learner.r1.predict(toys))])
     r1_rms = np.sqrt(np.mean((answers - joints) ** 2, axis=0))
-    hand = HandModel(appearance, toys, joints, {k: np.array(v) for k, v in seen.items()}, r1_rms)
+    hand = HandModel(appearance, toys, joints, {k: np.array(v) for k, v in seen.items()}, r1_rms, settings)
     rms = hand.summary()["goal_rms"]
     learner.sink.log_event(f"hand learned from {len(toys)} of {n} near-body poses; the marker's goal is "
                            f"known to {rms['grasp']} (pan, tilt, disparity rms) at the grasp")
@@ -218,16 +220,17 @@ def r1_jacobian(learner: Learner, P: np.ndarray, h: float = 0.01) -> np.ndarray:
 
 def correct_arm(learner: Learner, hand: HandModel, P: np.ndarray, start: dict[str, float], q: dict[str, float],
                 pose: str, limit: int) -> tuple[dict[str, float], int]:
-    """At ``pose``, up to ``limit`` corrections of the joints ``q``: look at the marker, and move the
-    arm by the damped least-squares step that the marker's learned Jacobian says brings it to its
-    goal. The disparity, which the eyes measure poorly at the hand, counts only beyond its dead band
-    and at ``disparity_weight``. No joint goes further from R1's answer ``start`` than ``trust`` times
-    R1's error at the revisited poses: a good R1 is barely moved (without that bound, a default run
-    held 18 of 20 toys closed against 20 of 20 open), a poor one as far as it is wrong. Returns the
-    corrected joints and how many corrections were made; a marker not seen ends the corrections."""
-    cfg = learner.cfg.closed_loop
+    """At ``pose``, up to ``limit`` corrections of the joints ``q``: look at the marker, and unless
+    it is within ``gate`` standard errors of its goal (the goal's leave-one-out error and the look's
+    own, taken as equal), move the arm by the damped least-squares step, each axis weighted by its
+    standard error, that the marker's learned Jacobian says brings it there. So a good R1's grasp is
+    left alone and a poor one's is corrected, and the disparity, which the eyes measure poorly at
+    the hand, counts for what it shows. No joint goes further from R1's answer ``start`` than
+    ``trust`` times R1's error at the revisited poses. Returns the corrected joints and how many
+    corrections were made; a marker not seen ends the corrections."""
+    cfg = hand.settings
     goal, detector = hand.goal(P, pose), hand.detector
-    weight = np.array([1.0, 1.0, cfg.disparity_weight])
+    weight = 1.0 / (np.sqrt(2.0) * hand.goal_rms[pose])
     bound = cfg.trust * hand.r1_rms
     arm, wait = learner.body.arm, learner.cfg.timing.arm_move_s
     made = 0
@@ -237,15 +240,12 @@ def correct_arm(learner: Learner, hand: HandModel, P: np.ndarray, start: dict[st
             learner.sink.log_event(f"closed loop, {pose}: the marker is not in view; the grasp goes on as it is",
                                    "WARN")
             break
-        error = goal - m
-        error[2] = np.sign(error[2]) * max(0.0, abs(error[2]) - cfg.disparity_deadband)
-        error *= weight
-        learner.sink.log_scalar(f"closed_loop/{pose}_error", float(np.linalg.norm(error)))
-        if np.linalg.norm(error) <= cfg.tolerance:
+        z = (goal - m) * weight
+        learner.sink.log_scalar(f"closed_loop/{pose}_error", float(np.linalg.norm(z)))
+        if np.linalg.norm(z) <= cfg.gate:
             break
         J = hand.jacobian(q, pose) * weight[:, None]
-        # Damped, so a direction the marker barely shows moves little.
-        step = np.linalg.solve(J.T @ J + DAMPING * np.trace(J.T @ J) / 3 * np.eye(3), J.T @ error)
+        step = np.linalg.solve(J.T @ J + DAMPING * np.trace(J.T @ J) / 3 * np.eye(3), J.T @ z)
         step = np.clip(step, -cfg.max_correction, cfg.max_correction)
         now = np.array([q[name] - start[name] for name in MOVED])
         step = np.clip(now + step, -bound, bound) - now
@@ -253,8 +253,8 @@ def correct_arm(learner: Learner, hand: HandModel, P: np.ndarray, start: dict[st
             break
         q = dict(q, **{name: q[name] + float(d) for name, d in zip(MOVED, step, strict=True)})
         made += 1
-        learner.sink.log_event(f"closed loop, {pose}, correction {k + 1}: marker {np.linalg.norm(error):.4f} "
-                               f"from its goal; joints moved by {np.round(step, 3).tolist()} rad")
+        learner.sink.log_event(f"closed loop, {pose}, correction {k + 1}: marker {np.linalg.norm(z):.1f} standard "
+                               f"errors from its goal; joints moved by {np.round(step, 3).tolist()} rad")
         arm.move(above(learner, q) if pose == "above" else q, timeout=wait)
     return q, made
 
@@ -262,7 +262,7 @@ def correct_arm(learner: Learner, hand: HandModel, P: np.ndarray, start: dict[st
 def closed_reach_and_grasp(learner: Learner, P: np.ndarray, game: str, hand: HandModel) -> GraspAttempt:
     """R1's answer for the toy at ``P`` (remembered from before the arm came: the arm hides it),
     corrected from the marker above the toy, then at the grasp pose; then the grasp as open loop."""
-    cfg = learner.cfg.closed_loop
+    cfg = hand.settings
     start = hand_above(learner, learner.joints.denormalise(learner.r1.predict(P[None])[0]))
     q, above_made = correct_arm(learner, hand, P, start, start, "above", cfg.corrections_above)
     learner.body.arm.move(q, timeout=learner.cfg.timing.arm_move_s)

@@ -47,7 +47,9 @@ def read_run_config(run_dir: Path, option: str) -> tuple[dict, LearnerConfig]:
     check_seed(saved["seed"], f"{path}: seed")
     if config_fingerprint(RunSpec.from_saved(saved).as_dict()) != saved["fingerprint"]:
         raise UsageError(f"{option} {run_dir}: {CONFIG_FILE} does not match its fingerprint (edited by hand?)")
-    return saved, configfile.build(LearnerConfig, saved["learner"], source=str(path), key="learner")
+    # Runs made while the closed loop's settings were a profile table saved one; they are evaluate's now.
+    learner = {k: v for k, v in saved["learner"].items() if k != "closed_loop"}
+    return saved, configfile.build(LearnerConfig, learner, source=str(path), key="learner")
 
 
 def check_seed(seed: int, what: str = "--seed") -> None:

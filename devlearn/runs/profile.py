@@ -222,23 +222,18 @@ class MobileConfig:
 @dataclass(frozen=True)
 class ClosedLoopConfig:
     """The grasp and the approach with the loop closed on the hand marker (``devlearn evaluate
-    --loop closed``, docs/learner.md). Learning stays the paper's; only these skills use it."""
+    --loop closed``, docs/learner.md). Not a profile table: learning never uses it, so it is how the
+    installed version plays a finished run, changed by ``evaluate --set closed_loop.KEY=VALUE``."""
 
     # Near-body poses revisited without a toy, to learn where the marker appears at a right grasp.
     calibration_poses: int = field(default=40, metadata=bounds(ge=12, le=200))
     # Corrections of the arm from what the eyes see: at the pose above the toy, then at the grasp pose.
     corrections_above: int = field(default=3, metadata=bounds(ge=0, le=10))
     corrections_grasp: int = field(default=1, metadata=bounds(ge=0, le=10))
-    # The marker's disparity counts this much in its error, and only beyond the dead band: fixations
-    # of one pose scatter it by 0.011 (normalised), 10x its pan and tilt, and its goal is known to
-    # 0.025 rms; but a hand 60 mm off shows there as 0.03-0.08. Weights 0.3, 0.5 and 1.0 held 25, 28
-    # and 21 of 30 toys with a paper-sized R1 (docs/decisions.md).
-    disparity_weight: float = field(default=0.5, metadata=bounds(ge=0, le=1))
-    disparity_deadband: float = field(default=0.02, metadata=bounds(ge=0, le=0.5))
-    # A correction is skipped when the marker is this close (weighted, normalised) to its goal.
-    tolerance: float = field(default=0.004, metadata=bounds(gt=0, le=0.5))
+    # A correction is made only when the marker is more than this many standard errors from its goal.
+    gate: float = field(default=3.0, metadata=bounds(gt=0, le=20))
     # No joint goes further from R1's answer than this many times R1's rms error at the revisited poses.
-    trust: float = field(default=2.5, metadata=bounds(gt=0, le=10))
+    trust: float = field(default=4.0, metadata=bounds(gt=0, le=10))
     # Largest joint change of one correction (rad): a bad look cannot swing the arm.
     max_correction: float = field(default=0.25, metadata=bounds(gt=0, le=1.0))
     # Drives of the closed approach before the toy must be in reach.
@@ -301,7 +296,6 @@ class LearnerConfig:
     grasp: GraspConfig = GraspConfig()
     mobile: MobileConfig = MobileConfig()
     evaluation: EvaluationConfig = EvaluationConfig()
-    closed_loop: ClosedLoopConfig = ClosedLoopConfig()
     recording: RecordingConfig = RecordingConfig()
     timing: TimingConfig = TimingConfig()
     # Fixed wrist angle (rad) while the wrist/gripper constraint holds.
@@ -438,11 +432,28 @@ def parse_setting(text: str) -> tuple[str, Any]:
         profile_key_type(key)
     except ValueError as e:
         raise ConfigError(f"--set {text}: {e}") from None
+    return key, _value(raw)
+
+
+def _value(raw: str) -> Any:
     try:
-        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        return tomllib.loads(f"v = {raw.strip()}")["v"]
     except tomllib.TOMLDecodeError:
-        value = raw.strip()
-    return key, value
+        return raw.strip()
+
+
+CLOSED_LOOP = "closed_loop."
+
+
+def closed_loop_settings(settings: list[str]) -> tuple[ClosedLoopConfig, dict]:
+    """The closed loop's settings with each ``--set closed_loop.KEY=VALUE`` of ``settings`` applied
+    (validated as a profile's are), and those settings as ``{dotted key: value}``."""
+    dotted = {}
+    for text in settings:
+        key, _, raw = text.partition("=")
+        dotted[key.strip()] = _value(raw)
+    table = {key[len(CLOSED_LOOP):]: value for key, value in dotted.items()}
+    return configfile.build(ClosedLoopConfig, table, source="--set", key="closed_loop"), dotted
 
 
 def apply_settings(cfg: LearnerConfig, settings: list[str]) -> tuple[LearnerConfig, dict]:

@@ -109,8 +109,8 @@ def test_a_correction_brings_the_marker_to_its_goal(monkeypatch):
     truth = marker_at(np.array([[right[n] for n in MOVED]]))[0]
     toy = truth - np.array([0.0, 0.05, 0.1]) - 0.02 * truth[0]
     events = []
-    learner = SimpleNamespace(cfg=SimpleNamespace(closed_loop=ClosedLoopConfig(corrections_grasp=3),
-                                                  timing=SimpleNamespace(arm_move_s=1.0), grasp=None),
+    model.settings = ClosedLoopConfig(corrections_grasp=3)
+    learner = SimpleNamespace(cfg=SimpleNamespace(timing=SimpleNamespace(arm_move_s=1.0), grasp=None),
                               body=SimpleNamespace(arm=arm),
                               sink=SimpleNamespace(log_event=lambda text, level="INFO": events.append(text),
                                                    log_scalar=lambda *a: None))
