@@ -34,8 +34,8 @@ from scipy.stats import binomtest
 from backends.sim.config import load_config
 from backends.sim.world import toy_colors
 from benchmarks.results import publish, table
-from devlearn.runs.checkpoint import config_fingerprint
-from devlearn.runs.profile import ClosedLoopConfig, apply_settings, load_profile
+from devlearn.app.evaluate import evaluation_path
+from devlearn.runs.profile import ClosedLoopConfig, closed_loop_settings
 
 LOOPS = ("open", "closed")
 GAMES = ("near_body", "mobile")
@@ -50,15 +50,9 @@ def closed_settings() -> list[str]:
     return [f"closed_loop.{f.name}={getattr(defaults, f.name)}" for f in fields(ClosedLoopConfig)]
 
 
-def evaluation_file(run: Path, seed: int, loop: str, settings: list[str]) -> Path:
-    """Where ``devlearn evaluate`` writes these games (its own naming)."""
-    tag = "-set-" + config_fingerprint(apply_settings(load_profile("quick"), settings)[1])[:8] if settings else ""
-    return run / f"evaluation-s{seed}{'-loop-closed' if loop == 'closed' else ''}{tag}.json"
-
-
 def evaluate(run: Path, seed: int, loop: str, trials: int) -> dict:
     settings = closed_settings() if loop == "closed" else []
-    path = evaluation_file(run, seed, loop, settings)
+    path = evaluation_path(run, seed, None, loop, closed_loop_settings(settings)[1])
     cpu = None
     if not path.exists():
         before = resource.getrusage(resource.RUSAGE_CHILDREN)

@@ -46,6 +46,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(func=run)
 
 
+def evaluation_path(run: Path, seed: int, tracking: str | None, loop: str, settings: dict) -> Path:
+    """Where the games of ``seed`` are written: one file per seed, filter, loop and settings."""
+    tag = "-set-" + config_fingerprint(settings)[:8] if settings else ""
+    return run / (f"evaluation-s{seed}{'' if tracking is None else '-tracking-' + tracking}"
+                  f"{'-loop-closed' if loop == 'closed' else ''}{tag}.json")
+
+
 def run(args: argparse.Namespace) -> int:
     saved, cfg = read_run_config(args.run, "--run")
     seed = (saved["seed"] + 1000) % 2 ** 32 if args.seed is None else args.seed
@@ -58,10 +65,7 @@ def run(args: argparse.Namespace) -> int:
     cfg, settings = apply_settings(cfg, [s for s in args.set if s not in loop_set])
     closed_loop, loop_settings = closed_loop_settings(loop_set)
     settings = {**settings, **loop_settings}
-    tag = "-set-" + config_fingerprint(settings)[:8] if settings else ""
-    loop = "-loop-closed" if args.loop == "closed" else ""
-    out_path = args.run / (f"evaluation-s{seed}{'' if args.tracking is None else '-tracking-' + args.tracking}"
-                           f"{loop}{tag}.json")
+    out_path = evaluation_path(args.run, seed, args.tracking, args.loop, settings)
     if out_path.exists():  # an evaluation is never overwritten: another seed plays other games
         raise UsageError(f"--run {args.run}: {out_path.name} exists already (choose another --seed)")
     robot_path = saved_robot_path(saved, args.run, "--run")
