@@ -38,6 +38,9 @@ from devlearn.app.evaluate import evaluation_path
 from devlearn.runs.profile import ClosedLoopConfig, closed_loop_settings
 
 LOOPS = ("open", "closed")
+# Toys placed within this (m) are at the same place: the physics settles them a few hundredths of a
+# millimetre apart after different games before.
+SAME_PLACE = 0.001
 GAMES = ("near_body", "mobile")
 TARGETS = {"paper": {"near_body": 0.90, "mobile": 0.80}, "default": {"near_body": 0.99, "mobile": 0.99}}
 # Near-body placements by distance (m): the reach region is 0.21-0.32 m (config/body.toml).
@@ -107,7 +110,7 @@ def summarise(runs: list[Path], results: dict, trials: int) -> str:
                             strict=True)
                 for a, b in pairs:
                     total += 1
-                    same += a["placement"] == b["placement"]
+                    same += bool(np.allclose(a["placement"], b["placement"], atol=SAME_PLACE))
                     paired[game][0] += a["success"] and not b["success"]
                     paired[game][1] += b["success"] and not a["success"]
                     paired[game][2] += 1
@@ -127,7 +130,8 @@ def summarise(runs: list[Path], results: dict, trials: int) -> str:
         header = ["run", "toy hue"] + [f"{g.replace('_', '-')} {loop}" for g in GAMES for loop in LOOPS] + \
                  ["marker seen at poses (of 40); goal rms at the grasp (pan, tilt, disparity)"]
         out.append(table(header, rows))
-        out.append(f"\nThe same placement in both loops: {same} of {total} games.\n")
+        out.append(f"\nThe same placement (within {1000 * SAME_PLACE:.0f} mm) in both loops: {same} of {total} "
+                   "games.\n")
         pooled = []
         for game in GAMES:
             k = {loop: sum(results[(run, loop)]["evaluation"][game]["successes"] for run in members) for loop in LOOPS}

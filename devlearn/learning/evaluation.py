@@ -10,7 +10,7 @@ from functools import partial
 
 from devlearn.learning.hand import HandModel, closed_reach_and_grasp
 from devlearn.learning.learner import Learner
-from devlearn.learning.skills import park_arm, play_round, release
+from devlearn.learning.skills import approach, park_arm, play_round, release
 
 
 def _trial(learner: Learner, game: str, hand: HandModel | None) -> dict:
@@ -27,8 +27,8 @@ def _trial(learner: Learner, game: str, hand: HandModel | None) -> dict:
     if hand is None:
         attempt = play_round(learner, game)
     else:
-        attempt = play_round(learner, game, partial(closed_reach_and_grasp, hand=hand),
-                             hand.settings.approach_drives)
+        drive = partial(approach, drives=hand.settings.approach_drives, step=hand.settings.drive_step)
+        attempt = play_round(learner, game, partial(closed_reach_and_grasp, hand=hand), drive)
     if attempt.success and oracle is not None and not oracle.holding(learner.cfg.grasp.min_lift):
         attempt.success = False
         attempt.reason = "touch said held, but the toy was not lifted"

@@ -227,11 +227,14 @@ def release(learner: Learner, put_down: dict[str, float] | None = None) -> None:
     park_arm(learner, q["shoulder"])
 
 
-def approach(learner: Learner, fix: Fixation, drives: int | None = None) -> tuple[Fixation, int]:
+def approach(learner: Learner, fix: Fixation, drives: int | None = None,
+             step: float | None = None) -> tuple[Fixation, int]:
     """Drive with R2, look, and drive again on what remains, until the toy is within reach or
-    ``drives`` (default: the profile's approach iterations) are spent; each drive is logged."""
+    ``drives`` (default: the profile's approach iterations) are spent; each drive is logged. With
+    ``step`` (rad of wheel turn), each drive is only R2's first ``step`` and the eyes look after it,
+    so a poor R2 cannot carry the toy out of view in one go (the closed loop's approach)."""
     steps = 0
-    limit = learner.body.base.specs["m1"].max_step
+    limit = step or learner.body.base.specs["m1"].max_step
     for k in range(drives or learner.cfg.mobile.approach_iterations):
         P = learner.visual.normalise(fix.P)
         if in_reach(learner, P):
@@ -243,7 +246,7 @@ def approach(learner: Learner, fix: Fixation, drives: int | None = None) -> tupl
         MA = learner.decode_motor(learner.r2.predict(learner.encode_walk(PA)[None, :])[0])
         n = max(1, int(np.ceil(np.max(np.abs(MA)) / limit)))
         turned = np.zeros(2)
-        for _ in range(n):
+        for _ in range(1 if step else n):
             result = learner.body.base.drive({"m1": float(MA[0] / n), "m2": float(MA[1] / n)})
             learner.mark_time()
             turned += np.array([result.positions["m1"], result.positions["m2"]])
@@ -262,10 +265,10 @@ def clear_view(learner: Learner, fix: Fixation) -> Fixation:
     return learner.eyes.fixate()
 
 
-def play_round(learner: Learner, game: str, grasp=reach_and_grasp, drives: int | None = None) -> GraspAttempt:
-    """One round of a game: find a toy, drive to it if it is out of reach (and once more if the clear
-    view shows it just outside), grasp it with ``grasp(learner, P, game)``: R1 open loop unless the
-    caller closes the loop (devlearn.learning.hand); ``drives`` bounds each approach."""
+def play_round(learner: Learner, game: str, grasp=reach_and_grasp, drive=approach) -> GraspAttempt:
+    """One round of a game: find a toy, drive to it with ``drive(learner, fix)`` if it is out of
+    reach (and once more if the clear view shows it just outside), grasp it with ``grasp(learner, P,
+    game)``: R1 and R2 open loop unless the caller closes the loop (devlearn.learning.hand)."""
     fix = find_toy(learner)
     if not fix.ok:
         return GraspAttempt(game, False, False, False, None, None, reason="toy not found")
@@ -275,7 +278,7 @@ def play_round(learner: Learner, game: str, grasp=reach_and_grasp, drives: int |
         if game == "complex":
             if round_:
                 learner.sink.log_event(f"final approach {round_}: the toy is just outside reach once the view is clear")
-            fix, more = approach(learner, fix, drives)
+            fix, more = drive(learner, fix)
             steps += more
             if not fix.ok:
                 return GraspAttempt(game, False, False, False, None, None, steps, "toy lost while approaching")

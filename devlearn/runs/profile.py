@@ -236,8 +236,10 @@ class ClosedLoopConfig:
     trust: float = field(default=4.0, metadata=bounds(gt=0, le=10))
     # Largest joint change of one correction (rad): a bad look cannot swing the arm.
     max_correction: float = field(default=0.25, metadata=bounds(gt=0, le=1.0))
-    # Drives of the closed approach before the toy must be in reach.
-    approach_drives: int = field(default=8, metadata=bounds(ge=1, le=50))
+    # The closed approach: drives of at most drive_step (rad of wheel turn, 12 cm of floor at the
+    # sim's wheels) each, the eyes looking after every one, before the toy must be in reach.
+    approach_drives: int = field(default=12, metadata=bounds(ge=1, le=100))
+    drive_step: float = field(default=3.0, metadata=bounds(gt=0, le=50))
 
 
 @dataclass(frozen=True)

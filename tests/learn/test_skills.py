@@ -154,12 +154,11 @@ def scripted_round(monkeypatch, final_approaches: int, reach_after: int):
     calls = {"approach": 0}
     seen = Fixation(True, np.array([0.0, -0.5, 0.1]), 0.5, 2)
 
-    def approach(learner, fix, drives):
+    def approach(learner, fix):
         calls["approach"] += 1
         return fix, 2
 
     monkeypatch.setattr(skills, "find_toy", lambda learner: seen)
-    monkeypatch.setattr(skills, "approach", approach)
     monkeypatch.setattr(skills, "clear_view", lambda learner, fix: fix)
     monkeypatch.setattr(skills, "in_reach", lambda learner, P: calls["approach"] >= reach_after)
     grasp = lambda learner, P, game: skills.GraspAttempt(game, True, True, True, list(P), {})  # noqa: E731
@@ -167,7 +166,7 @@ def scripted_round(monkeypatch, final_approaches: int, reach_after: int):
     sink = SimpleNamespace(log_event=events.append, log_grasp=lambda attempt: None)
     learner = SimpleNamespace(cfg=SimpleNamespace(mobile=SimpleNamespace(final_approaches=final_approaches)),
                               visual=SimpleNamespace(normalise=lambda P: P), sink=sink, grasps=[])
-    return skills.play_round(learner, "complex", grasp), calls["approach"], events
+    return skills.play_round(learner, "complex", grasp, approach), calls["approach"], events
 
 
 def test_a_toy_just_outside_reach_once_the_view_is_clear_gets_one_more_approach(monkeypatch):
