@@ -98,7 +98,10 @@ def summarise(runs: list[Path], results: dict, trials: int) -> str:
         same = total = 0
         for run in members:
             r = {loop: results[(run, loop)] for loop in LOOPS}
-            row = [run.name, f"{toy_hue(r['open']['seed']):.0f} deg"]
+            report = json.loads((run / "report.json").read_text())
+            nets, stages = report["networks"], report["stages"]
+            row = [run.name, f"{nets['R1']['test_error']:.4f} / {nets['R2']['test_error']:.4f}",
+                   f"{sum(s['saturated'] for s in stages)} of {len(stages)}", f"{toy_hue(r['open']['seed']):.0f} deg"]
             for game in GAMES:
                 for loop in LOOPS:
                     ev = r[loop]["evaluation"][game]
@@ -127,7 +130,8 @@ def summarise(runs: list[Path], results: dict, trials: int) -> str:
             if r["open"]["timing"] and r["closed"]["timing"]:
                 games = sum(r["open"]["evaluation"][g]["trials"] for g in GAMES)
                 times.append((r["open"]["timing"]["cpu_s"] / games, r["closed"]["timing"]["cpu_s"] / games))
-        header = ["run", "toy hue"] + [f"{g.replace('_', '-')} {loop}" for g in GAMES for loop in LOOPS] + \
+        header = ["run", "R1 / R2 test error", "stages saturated", "toy hue"] + \
+                 [f"{g.replace('_', '-')} {loop}" for g in GAMES for loop in LOOPS] + \
                  ["marker seen at poses (of 40); goal rms at the grasp (pan, tilt, disparity)"]
         out.append(table(header, rows))
         out.append(f"\nThe same placement (within {1000 * SAME_PLACE:.0f} mm) in both loops: {same} of {total} "
