@@ -38,9 +38,9 @@ from devlearn.app.evaluate import evaluation_path
 from devlearn.runs.profile import ClosedLoopConfig, closed_loop_settings
 
 LOOPS = ("open", "closed")
-# Toys placed within this (m) are at the same place: the physics settles them a few hundredths of a
-# millimetre apart after different games before.
-SAME_PLACE = 0.001
+# Toys within this (m) are at the same place: the caretaker's draws are the same in both loops, and a
+# toy placed beyond reach settles up to 3.5 mm apart after different games before it.
+SAME_PLACE = 0.005
 GAMES = ("near_body", "mobile")
 TARGETS = {"paper": {"near_body": 0.90, "mobile": 0.80}, "default": {"near_body": 0.99, "mobile": 0.99}}
 # Near-body placements by distance (m): the reach region is 0.21-0.32 m (config/body.toml).
