@@ -23,10 +23,10 @@ URDF_PATH = Path(__file__).resolve().parent / "robot.urdf"
 # The wheels as the robot description has them (config/body.toml), the one place they are written.
 _BODY = read_robot_toml(shipped("body.toml"))["robot"]
 WHEEL_RADIUS, TRACK = float(_BODY["wheel_radius"]), float(_BODY["track"])
-# The hand marker, a visual-only ball on a link of its own so that the sim can hide it for a robot
-# described without one (World hides it; its size and place are the body's, checked at connect).
+# The hand marker: a visual-only ball, the hand link's last visual shape, so the physics is the same
+# with or without it (World paints it the hand's grey for a robot described without one, and checks
+# its size and place against the description at connect).
 MARKER = _BODY["marker"]
-MARKER_LINK = "hand_marker"
 HALF_PI = math.pi / 2
 MATERIALS = {"chassis": (0.25, 0.27, 0.3, 1), "wheel": (0.08, 0.08, 0.08, 1), "arm": (0.2, 0.35, 0.75, 1),
              "hand": (0.85, 0.85, 0.88, 1), "finger": (0.75, 0.15, 0.15, 1), "head": (0.3, 0.3, 0.32, 1),
@@ -127,7 +127,8 @@ def arm() -> list[str]:
                    limit=(-1.6, 1.0, 10, 5), damping=0.05),
              link("hand", 0.06, box_inertia(0.06, 0.125, 0.05, 0.02), (0.08, 0, 0),
                   [("box", (0.125, 0.025, 0.02), (0.0725, 0, 0), (0, 0, 0), "hand", True),
-                   ("box", (0.01, 0.11, 0.02), (0.13, 0, 0), (0, 0, 0), "hand", True)]),
+                   ("box", (0.01, 0.11, 0.02), (0.13, 0, 0), (0, 0, 0), "hand", True),
+                   ("sph", (float(MARKER["radius"]),), tuple(MARKER["position"]), (0, 0, 0), "marker", False)]),
              joint("wrist", "revolute", "upper_arm", "hand", (0.2, 0, 0), axis=(0, 1, 0),
                    limit=(-1.0, 2.5, 10, 5), damping=0.02)]
     # Fingers: a backing plate carrying a square ring of four capsule rails (half side A, radius RC)
@@ -143,10 +144,6 @@ def arm() -> list[str]:
                           (0.1605, sgn * 0.006, 0), [plate, *rails], friction=2.0))
         parts.append(joint(f"{side}_finger_joint", "prismatic", "hand", f"{side}_finger", (0, 0, 0),
                            axis=(0, sgn, 0), limit=(0, 0.04, 20, 1)))
-    r = float(MARKER["radius"])
-    parts.append(link(MARKER_LINK, 0.002, sphere_inertia(0.002, r), (0, 0, 0),
-                      [("sph", (r,), (0, 0, 0), (0, 0, 0), "marker", False)]))
-    parts.append(joint(f"{MARKER_LINK}_joint", "fixed", "hand", MARKER_LINK, tuple(MARKER["position"])))
     return parts
 
 

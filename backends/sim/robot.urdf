@@ -63,6 +63,7 @@
     <collision><origin xyz="0.0725 0 0" rpy="0 0 0"/><geometry><box size="0.125 0.025 0.02"/></geometry></collision>
     <visual><origin xyz="0.13 0 0" rpy="0 0 0"/><geometry><box size="0.01 0.11 0.02"/></geometry><material name="hand"/></visual>
     <collision><origin xyz="0.13 0 0" rpy="0 0 0"/><geometry><box size="0.01 0.11 0.02"/></geometry></collision>
+    <visual><origin xyz="0.12 0.07 0" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry><material name="marker"/></visual>
   </link>
   <joint name="wrist" type="revolute"><parent link="upper_arm"/><child link="hand"/><origin xyz="0.2 0 0" rpy="0 0 0"/><axis xyz="0 1 0"/><limit lower="-1.0" upper="2.5" effort="10" velocity="5"/><dynamics damping="0.02" friction="0"/></joint>
   <link name="left_finger">
@@ -95,11 +96,6 @@
     <collision><origin xyz="0.17 -0.004 0.012" rpy="0 1.5708 0"/><geometry><capsule radius="0.004" length="0.024"/></geometry></collision>
   </link>
   <joint name="right_finger_joint" type="prismatic"><parent link="hand"/><child link="right_finger"/><origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 -1 0"/><limit lower="0" upper="0.04" effort="20" velocity="1"/></joint>
-  <link name="hand_marker">
-    <inertial><origin xyz="0 0 0"/><mass value="0.002"/><inertia ixx="3.2e-07" iyy="3.2e-07" izz="3.2e-07" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.02"/></geometry><material name="marker"/></visual>
-  </link>
-  <joint name="hand_marker_joint" type="fixed"><parent link="hand"/><child link="hand_marker"/><origin xyz="0.12 0.07 0" rpy="0 0 0"/></joint>
   <link name="mast">
     <inertial><origin xyz="0 0 0.17"/><mass value="0.1"/><inertia ixx="0.000966667" iyy="0.000966667" izz="6.66667e-06" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0 0 0.17" rpy="0 0 0"/><geometry><box size="0.02 0.02 0.34"/></geometry><material name="head"/></visual>

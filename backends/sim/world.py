@@ -37,7 +37,6 @@ LENS_FORWARD = 0.02
 # of the same hue would merge with; the distractor (the opposite hue) then keeps clear of them too.
 TOY_HUE_GAP = 35.0
 BODY_HUES = (0.0, 180.0, 224.0)
-MARKER_JOINT = "hand_marker_joint"  # the marker's link is the child of this fixed joint
 HAND_GREY = (0.85, 0.85, 0.88, 1)  # the hand's own colour (build_urdf.MATERIALS)
 
 
@@ -180,32 +179,29 @@ class World:
                              contactDamping=cfg.finger_contact_damping, physicsClientId=cid)
 
     def _dress_marker(self) -> None:
-        """Paint the hand marker the description's colour; for a robot described without one, the
-        hand's grey, which no colour detector finds (TinyRenderer draws a transparent shape opaque).
-        Its size and place are the model's: a description that moves it is refused."""
-        marker, cid = self.description.marker, self.client
-        link_index = self.joint[MARKER_JOINT]
+        """Paint the hand marker (the hand link's sphere) the description's colour; for a robot
+        described without one, the hand's grey, which no colour detector finds (TinyRenderer draws a
+        transparent shape opaque). Its size and place are the model's: a description that moves it
+        is refused."""
+        marker, cid, hand = self.description.marker, self.client, self.joint[HAND_LINK]
+        shapes = [s for s in p.getVisualShapeData(self.robot, physicsClientId=cid) if s[1] == hand]
+        index, shape = next((k, s) for k, s in enumerate(shapes) if s[2] == p.GEOM_SPHERE)
         if marker is None:
-            p.changeVisualShape(self.robot, link_index, rgbaColor=HAND_GREY, physicsClientId=cid)
+            p.changeVisualShape(self.robot, hand, shapeIndex=index, rgbaColor=HAND_GREY, physicsClientId=cid)
             return
-        shape = p.getVisualShapeData(self.robot, physicsClientId=cid)
-        radius = next(s[3][0] for s in shape if s[1] == link_index)
-        # PyBullet gives the joint's place from the hand's centre of mass, not from its frame.
-        com = p.getDynamicsInfo(self.robot, self.joint[HAND_LINK], physicsClientId=cid)[3]
-        place = np.add(p.getJointInfo(self.robot, link_index, physicsClientId=cid)[14], com)
+        radius, place = shape[3][0], np.array(shape[5])  # in the hand's frame
         if abs(radius - marker.radius) > 1e-6 or np.abs(place - marker.position).max() > 1e-6:
             raise HalConnectionError(f"sim: robot.marker radius {marker.radius} at {list(marker.position)} is not "
                                      f"the model's ({radius:g} at {[round(float(v), 6) for v in place]}); change "
                                      f"config/body.toml and run python -m backends.sim.build_urdf")
-        p.changeVisualShape(self.robot, link_index, rgbaColor=(*marker.color, 1), physicsClientId=cid)
+        p.changeVisualShape(self.robot, hand, shapeIndex=index, rgbaColor=(*marker.color, 1), physicsClientId=cid)
 
     def marker_point(self) -> np.ndarray | None:
         """World centre of the hand marker (evaluation and benchmarks only), None without one."""
         if self.description.marker is None:
             return None
-        state = p.getLinkState(self.robot, self.joint[MARKER_JOINT], computeForwardKinematics=1,
-                               physicsClientId=self.client)
-        return np.array(state[4])
+        pos, rot = self.link_frame(HAND_LINK)
+        return pos + rot @ np.array(self.description.marker.position)
 
     def _filter_self_collisions(self) -> None:
         """Arm links cannot reach each other inside the joint limits; skipping those pairs saves the

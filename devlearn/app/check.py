@@ -8,6 +8,7 @@ from rich.console import Console
 from rich.table import Table
 
 from devlearn.app.options import add_robot_arguments, robot_options
+from devlearn.learning.constraints import robot_marker
 from devlearn.learning.hand import configured_colour
 from devlearn.perception.vision import BallDetector
 from robot_hal import PAPER_NAMES, check_robot, create_robot
@@ -50,22 +51,23 @@ def run(args: argparse.Namespace) -> int:
                   f"head pan {frame.head['pan']:+.3f} tilt {frame.head['tilt']:+.3f} rad, "
                   f"fx {model.left.fx:.1f} px, baseline {model.baseline:.3f} m, "
                   f"mean intensity {frame.left.mean():.1f}/{frame.right.mean():.1f}, yellow pixels (left) {yellow}")
-    marker_ok = _report_marker(console, robot.description.marker, frame)
-    return 0 if report.ok and marker_ok else 1
+    _report_marker(console, robot_marker(robot), frame)
+    return 0 if report.ok else 1
 
 
-def _report_marker(console: Console, marker, frame) -> bool:
-    """Whether both eyes see the hand marker at the home pose, in its configured colour."""
+def _report_marker(console: Console, marker, frame) -> None:
+    """Whether both eyes see the hand marker at the home pose, in its configured colour. Said, not
+    failed: the open loop, the paper's, needs no marker."""
     if marker is None:
         console.print("hand marker: none configured ([robot.marker]); grasps stay open loop")
-        return True
+        return
     detector = BallDetector(colour=configured_colour(marker))
     seen = [detector.detect(image) for image in (frame.left, frame.right)]
     if None in seen:
         eyes = " and ".join(side for side, d in zip(("left", "right"), seen, strict=True) if d is None)
-        console.print(f"[red]hand marker: not seen by the {eyes} eye at the home pose[/]: check it is fixed "
-                      f"where robot.marker says and lit (docs/hardware.md, 'The hand marker')")
-        return False
+        console.print(f"[yellow]hand marker: not seen by the {eyes} eye at the home pose[/]: check it is fixed "
+                      f"where robot.marker says and lit (docs/hardware.md, 'The hand marker'); until then "
+                      f"evaluate --loop closed stops with one line")
+        return
     console.print("hand marker: seen by both eyes at the home pose, " + ", ".join(
         f"{side} {d.area:.0f} px at ({d.u:.0f}, {d.v:.0f})" for side, d in zip(("left", "right"), seen, strict=True)))
-    return True
