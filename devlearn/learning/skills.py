@@ -232,19 +232,23 @@ def approach(learner: Learner, fix: Fixation, drives: int | None = None,
     """Drive with R2, look, and drive again on what remains, until the toy is within reach or
     ``drives`` (default: the profile's approach iterations) are spent; each drive is logged. With
     ``step`` (rad of wheel turn), each drive is only R2's first ``step`` and the eyes look after it,
-    so a poor R2 cannot carry the toy out of view in one go (the closed loop's approach)."""
+    so a poor R2 cannot carry the toy out of view in one go (the closed loop's approach); a toy
+    that comes into reach so, at the region's edge, gets R2's remainder too when it is one step."""
     steps = 0
     limit = step or learner.body.base.specs["m1"].max_step
+    last = False  # the drive just made was R2's whole remainder
     for k in range(drives or learner.cfg.mobile.approach_iterations):
         P = learner.visual.normalise(fix.P)
-        if in_reach(learner, P):
-            return fix, steps
-        if k:
-            learner.sink.log_event(f"approach, drive {k + 1}: the toy is {np.linalg.norm(learner.reach_goal - P):.3f} "
-                                   f"from the reach goal")
         PA = learner.reach_goal - P
         MA = learner.decode_motor(learner.r2.predict(learner.encode_walk(PA)[None, :])[0])
         n = max(1, int(np.ceil(np.max(np.abs(MA)) / limit)))
+        # A default run held 91 of 100 mobile toys closed when the stepped approach stopped at the
+        # edge of reach, 100 open; driving on to R2's goal lost a paper run's R2 every toy.
+        if in_reach(learner, P) and (step is None or last or n > 1):
+            return fix, steps
+        if k:
+            learner.sink.log_event(f"approach, drive {k + 1}: the toy is {np.linalg.norm(PA):.3f} from the reach goal")
+        last = n == 1
         turned = np.zeros(2)
         for _ in range(1 if step else n):
             result = learner.body.base.drive({"m1": float(MA[0] / n), "m2": float(MA[1] / n)})
