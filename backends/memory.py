@@ -146,6 +146,7 @@ class MemoryRobot(Robot):
     def __init__(self, desc: RobotDescription, seed: int = 0):
         clock = _SlewingClock()
         super().__init__(clock, desc.name)
+        self.description = desc
         clock.robot = self
         parts = (clock, self.lifecycle, self.counters)
         self.head = MemoryHead(desc, *parts)

@@ -8,7 +8,6 @@ from rich.console import Console
 from rich.table import Table
 
 from devlearn.app.options import add_robot_arguments, robot_options
-from devlearn.learning.constraints import robot_marker
 from devlearn.learning.hand import configured_colour
 from devlearn.perception.vision import BallDetector
 from robot_hal import PAPER_NAMES, check_robot, create_robot
@@ -51,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
                   f"head pan {frame.head['pan']:+.3f} tilt {frame.head['tilt']:+.3f} rad, "
                   f"fx {model.left.fx:.1f} px, baseline {model.baseline:.3f} m, "
                   f"mean intensity {frame.left.mean():.1f}/{frame.right.mean():.1f}, yellow pixels (left) {yellow}")
-    _report_marker(console, robot_marker(robot), frame)
+    _report_marker(console, robot.description.marker, frame)
     return 0 if report.ok else 1
 
 

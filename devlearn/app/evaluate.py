@@ -12,7 +12,6 @@ from rich.console import Console
 from devlearn.app.options import add_set_argument, robot_options
 from devlearn.app.run import make_recorder
 from devlearn.errors import UsageError
-from devlearn.learning.constraints import robot_marker
 from devlearn.learning.curriculum import Curriculum, RunSpec
 from devlearn.learning.evaluation import evaluate
 from devlearn.learning.hand import learn_hand
@@ -71,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--run {args.run}: {out_path.name} exists already (choose another --seed)")
     robot_path = saved_robot_path(saved, args.run, "--run")
     robot = create_robot(saved["backend"], robot_path, seed=seed, **robot_options(args))
-    if args.loop == "closed" and robot_marker(robot) is None:
+    if args.loop == "closed" and robot.description.marker is None:
         raise UsageError(f"--loop closed: the robot of {args.run} ({robot_path}) has no hand marker; add a "
                          f"[robot.marker] table (docs/hardware.md, 'The hand marker') or use --loop open")
     spec = RunSpec.from_saved(saved)

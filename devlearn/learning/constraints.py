@@ -139,12 +139,6 @@ class ConstrainedBase:
         return self._base.drive(increments, **kwargs)
 
 
-def robot_marker(robot: Robot) -> HandMarker | None:
-    """The hand marker a robot is described with; None without one (or without a description, as
-    the memory backend's robot)."""
-    return getattr(getattr(robot, "description", None), "marker", None)
-
-
 class ConstrainedRobot:
     """A view of ``robot`` with every constraint in force; ``lift(name)`` releases one."""
 
@@ -174,7 +168,7 @@ class ConstrainedRobot:
     @property
     def marker(self) -> HandMarker | None:
         """The hand marker the robot is built with (its colour seeds what the learner learns of it)."""
-        return robot_marker(self._robot)
+        return self._robot.description.marker
 
     @property
     def locked(self) -> set[str]:
