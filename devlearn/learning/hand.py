@@ -18,7 +18,7 @@ import numpy as np
 
 from devlearn.errors import LearningError
 from devlearn.learning.learner import Learner
-from devlearn.learning.skills import GraspAttempt, close_and_lift, hand_above, park_arm
+from devlearn.learning.skills import GraspAttempt, above, close_and_lift, hand_above, park_arm
 from devlearn.perception.appearance import (
     HUE_FLOOR,
     HUE_PERIOD,
@@ -160,11 +160,6 @@ def turn_eyes_to(learner: Learner, P: np.ndarray) -> None:
     """Point the eyes where the (normalised) visual position ``P`` was seen."""
     pan, tilt, _ = learner.visual.denormalise(P)
     learner.eyes.turn(float(pan), float(tilt))
-
-
-def above(learner: Learner, q: dict[str, float]) -> dict[str, float]:
-    """The pose above the grasp pose ``q``, as skills.hand_above reaches it."""
-    return dict(q, elbow=q["elbow"] + learner.cfg.grasp.approach_elbow)
 
 
 def learn_hand(learner: Learner, settings: ClosedLoopConfig) -> HandModel:

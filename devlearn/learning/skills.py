@@ -156,11 +156,16 @@ def hand_above(learner: Learner, q: dict[str, float]) -> dict[str, float]:
     g, wait = learner.cfg.grasp, learner.cfg.timing.arm_move_s
     arm = learner.body.arm
     q = dict(q, gripper=g.open_gripper)
-    above = q["elbow"] + g.approach_elbow
-    arm.move({"gripper": g.open_gripper, "elbow": min(above, arm.read()["elbow"])}, timeout=wait)
+    high = above(learner, q)["elbow"]
+    arm.move({"gripper": g.open_gripper, "elbow": min(high, arm.read()["elbow"])}, timeout=wait)
     arm.move({"shoulder": q["shoulder"]}, timeout=wait)
-    arm.move({"wrist": q["wrist"], "elbow": above}, timeout=wait)
+    arm.move({"wrist": q["wrist"], "elbow": high}, timeout=wait)
     return q
+
+
+def above(learner: Learner, q: dict[str, float]) -> dict[str, float]:
+    """The pose above the grasp joints ``q``: the elbow raised by ``approach_elbow``."""
+    return dict(q, elbow=q["elbow"] + learner.cfg.grasp.approach_elbow)
 
 
 def grasp_at(learner: Learner, q: dict[str, float], game: str = "simple") -> GraspAttempt:
