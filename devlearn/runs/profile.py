@@ -426,22 +426,24 @@ def nest(dotted: Mapping[str, Any]) -> dict:
 def parse_setting(text: str) -> tuple[str, Any]:
     """``--set KEY=VALUE``: the key checked against the profile's keys, the value read as a TOML value
     (``0.03``, ``true``, ``[1, 2]``, ``"gd"``) or, when it is not one, as a plain string (``gd``)."""
+    key, value = _split(text)
+    try:
+        profile_key_type(key)
+    except ValueError as e:
+        raise ConfigError(f"--set {text}: {e}") from None
+    return key, value
+
+
+def _split(text: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` as the key and the value read as a TOML value, or else as a plain string."""
     key, sep, raw = text.partition("=")
     key = key.strip()
     if not sep or not key:
         raise ConfigError(f"--set {text}: expected KEY=VALUE, e.g. --set lcas.phi=0.03")
     try:
-        profile_key_type(key)
-    except ValueError as e:
-        raise ConfigError(f"--set {text}: {e}") from None
-    return key, _value(raw)
-
-
-def _value(raw: str) -> Any:
-    try:
-        return tomllib.loads(f"v = {raw.strip()}")["v"]
+        return key, tomllib.loads(f"v = {raw.strip()}")["v"]
     except tomllib.TOMLDecodeError:
-        return raw.strip()
+        return key, raw.strip()
 
 
 CLOSED_LOOP = "closed_loop."
@@ -450,10 +452,7 @@ CLOSED_LOOP = "closed_loop."
 def closed_loop_settings(settings: list[str]) -> tuple[ClosedLoopConfig, dict]:
     """The closed loop's settings with each ``--set closed_loop.KEY=VALUE`` of ``settings`` applied
     (validated as a profile's are), and those settings as ``{dotted key: value}``."""
-    dotted = {}
-    for text in settings:
-        key, _, raw = text.partition("=")
-        dotted[key.strip()] = _value(raw)
+    dotted = dict(_split(text) for text in settings)
     table = {key[len(CLOSED_LOOP):]: value for key, value in dotted.items()}
     return configfile.build(ClosedLoopConfig, table, source="--set", key="closed_loop"), dotted
 
