@@ -17,9 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                 parser_class=type(parser))
     run_p = sub.add_parser("run", help="run (or resume) every run of a spec",
                            description="Run every run of SPEC (a .toml path, or a shipped spec by name: quick-smoke, "
-                                       "default-5, campaign-default, campaign-paper, paper, sample-efficiency, "
-                                       "lcas-sweep). Rerun the same command to "
-                                       "resume: finished runs are skipped, half-finished ones resume.")
+                                       "default-5, campaign-default, campaign-paper, paper, lcas-sweep). Rerun the "
+                                       "same command to resume: finished runs are skipped, half-finished ones resume.")
     run_p.add_argument("spec", help="experiment spec: a TOML path or a shipped spec name")
     run_p.add_argument("--out", type=Path, default=None, help="experiment folder (default: runs/experiment-<name>)")
     _engine_arguments(run_p)

@@ -98,7 +98,18 @@ def run_metrics(run: Run) -> dict[str, float | None]:
         m["fig9_developmental_final"] = c["developmental"][-1]
         m["fig9_direct_final"] = c["direct"][-1]
         m["fig9_gap_final"] = c["developmental"][-1] - c["direct"][-1]
-        m["fig9_gap_mean"] = float(np.mean(np.subtract(c["developmental"], c["direct"])))
+        gaps = np.subtract(c["developmental"], c["direct"])
+        m["fig9_gap_mean"] = float(np.mean(gaps))
+        # The paper: developmental lower "in the first 2,000 epochs", then "a close error value".
+        m["fig9_gap_first_2000"] = float(np.mean(gaps[:FIG9_EPOCHS]))
+        m["fig9_gap_after_2000"] = float(gaps[-1]) if len(gaps) > FIG9_EPOCHS else None
+        m["fig9_epochs"] = len(gaps)
+    # LCAS: the largest |G(i) - G(i - psi)| at any epoch where Sat(i) is evaluated, over every stage.
+    # Against eps it says whether eps could bind at all.
+    psi = run.config["learner"].get("lcas", {}).get("psi", 10)
+    changes = [abs(st["G"][i - 1] - st["G"][i - 1 - psi]) for st in r["stages"]
+               for i in range(2 * psi, len(st["G"]) + 1, psi)]
+    m["lcas_largest_G_change"] = max(changes) if changes else None
     for name, ev in (r["evaluation"] or {}).items():  # a replay has none
         m[f"grasp_{name}"] = ev["success_rate"]
     m["wall_s"] = r["wall_s"]
@@ -215,6 +226,10 @@ PAPER_VALUES = {
                                                   None),
     "near_body_final_train_error": (0.06, "near-body training error converges (paper: to about 0.06)", "value only"),
 }
+FIG9_EPOCHS = 2000  # the paper: "in the first 2,000 epochs" developmental is lower, "after" the two are close
+# "Close" is an equivalence claim: the final gap within this margin (a tenth of the 0.05 the paper
+# calls learned), shown by two one-sided tests.
+FIG9_CLOSE = 0.005
 FIG7_EPOCHS = 10  # Fig. 7's "falls faster": the relative fall over the first psi epochs
 NEAR_EXTREME = 0.1  # Fig. 10: a joint within this fraction of its sampled range of either end
 
@@ -239,6 +254,21 @@ def claims(group_list: list[dict]) -> list[dict]:
             return [run_metrics(r).get(key) for r in group["_runs"]]
 
         if dev:
+            first = significance.against_zero(per_run(dev, "fig9_gap_first_2000"))
+            out.append({"claim": "Fig. 9 over the first 2,000 epochs: developmental R1's error is below R1 trained "
+                                 "directly on the same near-body samples (mean gap per epoch)",
+                        "setting": where, "paper": "developmental below direct in the first 2,000 epochs",
+                        "ours": f"gap {_fmt(dev['metrics'].get('fig9_gap_first_2000', stats([])))}",
+                        "n": first["groups"]["runs"]["n"], **first})
+            late = per_run(dev, "fig9_gap_after_2000")
+            if any(v is not None for v in late):
+                close = significance.equivalence(late, FIG9_CLOSE)
+                out.append({"claim": f"Fig. 9 after 2,000 epochs: the two end close (final gap within "
+                                     f"±{FIG9_CLOSE:g})", "setting": where,
+                            "paper": "after 2,000 epochs the two achieve a close error value",
+                            "ours": f"gap {_fmt(dev['metrics'].get('fig9_gap_after_2000', stats([])))} at "
+                                    f"{_fmt(dev['metrics']['fig9_epochs'], 0)} epochs",
+                            "n": close["groups"]["runs"]["n"], **close})
             gap = significance.against_zero(per_run(dev, "fig9_gap_final"))
             out.append({"claim": "Fig. 9 in epochs: after as many epochs, developmental R1's error is below R1 "
                                  "trained directly on the same near-body samples",

@@ -80,3 +80,21 @@ def difference(a: list, b: list, names: tuple[str, str], paper_sign: int = -1) -
         out.update(p_value=float(res.pvalue), ci95=[float(lo), float(hi)])
     out["holds"] = verdict(out["effect"], out["p_value"], paper_sign)
     return out
+
+
+def equivalence(values: list, margin: float) -> dict:
+    """Whether one group's values lie within ``±margin`` of zero: two one-sided t-tests (TOST); p is
+    the larger of the two. "yes" when significant (within the margin), "no" when the 95 % interval
+    lies wholly outside it, "undecided" otherwise."""
+    v = clean(values)
+    out = {"groups": {"runs": summary(v)}, "test": f"two one-sided t-tests, margin ±{margin:g}",
+           "effect": float(np.mean(v)) if v else None, "ci95": None, "p_value": None, "holds": "undecided"}
+    if not spread(v):
+        return out
+    lower = st.ttest_1samp(v, -margin, alternative="greater").pvalue
+    upper = st.ttest_1samp(v, margin, alternative="less").pvalue
+    lo, hi = st.ttest_1samp(v, 0.0).confidence_interval(0.95)
+    p = float(max(lower, upper))
+    out.update(p_value=p, ci95=[float(lo), float(hi)],
+               holds="yes" if p < ALPHA else "no" if lo > margin or hi < -margin else "undecided")
+    return out

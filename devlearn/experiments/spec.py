@@ -223,13 +223,14 @@ def load_spec(given: str | Path) -> Spec:
     return Spec(path, name, backend, profile_name, seeds, curricula, record, fixed, swept, tuple(runs))
 
 
-REPLAY_KEYS = ("name", "overrides")
+REPLAY_KEYS = ("name", "curricula", "overrides")
 
 
 def load_replay_spec(given: str | Path, sources: list) -> tuple[Spec, dict[str, Path]]:
-    """A replay spec (``name`` and an ``[overrides]`` grid of learner keys, as an experiment spec's)
-    applied to every run of ``sources`` (aggregate.Run: the finished runs of a folder): one job per
-    run and grid point, and each job's run folder. Every error is one line naming the file and the key."""
+    """A replay spec (``name``, optionally ``curricula``, and an ``[overrides]`` grid of learner keys,
+    as an experiment spec's) applied to every run of ``sources`` (aggregate.Run: the finished runs of
+    a folder) of those curricula: one job per run and grid point, and each job's run folder. Every
+    error is one line naming the file and the key."""
     from devlearn.learning.replay import check_settings
     from devlearn.runs.profile import LearnerConfig, with_settings
 
@@ -244,6 +245,11 @@ def load_replay_spec(given: str | Path, sources: list) -> tuple[Spec, dict[str, 
         raise _fail(path, "name", f"expected a name of letters, digits, '.', '_' and '-', got "
                                   f"{configfile.describe(name)}")
     fixed, swept = _overrides(path, data.get("overrides", {}))
+    if "curricula" in data:
+        wanted = _curricula(path, data["curricula"])
+        sources = [src for src in sources if src.curriculum in wanted]
+        if not sources:
+            raise _fail(path, "curricula", f"the source folder has no finished {' or '.join(wanted)} run")
     size = len(sources) * math.prod(len(v) for v in swept.values())
     if size > MAX_RUNS:
         raise _fail(path, "overrides", f"the grid has {size} replays ({len(sources)} runs"

@@ -95,8 +95,9 @@ def test_report_of_a_numeric_sweep_writes_a_figure_per_swept_key(tmp_path):
     assert [(g["curriculum"], g["overrides"]) for g in result["groups"]] == [
         ("developmental", {"lcas.phi": 0.01}), ("direct", {"lcas.phi": 0.01}),
         ("developmental", {"lcas.phi": 0.02}), ("direct", {"lcas.phi": 0.02})]
-    # Per swept value: three claims comparing the curricula, and three (Figs. 7 and 10) per curriculum.
-    assert len(result["claims"]) == (3 + 2 * 3) * 2
+    # Per swept value: four claims comparing the curricula (no "then close": no run has 2,000 epochs),
+    # and three (Figs. 7 and 10) per curriculum.
+    assert len(result["claims"]) == (4 + 2 * 3) * 2
     assert all(c["holds"] == "undecided" for c in result["claims"])  # one run per group decides nothing
     for name in ("fig4", "fig5", "fig7", "fig9", "fig10", "sample_efficiency", "sweep_lcas.phi"):
         assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 5_000, name
@@ -124,3 +125,38 @@ def test_fig10_counts_large_errors_where_two_joints_are_near_an_end_of_their_ran
     assert two_near.any() and m["fig10_high_error_rate_two_near"] == 1.0 and m["fig10_high_error_rate_else"] == 0.0
     assert m["fig10_rate_gap"] == 1.0 and m["fig10_high_error_with_two_near"] == 1.0
     assert fig10_metrics(Run("r", tmp_path / "no-pools", report, config)) == {}
+
+
+@pytest.mark.parametrize(("late_gap", "close"), [(0.0005, "yes"), (0.02, "no"), (0.005, "undecided")])
+def test_fig9_is_tested_over_its_first_2000_epochs_and_for_closeness_after_them(tmp_path, late_gap, close):
+    for seed in SEEDS:
+        fake_run(tmp_path, f"developmental-s{seed}", "developmental", seed, 0.02, gap=0, tries=20)
+        report_path = tmp_path / f"developmental-s{seed}" / "report.json"
+        report = json.loads(report_path.read_text())
+        # 2,500 epochs: developmental 0.01 below direct for the first 2,000, then the final gap given.
+        wiggle = (seed - 2.5) * 0.0004
+        direct = [0.05] * 2500
+        dev = [0.04 + wiggle] * 2000 + [0.05 + late_gap + wiggle] * 500
+        report["comparison"] = {"developmental": dev, "direct": direct, "lifted_at_epoch": 3}
+        report_path.write_text(json.dumps(report))
+    by_claim = {c["claim"].split(":")[0]: c for c in claims(groups(load_runs(tmp_path)[0]))}
+    first = by_claim["Fig. 9 over the first 2,000 epochs"]
+    assert first["holds"] == "yes" and first["effect"] == pytest.approx(-0.01, abs=1e-9)
+    after = by_claim["Fig. 9 after 2,000 epochs"]
+    assert after["holds"] == close and after["test"].startswith("two one-sided") and after["n"] == len(SEEDS)
+    assert after["effect"] == pytest.approx(late_gap, abs=1e-9)
+
+
+def test_the_largest_G_change_is_measured_at_the_epochs_saturation_is_checked(tmp_path):
+    fake_run(tmp_path, "developmental-s0", "developmental", 0, 0.02, gap=0, tries=20)
+    path = tmp_path / "developmental-s0"
+    report = json.loads((path / "report.json").read_text())
+    report["stages"][3]["G"] = [0.9, 0.5, 0.3, 0.25, 0.2, 0.1]  # psi 2: checked at epochs 4 and 6
+    (path / "report.json").write_text(json.dumps(report))
+    config = json.loads((path / "config.json").read_text())
+    config["learner"]["lcas"] = {"psi": 2}
+    (path / "config.json").write_text(json.dumps(config))
+    from devlearn.experiments.aggregate import run_metrics
+
+    # |G(4) - G(2)| = 0.25, |G(6) - G(4)| = 0.15; the other stages change by less.
+    assert run_metrics(load_runs(tmp_path)[0][0])["lcas_largest_G_change"] == pytest.approx(0.25)

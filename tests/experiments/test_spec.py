@@ -125,7 +125,7 @@ def test_a_profile_path_is_relative_to_the_spec(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["quick-smoke", "default-5", "campaign-default", "campaign-paper", "paper",
-                                  "paper-4", "sample-efficiency", "lcas-sweep"])
+                                  "paper-4", "lcas-sweep"])
 def test_every_shipped_spec_loads_by_name_and_by_path(name):
     by_name, by_path = load_spec(name), load_spec(str(shipped(f"{name}.toml")))
     assert by_name.fingerprint == by_path.fingerprint and len(by_name.runs) >= 4
@@ -136,7 +136,6 @@ def test_shipped_spec_sizes():
     assert len(load_spec("quick-smoke").runs) == 4 and len(load_spec("paper").runs) == 100
     assert len(load_spec("paper-4").runs) == 8
     assert len(load_spec("campaign-default").runs) == len(load_spec("campaign-paper").runs) == 20
-    assert load_spec("sample-efficiency").swept == {"near_body.train_samples": [50, 100, 200, 400, 800]}
 
 
 @pytest.mark.parametrize("profile", ["quick", "default", "paper"])

@@ -93,6 +93,23 @@ def test_a_replay_grid_that_changes_what_the_robot_collects_is_refused(micro_run
     assert not (tmp_path / "out").exists()
 
 
+def test_a_replay_spec_replays_only_the_curricula_it_names(micro_run, tmp_path):
+    from devlearn.experiments.aggregate import load_runs
+    from devlearn.experiments.spec import load_replay_spec
+    from robot_hal import ConfigError
+
+    sources, _, _ = load_runs(micro_run["dir"].parent)  # the micro run is developmental
+    spec = tmp_path / "direct-only.toml"
+    spec.write_text('name = "d"\ncurricula = ["direct"]\n[overrides]\n"lcas.phi" = [0.01, 0.02]\n')
+    with pytest.raises(ConfigError, match="curricula: the source folder has no finished direct run"):
+        load_replay_spec(spec, sources)
+    spec.write_text(spec.read_text().replace('["direct"]', '["developmental", "direct"]'))
+    assert len(load_replay_spec(spec, sources)[0].runs) == 2 * len(sources)
+    spec.write_text(spec.read_text().replace('["developmental", "direct"]', '["sideways"]'))
+    with pytest.raises(ConfigError, match="curricula: expected developmental or direct"):
+        load_replay_spec(spec, sources)
+
+
 def test_the_shipped_replay_studies_load_against_a_finished_run(micro_run):
     from devlearn.experiments.aggregate import load_runs
     from devlearn.experiments.spec import load_replay_spec
@@ -101,6 +118,12 @@ def test_the_shipped_replay_studies_load_against_a_finished_run(micro_run):
     sources, _, _ = load_runs(micro_run["dir"].parent)
     spec, folders = load_replay_spec("replay-lcas", sources)
     assert len(spec.runs) == 27 * len(sources) and set(folders.values()) == {micro_run["dir"]}
+    assert len(load_replay_spec("replay-fig9-long", sources)[0].runs) == len(sources)
+    # The micro run collected 12 near-body training samples: the sample study cannot cut it to 50.
+    from devlearn.errors import UsageError
+
+    with pytest.raises(UsageError, match="near_body.train_samples=50: a replay learns from at most the run's own 12"):
+        load_replay_spec("sample-efficiency", sources)
     # A grid point the run cannot learn under is refused before anything runs, naming the key.
     with pytest.raises(ConfigError, match="r1.centres: 40 centres need at least as many hand_eye training"):
         load_replay_spec("replay-development", sources)
