@@ -1,0 +1,232 @@
+"""The paper answered (issue 24): every claim of the campaign's runs with its test, and the studies
+the paper lacks, replayed from the same runs, published to docs/results/paper-claims.md.
+
+    python -m benchmarks.publish_claims docs/results/campaign/default docs/results/campaign/paper
+
+For each campaign folder (an experiment folder of finished runs, one profile, both curricula):
+its report (Figs. 4, 5, 7, 9, 10 and their claims), and each study of STUDIES replayed over its runs
+with `devlearn experiment replay` into --work (resumable: a finished replay is not redone). The page
+holds one table of claims, the figures, and per study a table and a paragraph whose every number is
+computed here from the runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.results import SECTIONS, publish, table
+from devlearn.experiments import significance
+from devlearn.experiments.aggregate import load_runs, run_metrics
+from devlearn.experiments.report import write_report
+
+NAME = "paper-claims"
+FIGURES = ("fig4", "fig5", "fig7", "fig9", "fig10")
+STUDIES = ("replay-development", "sample-efficiency", "replay-lcas", "replay-fig9-long")
+ERROR = "near_body_test_error"
+
+
+def replay_study(source: Path, study: str, out: Path, workers: int) -> Path:
+    """``devlearn experiment replay SOURCE STUDY --out OUT`` (a finished one returns at once)."""
+    argv = [sys.executable, "-m", "devlearn", "experiment", "replay", str(source), study, "--out", str(out),
+            "--workers", str(workers)]
+    done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if done.returncode:
+        raise SystemExit(f"{' '.join(argv[2:])}: {done.stderr.strip().splitlines()[-1]}")
+    return out
+
+
+def per_run(runs: list, key: str) -> list:
+    return [run_metrics(r).get(key) for r in runs]
+
+
+def cell(values: list, digits: int = 4) -> str:
+    s = significance.summary(values)
+    if s["mean"] is None:
+        return "-"
+    return f"{s['mean']:.{digits}f} ± {s['std'] or 0:.{digits}f} [{s['n']}]"
+
+
+def verdict_cells(c: dict) -> list[str]:
+    ci = f"{c['effect']:+.4g} [{c['ci95'][0]:+.4g}, {c['ci95'][1]:+.4g}]" if c.get("ci95") else "-"
+    p = f"{c['p_value']:.2g}" if c.get("p_value") is not None else "-"
+    return [ci, f"{p} ({c['test']})", f"**{c['holds']}**"]
+
+
+def claim_rows(result: dict, setting: str | None = None) -> list[list[str]]:
+    return [[c["claim"], setting or c["setting"], c["paper"], c["ours"], *verdict_cells(c)] for c in result["claims"]]
+
+
+def _order(level):
+    """Levels in their natural order: numbers by value (6 before 40), then text."""
+    if isinstance(level, tuple):
+        return tuple(_order(x) for x in level)
+    return (0, level, "") if isinstance(level, int | float) and not isinstance(level, bool) else (1, 0, str(level))
+
+
+def split_by(runs: list, key) -> dict:
+    out: dict = {}
+    for r in runs:
+        out.setdefault(key(r), []).append(r)
+    return dict(sorted(out.items(), key=lambda kv: _order(kv[0])))
+
+
+def main_effects(runs: list, factors: dict, metric: str = ERROR) -> list[dict]:
+    """Each factor's effect on ``metric``: the runs at its first level against those at its last, pooled
+    over the other factors (Welch). ``factors``: name -> function of a run giving its level."""
+    out = []
+    for name, level in factors.items():
+        by = split_by(runs, level)
+        if len(by) < 2:
+            continue
+        (a, ra), (b, rb) = list(by.items())[0], list(by.items())[-1]
+        d = significance.difference(per_run(ra, metric), per_run(rb, metric), (str(a), str(b)))
+        out.append({"factor": name, "levels": f"{a} - {b}", **d})
+    return out
+
+
+def effects_table(effects: list[dict]) -> str:
+    return table(["factor", "levels (first - last)", "effect on R1 test error, 95 % CI", "p (test)"],
+                 [[e["factor"], e["levels"], *verdict_cells(e)[:2]] for e in effects])
+
+
+def decides(effects: list[dict], what: str) -> str:
+    """One generated sentence: the factor with the largest significant effect, and the others."""
+    ranked = sorted(effects, key=lambda e: -abs(e["effect"] or 0))
+    sig = [e for e in ranked if e["p_value"] is not None and e["p_value"] < significance.ALPHA]
+    if not sig:
+        return f"No factor changes {what} significantly at 0.05 on these runs."
+    top = sig[0]
+    rest = "; ".join(f"{e['factor']} {e['effect']:+.4f} (p {e['p_value']:.2g})" for e in ranked if e is not top)
+    return (f"**{top['factor']} decides {what}**: {top['levels']} moves it by {top['effect']:+.4f} "
+            f"(95 % CI {top['ci95'][0]:+.4f} to {top['ci95'][1]:+.4f}, p {top['p_value']:.2g}); the others: {rest}.")
+
+
+def override(key: str):
+    return lambda r: r.overrides.get(key)
+
+
+def development_section(runs: list) -> list[str]:
+    rows = []
+    for (opt, centres), rs in split_by(runs, lambda r: (r.overrides.get("r1.optimizer"),
+                                                        r.overrides.get("r1.centres"))).items():
+        by = split_by(rs, lambda r: r.curriculum)
+        dev, direct = by.get("developmental", []), by.get("direct", [])
+        d = significance.difference(per_run(dev, ERROR), per_run(direct, ERROR), ("developmental", "direct"))
+        rows.append([opt, centres, cell(per_run(dev, ERROR)), cell(per_run(direct, ERROR)), *verdict_cells(d)])
+    effects = main_effects(runs, {"optimiser": override("r1.optimizer"), "R1 centres": override("r1.centres"),
+                                  "curriculum": lambda r: r.curriculum})
+    return ["R1's near-body test error when the same pools are learned again with each optimiser and number "
+            "of R1 centres, in both curricula (`replay-development`). holds: developmental below direct.", "",
+            table(["optimiser", "R1 centres", "developmental", "direct", "developmental - direct, 95 % CI",
+                   "p (test)", "holds"], rows), "", effects_table(effects), "", decides(effects, "R1's error"), ""]
+
+
+def samples_section(runs: list, figure: str | None) -> list[str]:
+    rows = []
+    for n, rs in split_by(runs, lambda r: r.config["learner"]["near_body"]["train_samples"]).items():
+        by = split_by(rs, lambda r: r.curriculum)
+        dev, direct = by.get("developmental", []), by.get("direct", [])
+        d = significance.difference(per_run(dev, ERROR), per_run(direct, ERROR), ("developmental", "direct"))
+        rows.append([n, cell(per_run(dev, ERROR)), cell(per_run(dev, "reach_tries"), 0),
+                     cell(per_run(direct, ERROR)), cell(per_run(direct, "reach_tries"), 0), *verdict_cells(d)])
+    return ["R1's test error against the number of near-body training samples, the first N of each run's own "
+            "(`sample-efficiency`); arm tries count a developmental run's hand-eye samples too. holds: "
+            "developmental below direct.", "",
+            table(["near-body samples", "developmental error", "arm tries", "direct error", "arm tries",
+                   "developmental - direct, 95 % CI", "p (test)", "holds"], sorted(rows, key=lambda r: int(r[0]))),
+            "", *([f"![sample efficiency]({figure})", ""] if figure else [])]
+
+
+def lcas_section(runs: list, campaign: list) -> list[str]:
+    keys = ("lcas.psi", "lcas.eps", "lcas.phi")
+    rows = [[*point, cell(per_run(rs, "epochs_hand_eye"), 0), cell(per_run(rs, "epochs_near_body"), 0),
+             cell(per_run(rs, ERROR)), cell(per_run(rs, "mobile_test_error"))]
+            for point, rs in split_by(runs, lambda r: tuple(r.overrides.get(k) for k in keys)).items()]
+    changes = [v for v in per_run(campaign, "lcas_largest_G_change") if v is not None]
+    epochs = {k.split(".")[1]: main_effects(runs, {k: override(k)}, "epochs_near_body") for k in keys}
+    errors = main_effects(runs, {k: override(k) for k in keys})
+    largest = max(changes) if changes else None
+    return [
+        "Sat(i) needs |G(i) - G(i - psi)| < eps and G(i) < phi. "
+        + (f"Over every stage of the campaign's {len(changes)} runs, the largest |G(i) - G(i - psi)| at an "
+           f"epoch where Sat is checked is **{largest:.4f}** (median of the runs' largest "
+           f"{np.median(changes):.4f}): the paper's eps = 0.5 never binds in our units, so the sweep goes down "
+           f"to where it can." if changes else "No run has the curves to measure G's changes."), "",
+        "The developmental runs replayed at each point of the grid (`replay-lcas`):", "",
+        table(["psi", "eps", "phi", "hand-eye epochs", "near-body epochs", "R1 test error", "R2 test error"], rows), "",
+        table(["key", "levels (first - last)", "effect on near-body epochs, 95 % CI", "p (test)"],
+              [[e["factor"], e["levels"], *verdict_cells(e)[:2]] for es in epochs.values() for e in es]), "",
+        effects_table(errors), "", decides(errors, "R1's error"), ""]
+
+
+def profile_section(campaign: Path, work: Path, workers: int) -> tuple[list[list[str]], list[str]]:
+    """The claim rows and the page's section of one campaign folder."""
+    runs, meta, _ = load_runs(campaign)
+    if not runs:
+        raise SystemExit(f"{campaign}: no finished run")
+    profile = runs[0].report.get("profile")
+    out = work / profile
+    write_report(campaign, out / "campaign")
+    result = json.loads((out / "campaign" / "results.json").read_text())
+    rows = claim_rows(result)
+    pics = SECTIONS / NAME / profile
+    pics.mkdir(parents=True, exist_ok=True)
+    for fig in FIGURES:
+        shutil.copy2(out / "campaign" / "figures" / f"{fig}.png", pics / f"{fig}.png")
+    counts = {c: sum(r.curriculum == c for r in runs) for c in ("developmental", "direct")}
+    commits = sorted({str((r.report.get("devlearn") or {}).get("commit")) for r in runs})
+    lines = [f"### Profile `{profile}`", "",
+             f"{len(runs)} of {len(meta['runs']) if meta else len(runs)} runs finished "
+             f"({counts['developmental']} developmental, {counts['direct']} direct), made at commit "
+             f"{', '.join(commits)}; folder `{campaign}`.", "",
+             " ".join(f"![{fig}]({NAME}/{profile}/{fig}.png)" for fig in FIGURES), ""]
+    studies = {s: replay_study(campaign, s, out / s, workers) for s in STUDIES}
+    write_report(studies["replay-fig9-long"])
+    long = json.loads((studies["replay-fig9-long"] / "results.json").read_text())
+    late = [c for c in long["claims"] if c["claim"].startswith(("Fig. 9 over", "Fig. 9 after"))]
+    rows += claim_rows({"claims": late}, f"{profile}, developmental, replayed with lcas.max_epochs = 5000")
+    dev_runs = load_runs(studies["replay-development"])[0]
+    sample_runs = load_runs(studies["sample-efficiency"])[0]
+    write_report(studies["sample-efficiency"])
+    shutil.copy2(studies["sample-efficiency"] / "figures" / "sample_efficiency.png", pics / "sample_efficiency.png")
+    lines += ["#### When does development help?", "", *development_section(dev_runs),
+              *samples_section(sample_runs, f"{NAME}/{profile}/sample_efficiency.png"),
+              "#### The LCAS parameters", "", *lcas_section(load_runs(studies["replay-lcas"])[0], runs)]
+    return rows, lines
+
+
+def page(campaigns: list[Path], work: Path, workers: int) -> str:
+    rows, sections = [], []
+    for folder in campaigns:
+        r, s = profile_section(folder, work, workers)
+        rows += r
+        sections += s
+    return "\n".join([
+        "Every claim the paper makes of its figures, tested over the campaign's runs (n per curriculum in "
+        "each row), and the studies it leaves out, replayed from the same runs' sample pools. The test error is "
+        "on samples no decision used (LCAS and G read the validation set). **holds**: yes only when the test "
+        "is significant at 0.05 in the paper's direction, no when significant against it, undecided otherwise.",
+        "", table(["claim", "setting", "paper", "ours (mean ± std [n])", "effect, 95 % CI", "p (test)", "holds"],
+                  rows), "", *sections])
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("campaigns", nargs="+", type=Path, help="campaign folders (experiment folders of finished runs)")
+    ap.add_argument("--work", type=Path, default=Path("runs/paper-claims"), help="where the replays and reports go")
+    ap.add_argument("--workers", type=int, default=2, help="replays at once")
+    args = ap.parse_args(argv)
+    path = publish(NAME, "The paper's claims, tested", page(args.campaigns, args.work, args.workers))
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,67 @@
+"""The paper-claims page's studies: every table cell and the sentence that names the deciding factor
+are computed from the runs (benchmarks/publish_claims.py), on runs whose answer the test chose."""
+
+import json
+import sys
+from pathlib import Path
+
+from benchmarks.publish_claims import development_section, lcas_section, samples_section
+from devlearn.experiments.aggregate import load_runs
+
+sys.path.insert(0, str(Path(__file__).parent))
+from exp_helpers import fake_run  # noqa: E402
+
+SEEDS = range(5)
+
+
+def grid(root: Path, points: list[dict], error) -> list:
+    """Fake runs of both curricula at every grid point, each with the error ``error(point, curriculum,
+    seed)``, as an experiment folder that records each run's overrides."""
+    jobs = []
+    for point in points:
+        for curriculum in ("developmental", "direct"):
+            for seed in SEEDS:
+                run_id = "-".join([curriculum, f"s{seed}", *(f"{k}={v}" for k, v in point.items())])
+                fake_run(root / "runs", run_id, curriculum, seed, error(point, curriculum, seed), gap=0, tries=20)
+                jobs.append({"id": run_id, "overrides": point})
+    (root / "experiment.json").write_text(json.dumps({"name": "g", "runs": jobs, "swept": {}}))
+    return load_runs(root)[0]
+
+
+def test_the_development_study_names_the_factor_that_moves_the_error(tmp_path):
+    points = [{"r1.optimizer": o, "r1.centres": c} for o in ("cg", "gd") for c in (6, 40)]
+    # gd costs 0.02 whatever the centres and the curriculum; the centres cost 0.001, within the noise.
+    runs = grid(tmp_path, points, lambda p, cur, s: 0.01 + 0.02 * (p["r1.optimizer"] == "gd")
+                + 0.001 * (p["r1.centres"] == 6) + 0.002 * (s % 3))
+    text = "\n".join(development_section(runs))
+    assert "**optimiser decides R1's error**: cg - gd moves it by -0.0200" in text
+    assert "| gd | 40 | 0.0316 ± 0.0017 [5] | 0.0316 ± 0.0017 [5] |" in text
+    assert "| R1 centres | 6 - 40 | +0.001 [" in text  # levels in their natural order
+    assert text.count("**undecided**") == 4  # the curricula do not differ at any point
+
+
+def test_no_factor_is_named_when_none_is_significant(tmp_path):
+    points = [{"r1.optimizer": o, "r1.centres": 40} for o in ("cg", "gd")]
+    runs = grid(tmp_path, points, lambda p, cur, s: 0.02 + 0.002 * (s % 3))
+    assert "No factor changes R1's error significantly at 0.05" in "\n".join(development_section(runs))
+
+
+def test_the_sample_study_tabulates_error_and_tries_per_training_size(tmp_path):
+    runs = grid(tmp_path, [{"near_body.train_samples": n} for n in (50, 400)],
+                lambda p, cur, s: (0.05 if p["near_body.train_samples"] == 50 else 0.02)
+                + (0.01 if cur == "direct" else 0) + 0.001 * s)
+    for r in runs:  # a replay's config.json holds its own training size
+        r.config["learner"]["near_body"]["train_samples"] = r.overrides["near_body.train_samples"]
+    lines = "\n".join(samples_section(runs, None)).splitlines()
+    rows = [line for line in lines if line.startswith(("| 50 ", "| 400 "))]
+    assert rows[0].startswith("| 50 | 0.0520 ± 0.0016 [5] | 40 ± 0 [5] | 0.0620 ± 0.0016 [5] |")
+    assert rows[1].startswith("| 400 |") and rows[1].endswith("**yes** |")  # developmental 0.01 below
+
+
+def test_the_lcas_study_says_whether_eps_can_bind(tmp_path):
+    runs = grid(tmp_path, [{"lcas.psi": 10, "lcas.eps": e, "lcas.phi": 0.02} for e in (0.5, 0.005)],
+                lambda p, cur, s: 0.02 + 0.001 * s)
+    text = "\n".join(lcas_section(runs, runs))
+    # fake_run's curves have two epochs: no epoch where Sat is checked at psi = 10.
+    assert "No run has the curves to measure G's changes." in text
+    assert "| 10 | 0.5 | 0.02 |" in text and "| 10 | 0.005 | 0.02 |" in text
