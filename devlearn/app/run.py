@@ -14,6 +14,7 @@ from rich.table import Table
 from devlearn.app.options import add_robot_arguments, add_set_argument, robot_options
 from devlearn.errors import UsageError
 from devlearn.learning.curriculum import Curriculum, RunSpec
+from devlearn.learning.fleet import Fleet, check_robots
 from devlearn.learning.stages import CURRICULA
 from devlearn.recording.progress import ProgressSink
 from devlearn.recording.telemetry import Sink, TeeSink
@@ -47,6 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--curriculum", choices=CURRICULA, default=None,
                         help="developmental (default): the five LCAS stages; direct: shoulder and elbow are "
                              "freed with wrist and gripper, so R1 learns without the hand-eye stage (Fig. 9)")
+    parser.add_argument("--robots", type=int, default=None, metavar="N",
+                        help="N simulated robots play the tries of stages 3-5 at once, each in a Ray actor of its "
+                             "own, for one learner (default 1; sim and emulated backends)")
     parser.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                         help="continue a run from its last checkpoint, without redoing finished stages")
     add_set_argument(parser)
@@ -157,7 +161,10 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
         name = safe_name(f"{stamp}-{args.backend}-{cfg.profile}-s{seed}")
         run_dir = args.out or Path("runs") / name
         check_new_run_folder(run_dir)
-        spec = RunSpec(args.backend, seed, configfile.to_plain(cfg), robot_data, args.curriculum or "developmental")
+        robots = 1 if args.robots is None else args.robots
+        check_robots(robots, args.backend)
+        spec = RunSpec(args.backend, seed, configfile.to_plain(cfg), robot_data, args.curriculum or "developmental",
+                       robots)
         return spec, run_dir, cfg, robot_path
     for option, value in (("--config", args.config), ("--out", args.out), ("--set", args.set or None)):
         if value is not None:
@@ -167,7 +174,8 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
     profile = load_profile(args.profile) if args.profile else None
     given = {"--backend": (args.backend, saved["backend"]), "--seed": (args.seed, saved["seed"]),
              "--curriculum": (args.curriculum, saved.get("curriculum", "developmental")),
-             "--profile": (profile and profile.profile, saved["learner"]["profile"])}
+             "--profile": (profile and profile.profile, saved["learner"]["profile"]),
+             "--robots": (args.robots, saved.get("robots", 1))}
     for option, (value, used) in given.items():
         if value is not None and value != used:
             raise UsageError(f"--resume {args.resume}: the run used {option} {used}, not {value}")
@@ -227,7 +235,16 @@ def run(args: argparse.Namespace) -> int:
     try:
         with robot:
             sink.describe_robot(robot)
-            report = curriculum.run(resume=resume, on_evaluation=progress.evaluation)
+            fleet = None
+            try:
+                if spec.robots > 1:
+                    console.print(f"fleet: starting {spec.robots - 1} more {spec.backend} robots on a local Ray")
+                    fleet = Fleet(spec.robots, spec.backend, robot_path, spec.seed, spec.learner, spec.curriculum)
+                    curriculum.attach(fleet)
+                report = curriculum.run(resume=resume, on_evaluation=progress.evaluation)
+            finally:
+                if fleet is not None:
+                    fleet.close()
     finally:
         sink.close()
     print_summary(report, run_dir, run_dir / recording if recorder is not None else None)

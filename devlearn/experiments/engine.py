@@ -52,6 +52,25 @@ def check_address(address: str) -> None:
         raise UsageError(f"--address {address}: no Ray cluster answers there ({e.strerror or e})") from None
 
 
+RAY_OPTIONS = dict(include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+
+
+def init_local_ray(ray, cpus: int, nice: int) -> str:
+    """A Ray of this program's own on this machine, with ``cpus`` CPUs; returns its temporary folder
+    (remove it after ``ray.shutdown()``). RAY_ADDRESS would join another Ray; the raylet reads the
+    workers' niceness from the environment (Ray's default is 15: a crawl beside ordinary work). A
+    short folder: Ray's socket paths live in it (at most 107 bytes)."""
+    os.environ.pop("RAY_ADDRESS", None)
+    os.environ["RAY_worker_niceness"] = str(nice)
+    temp_dir = tempfile.mkdtemp(prefix="devlearn-ray-", dir="/tmp" if os.name == "posix" else None)
+    try:
+        ray.init(address="local", num_cpus=cpus, _temp_dir=temp_dir, **RAY_OPTIONS)
+    except (ConnectionError, RuntimeError, ValueError) as e:
+        shutil.rmtree(temp_dir, ignore_errors=True)
+        raise UsageError(f"local Ray: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
+    return temp_dir
+
+
 class Stopped(BaseException):
     """``stop()`` became true while the runs went on: they were cancelled, their checkpoints kept."""
 
@@ -64,26 +83,16 @@ class RayEngine:
         if not 0 <= nice <= 19:
             raise UsageError(f"--nice {nice}: expected 0 (the driver's priority) to 19")
         self.ray = import_ray()
+        self.temp_dir = None
         if address:
             check_address(address)
-        options = dict(include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
-        self.temp_dir = None
-        try:
-            if address:
-                self.ray.init(address=address, **options)
-            else:
-                # A Ray of this experiment's own: RAY_ADDRESS would join another; the raylet reads
-                # the workers' niceness from the environment (Ray's default is 15: a crawl beside
-                # ordinary work). Short folder: Ray's socket paths live in it (at most 107 bytes).
-                os.environ.pop("RAY_ADDRESS", None)
-                os.environ["RAY_worker_niceness"] = str(nice)
-                self.temp_dir = tempfile.mkdtemp(prefix="devlearn-ray-", dir="/tmp" if os.name == "posix" else None)
-                self.ray.init(address="local", num_cpus=workers or os.cpu_count() or 1, _temp_dir=self.temp_dir,
-                              **options)
-        except (ConnectionError, RuntimeError, ValueError) as e:
-            self._remove_temp_dir()
-            where = f"--address {address}" if address else "local Ray"
-            raise UsageError(f"{where}: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
+            try:
+                self.ray.init(address=address, **RAY_OPTIONS)
+            except (ConnectionError, RuntimeError, ValueError) as e:
+                raise UsageError(f"--address {address}: {str(e).splitlines()[0] if str(e) else type(e).__name__}") \
+                    from None
+        else:
+            self.temp_dir = init_local_ray(self.ray, workers or os.cpu_count() or 1, nice)
         self.slots = workers or max(1, int(self.ray.cluster_resources().get("CPU", 1)))
         from devlearn.experiments.task import run_job
 

@@ -37,16 +37,18 @@ class RunSpec:
     learner: dict  # the profile as plain data
     robot: dict  # the robot TOML as plain data
     curriculum: str = "developmental"  # or "direct": R1 learns without the hand-eye stage (Fig. 9)
+    robots: int = 1  # bodies playing the tries (devlearn.learning.fleet); 1 is the paper's one robot
 
     def as_dict(self) -> dict:
+        # One robot is not written, so a one-robot run's config and fingerprint are as they always were.
         return {"backend": self.backend, "seed": self.seed, "learner": self.learner, "robot": self.robot,
-                "curriculum": self.curriculum}
+                "curriculum": self.curriculum, **({"robots": self.robots} if self.robots != 1 else {})}
 
     @classmethod
     def from_saved(cls, saved: dict) -> RunSpec:
         """From a run folder's config.json (folders of older versions have no curriculum key)."""
         return cls(saved["backend"], saved["seed"], saved["learner"], saved["robot"],
-                   saved.get("curriculum", "developmental"))
+                   saved.get("curriculum", "developmental"), saved.get("robots", 1))
 
 
 def add_counts(a: dict, b: dict) -> dict:
@@ -74,6 +76,14 @@ class Curriculum:
         # Set by restore(): the first stage still to run, and the world state to restart from.
         self.resume_at: int | None = None
         self._world: dict | None = None
+        self._fleet_snapshots: list | None = None  # the other bodies' worlds, for attach()
+
+    def attach(self, fleet) -> None:
+        """The other bodies of ``--robots N``, once they are up (restored to the checkpoint's worlds)."""
+        self.learner.fleet = fleet
+        if self._fleet_snapshots is not None:
+            fleet.restore(self._fleet_snapshots)
+            self._fleet_snapshots = None
 
     # -- checkpoints --------------------------------------------------------------------------------
     def _arrays(self) -> dict[str, dict[str, np.ndarray]]:
@@ -86,17 +96,24 @@ class Curriculum:
 
     def _save(self, k: int, stage, hist: StageHistory) -> None:
         self.results.append(stage_result(stage, hist))
-        world = self.robot.world_state()
-        extra = {**self.learner.state_dict(), "world": world, "counters": self.counters()}
+        world, fleet = self.robot.world_state(), self.learner.fleet
+        bodies = fleet.snapshots() if fleet is not None else None
+        extra = {**self.learner.state_dict(), "world": world, "counters": self.counters(),
+                 **({"fleet": bodies} if bodies is not None else {})}
         self.store.save(k, self.fingerprint, self.results, self._arrays(), extra)
         self.sink.log_event(f"checkpoint written after stage {k + 1} ({hist.name})")
         # The next stage goes on from the saved world, here as in a process resuming from it, so a run
         # killed anywhere and resumed is the uninterrupted run.
         self.robot.restart_world(world)
+        if fleet is not None:
+            fleet.restore(bodies)
 
     def counters(self) -> dict:
-        """The robot's safety counters over every process of this run."""
-        return add_counts(self.earlier_counters, self.robot.counters.as_dict())
+        """The robot's safety counters (every body's, with a fleet) over every process of this run."""
+        total = add_counts(self.earlier_counters, self.robot.counters.as_dict())
+        for body in self.learner.fleet.counters() if self.learner.fleet is not None else []:
+            total = add_counts(total, body)
+        return total
 
     def restore(self, world: bool = True) -> int:
         """Load the checkpoint; returns the index of the first stage still to run. Works before the
@@ -121,6 +138,7 @@ class Curriculum:
             for r in ckpt.results:
                 StageHistory.from_dict(r)
             self.earlier_counters = dict(ckpt.extra.get("counters", {}))
+            self._fleet_snapshots = ckpt.extra.get("fleet")
             if world and "world" in ckpt.extra:
                 # Checked (and applied) now; a robot not yet connected rebuilds its scene in run().
                 self.robot.restart_world(ckpt.extra["world"])
@@ -179,6 +197,7 @@ class Curriculum:
                 "resumed_at_stage": resumed_at, "stages": stages,
                 "networks": nets, "comparison": comparison, "evaluation": evaluation,
                 "safety": self.counters(),
+                **({"fleet": {"robots": self.spec.robots}} if self.spec.robots != 1 else {}),
                 # The fixation filter over the whole run (devlearn.perception.tracking), and one look's error.
                 "tracking": {**learner.eyes.stats.as_dict(),
                              "look_std_px": learner.eyes.measurement_rad * learner.eyes.native_fx},

@@ -115,6 +115,8 @@ class Learner:
         # Normalised visual positions of toys the robot has found within reach (from its own walks).
         self.reach_goal: np.ndarray | None = None
         self.grasps: list[dict] = []
+        # The other bodies of ``--robots N`` (devlearn.learning.fleet.Fleet), None for one robot.
+        self.fleet = None
 
     # R2's encoding: PA lies in [-1, 1]^3 (differences of unit-cube positions), MA within
     # +-motor_span (D steps of the largest wheel increment a random walk takes).

@@ -229,29 +229,45 @@ class _ReachStage:
         """One (raw visual position, joints) sample, or why there is none this time."""
         raise NotImplementedError
 
+    def attempt(self) -> tuple[np.ndarray, dict[str, float]] | str:
+        """One try as a fleet's body plays it: :meth:`sample`, then a dropped toy seated again."""
+        result = self.sample()
+        if isinstance(result, str) and not self.learner.body.arm.tactile().contact:
+            self.grip_toy()
+        return result
+
     def collect(self) -> None:
-        learner = self.learner
+        learner, fleet = self.learner, self.learner.fleet
         target = self.cfg.train_samples + self.cfg.validation_samples + self.cfg.test_samples
         self.grip_toy()
+        if fleet is not None:
+            fleet.begin_stage(self)
         while len(self.pool) < target:
-            self.tries += 1
-            learner.sink.begin_try()
-            if self.tries > 4 * target:
-                raise LearningError(f"{self.pool_name}: only {len(self.pool)} of {target} samples after "
-                                   f"{self.tries - 1} tries (misses: {counts_in_words(self.outcomes)})")
-            result = self.sample()
-            learner.sink.end_try(self.pool_name, self.constraint.name, *(
-                (result, None) if isinstance(result, str) else ("sample", {"P": result[0], "joints": result[1]})))
-            if isinstance(result, str):
-                self.outcomes[result] = self.outcomes.get(result, 0) + 1
-                if not learner.body.arm.tactile().contact:
-                    self.grip_toy()
-                continue
-            P, q = result
-            self.pool.add(learner.visual.normalise(P), learner.joints.normalise(q))
-            learner.sink.log_points(f"visual_space/{self.pool_name}", np.array(self.pool.inputs))
-            learner.sink.log_scalar(f"samples/{self.pool_name}", len(self.pool))
-            learner.mark_time(len(self.pool))
+            # One robot: each try played here. A fleet: a round of tries, one per body, in robot order
+            # (a round that fills the pool leaves the rest of its samples out).
+            for result in (None,) if fleet is None else fleet.round(self):
+                if len(self.pool) >= target:
+                    break
+                self.tries += 1
+                learner.sink.begin_try()
+                if self.tries > 4 * target:
+                    raise LearningError(f"{self.pool_name}: only {len(self.pool)} of {target} samples after "
+                                       f"{self.tries - 1} tries (misses: {counts_in_words(self.outcomes)})")
+                if result is None:
+                    result = self.sample()
+                learner.sink.end_try(self.pool_name, self.constraint.name, *(
+                    (result, None) if isinstance(result, str) else
+                    ("sample", {"P": result[0], "joints": result[1]})))
+                if isinstance(result, str):
+                    self.outcomes[result] = self.outcomes.get(result, 0) + 1
+                    if fleet is None and not learner.body.arm.tactile().contact:
+                        self.grip_toy()
+                    continue
+                P, q = result
+                self.pool.add(learner.visual.normalise(P), learner.joints.normalise(q))
+                learner.sink.log_points(f"visual_space/{self.pool_name}", np.array(self.pool.inputs))
+                learner.sink.log_scalar(f"samples/{self.pool_name}", len(self.pool))
+                learner.mark_time(len(self.pool))
         learner.sink.log_event(f"{self.pool_name}: {len(self.pool)} samples from {self.tries} tries; "
                          f"misses: {counts_in_words(self.outcomes)}")
 
@@ -365,28 +381,38 @@ class MobileStage:
         self.learner.body.lift("wheel")
         self.learner.sink.log_event("game switched: simple -> complex (toys beyond reach, wheels free)")
 
+    def attempt(self):
+        """One random walk (a fleet's body's try)."""
+        return random_walk_sample(self.learner)
+
     def collect(self) -> None:
-        learner, cfg = self.learner, self.learner.cfg.mobile
+        learner, cfg, fleet = self.learner, self.learner.cfg.mobile, self.learner.fleet
         pool = learner.pools["mobile"]
         target = cfg.train_walks + cfg.validation_walks + cfg.test_walks
         ends = []
+        if fleet is not None:
+            fleet.begin_stage(self)
         while len(pool) < target:
-            self.tries += 1
-            learner.sink.begin_try()
-            if self.tries > 10 * target:
-                raise LearningError(f"mobile: only {len(pool)} of {target} walks reached a toy in "
-                                   f"{self.tries - 1} tries")
-            sample = random_walk_sample(learner)
-            learner.sink.end_try("mobile", self.constraint.name, *(
-                ("no toy in reach", None) if sample is None else
-                ("sample", {"PA": sample[0], "MA": sample[1], "P_end": sample[2]})))
-            if sample is None:
-                continue
-            PA, MA, P_end = sample
-            pool.add(PA, MA)
-            ends.append(P_end)
-            learner.sink.log_scalar("samples/mobile", len(pool))
-            learner.mark_time(len(pool))
+            for sample in (False,) if fleet is None else fleet.round(self):  # as the reach stages' rounds
+                if len(pool) >= target:
+                    break
+                self.tries += 1
+                learner.sink.begin_try()
+                if self.tries > 10 * target:
+                    raise LearningError(f"mobile: only {len(pool)} of {target} walks reached a toy in "
+                                       f"{self.tries - 1} tries")
+                if sample is False:
+                    sample = random_walk_sample(learner)
+                learner.sink.end_try("mobile", self.constraint.name, *(
+                    ("no toy in reach", None) if sample is None else
+                    ("sample", {"PA": sample[0], "MA": sample[1], "P_end": sample[2]})))
+                if sample is None:
+                    continue
+                PA, MA, P_end = sample
+                pool.add(PA, MA)
+                ends.append(P_end)
+                learner.sink.log_scalar("samples/mobile", len(pool))
+                learner.mark_time(len(pool))
         learner.reach_goal = np.mean(ends, axis=0)
         learner.sink.log_event(f"mobile: {len(pool)} walks reached a toy out of {self.tries} started")
 

@@ -1,0 +1,177 @@
+"""One learner, many bodies (``devlearn --robots N``): the run's own robot and N - 1 more, each in a
+Ray actor of its own, play the collecting stages' tries in rounds.
+
+The learner stays one: the pools, the networks, LCAS and every decision live in the driver. At a
+stage's start each body gets what its tries need of the learner (the saccade model, the toy's
+appearance, the lifted constraints, the pools); in every round each body plays one try, the driver's
+own robot first, and the results are merged in robot order, so the same seed and N give the same
+samples whichever actor finishes first. Each body keeps its own seed stream (its world's and its
+babbling's) and what it adapts while playing (the toy's colour, the drive-shift model), as separate
+bodies would. Stages 1-2 and the evaluation are played by the driver's robot alone.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from devlearn.errors import LearningError, UsageError
+
+MOBILE = "mobile"
+
+
+def body_seed(seed: int, k: int) -> int:
+    """Robot ``k``'s seed (k >= 1; robot 0 is the run's own, seeded with the run's seed)."""
+    return int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
+
+
+class BodyWorker:
+    """One extra robot of a fleet and the learner's replica that plays its tries (the Ray actor)."""
+
+    def __init__(self, backend: str, robot_config: str | None, seed: int, learner: dict, curriculum: str):
+        from devlearn.learning.learner import Learner
+        from devlearn.learning.skills import learn_toy_appearance
+        from devlearn.learning.stages import build_stages
+        from devlearn.recording.telemetry import NullSink
+        from devlearn.runs.profile import LearnerConfig
+        from robot_hal import configfile, create_robot
+
+        cfg = configfile.build(LearnerConfig, learner, source="fleet", key="learner")
+        self.robot = create_robot(backend, Path(robot_config) if robot_config else None, seed=seed)
+        self.robot.__enter__()
+        self.learner = Learner(self.robot, cfg, NullSink(), seed)
+        # Each body's toy has a colour of its own (its world's seed): it learns it as robot 0 did.
+        learn_toy_appearance(self.learner)
+        self.stages = {getattr(s, "pool_name", MOBILE): s for s in build_stages(self.learner, curriculum)
+                       if hasattr(s, "attempt")}
+        self.stage = None
+
+    def begin(self, name: str, state: dict, pools: dict) -> None:
+        """Take the learner's state (not its seed stream nor its toy's colour: the body keeps its own)
+        and pools, and prepare the stage ``name`` on this body, as the driver's robot did."""
+        from devlearn.learning.learner import SamplePool
+
+        self.learner.load_state_dict({k: v for k, v in state.items() if k not in ("rng", "appearance")})
+        self.learner.pools = {n: SamplePool.from_state_dict(pools[n]) if n in pools else SamplePool()
+                              for n in self.learner.pools}
+        self.stage = self.stages[name]
+        self.stage.prepare()
+        if name != MOBILE:
+            self.stage.grip_toy()
+
+    def attempt(self, new_inputs: list[np.ndarray], new_outputs: list[np.ndarray]):
+        """The samples the driver merged since the last round, then one try of this body."""
+        pool = self.learner.pools[getattr(self.stage, "pool_name", MOBILE)]
+        for x, y in zip(new_inputs, new_outputs, strict=True):
+            pool.add(x, y)
+        return self.stage.attempt()
+
+    def snapshot(self) -> dict:
+        """What is this body's own, for a checkpoint: its world, its seed stream, its toy's colour."""
+        return {"world": self.robot.world_state(), "rng": self.learner.rng.bit_generator.state,
+                "appearance": self.learner.eyes.appearance.state_dict()}
+
+    def restore(self, snap: dict) -> None:
+        from devlearn.perception.appearance import ToyAppearance
+
+        self.robot.restart_world(snap["world"])
+        self.learner.rng.bit_generator.state = snap["rng"]
+        self.learner.eyes.set_appearance(ToyAppearance.from_state_dict(snap["appearance"]))
+
+    def counters(self) -> dict:
+        return self.robot.counters.as_dict()
+
+    def close(self) -> None:
+        self.robot.__exit__(None, None, None)
+
+
+class FleetError(LearningError):
+    """A body of the fleet failed: the run stops, naming it (its last checkpoint is kept)."""
+
+
+class Fleet:
+    """The driver's side: the bodies 1..N-1 as Ray actors on a Ray of the run's own (loopback)."""
+
+    def __init__(self, robots: int, backend: str, robot_config: Path | None, seed: int, learner: dict,
+                 curriculum: str):
+        from devlearn.experiments.engine import import_ray, init_local_ray
+
+        self.ray = import_ray()
+        self.temp_dir = init_local_ray(self.ray, robots, nice=0)
+        actor = self.ray.remote(num_cpus=1, max_restarts=0)(BodyWorker)
+        self.seeds = [body_seed(seed, k) for k in range(1, robots)]
+        self.actors = [actor.remote(backend, str(robot_config) if robot_config else None, s, learner, curriculum)
+                       for s in self.seeds]
+        self.sent = 0
+        self._get([a.counters.remote() for a in self.actors])  # every body is up
+
+    @property
+    def size(self) -> int:
+        return 1 + len(self.actors)
+
+    def _get(self, refs: list) -> list:
+        """Each body's answer, in robot order; a body that failed stops the run, named."""
+        out = []
+        for k, ref in enumerate(refs, start=1):
+            try:
+                out.append(self.ray.get(ref))
+            except self.ray.exceptions.RayError as e:
+                lines = [ln for ln in str(e).strip().splitlines() if ln.strip()]
+                raise FleetError(f"fleet: robot {k} of {self.size} failed ({type(e).__name__}: "
+                                 f"{lines[-1].strip() if lines else ''}); the run stops at its last "
+                                 "checkpoint") from None
+        return out
+
+    def begin_stage(self, stage) -> None:
+        learner = stage.learner
+        pools = {n: p.state_dict() for n, p in learner.pools.items() if len(p)}
+        name = getattr(stage, "pool_name", MOBILE)
+        self._get([a.begin.remote(name, learner.state_dict(), pools) for a in self.actors])
+        self.sent = len(learner.pools[name])
+
+    def round(self, stage) -> list:
+        """One try of every body: the driver's robot's (played here while the others play theirs)
+        first, then robots 1..N-1 in order."""
+        pool = stage.learner.pools[getattr(stage, "pool_name", MOBILE)]
+        new = (pool.inputs[self.sent:], pool.outputs[self.sent:])
+        self.sent = len(pool)
+        refs = [a.attempt.remote(*new) for a in self.actors]
+        own = stage.attempt()
+        return [own, *self._get(refs)]
+
+    def snapshots(self) -> list[dict]:
+        return self._get([a.snapshot.remote() for a in self.actors])
+
+    def restore(self, snaps: list[dict]) -> None:
+        if len(snaps) != len(self.actors):
+            raise UsageError(f"fleet: the checkpoint holds {len(snaps) + 1} robots, this run has {self.size}")
+        self._get([a.restore.remote(s) for a, s in zip(self.actors, snaps, strict=True)])
+
+    def counters(self) -> list[dict]:
+        return self._get([a.counters.remote() for a in self.actors])
+
+    def close(self) -> None:
+        """Every body stopped (torque off, wheels stopped: its robot's own exit), then Ray."""
+        try:
+            self.ray.get([a.close.remote() for a in self.actors], timeout=30)
+        except Exception:  # noqa: BLE001 - a body already gone has nothing left to stop
+            pass
+        try:
+            self.ray.shutdown()
+        finally:
+            if self.temp_dir:
+                shutil.rmtree(self.temp_dir, ignore_errors=True)
+
+
+def check_robots(robots: int, backend: str) -> None:
+    if robots < 1:
+        raise UsageError(f"--robots {robots}: need at least 1")
+    if robots > 1 and backend == "serial":
+        raise UsageError(f"--robots {robots}: a physical fleet is out of scope (each real body needs its own "
+                         "learned maps); --robots N > 1 runs on --backend sim or emulated")
+    if robots > (os.cpu_count() or 1) * 8:
+        raise UsageError(f"--robots {robots}: more than 8 robots per CPU of this machine")
+

@@ -1,0 +1,85 @@
+"""`devlearn --robots N`: one learner, several simulated bodies, each in a Ray actor of its own."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.e2e.test_run_sim import learning_figures
+
+MICRO = str(Path(__file__).parents[1] / "recording" / "micro.toml")
+
+
+def cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "devlearn", *args]
+
+
+@pytest.fixture(scope="module")
+def two_fleets(tmp_path_factory):
+    """Two runs of two robots with one seed, started together: one goes through, the other is
+    terminated (SIGTERM) during stage 4's rounds and resumed."""
+    root = tmp_path_factory.mktemp("fleet")
+    argv = ["--backend", "sim", "--profile", MICRO, "--robots", "2", "--seed", "3", "--rerun", "off"]
+    whole = subprocess.Popen(cli(*argv, "--out", str(root / "whole")), stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE, text=True)
+    cut = subprocess.Popen(cli(*argv, "--out", str(root / "cut")), stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True)
+    manifest = root / "cut" / "checkpoint.json"
+    deadline = time.monotonic() + 400
+    while not (manifest.exists() and json.loads(manifest.read_text())["stage"] >= 2):
+        assert cut.poll() is None, cut.stderr.read()
+        assert time.monotonic() < deadline, "stage 3 did not finish in time"
+        time.sleep(0.2)
+    time.sleep(2.0)  # inside stage 4's rounds
+    cut.send_signal(signal.SIGTERM)
+    _, cut_err = cut.communicate(timeout=90)
+    stopped_at = json.loads(manifest.read_text())["stage"]
+    resumed = subprocess.run(cli("--resume", str(root / "cut")), capture_output=True, text=True, timeout=600)
+    _, whole_err = whole.communicate(timeout=600)
+    return {"root": root, "whole_rc": whole.returncode, "whole_err": whole_err, "cut_rc": cut.returncode,
+            "cut_err": cut_err, "stopped_at": stopped_at, "resumed": resumed}
+
+
+def report(run_dir: Path) -> dict:
+    return json.loads((run_dir / "report.json").read_text())
+
+
+def test_a_fleet_run_is_the_same_run_whether_or_not_it_was_killed_and_resumed(two_fleets):
+    assert two_fleets["whole_rc"] == 0, two_fleets["whole_err"][-2000:]
+    assert two_fleets["cut_rc"] != 0 and two_fleets["stopped_at"] == 2  # stopped in stage 4, before its checkpoint
+    assert two_fleets["resumed"].returncode == 0, two_fleets["resumed"].stderr[-2000:]
+    whole, cut = report(two_fleets["root"] / "whole"), report(two_fleets["root"] / "cut")
+    assert whole["fleet"] == {"robots": 2} and cut["resumed_at_stage"] == 3
+    # Same samples merged in the same order: the same learning, digit for digit, across processes.
+    assert learning_figures(cut) == learning_figures(whole)
+
+
+def test_the_second_body_played_tries(two_fleets, tmp_path):
+    """The fleet's pools are not the one-robot run's: the other body's samples are in them."""
+    import numpy as np
+
+    one = tmp_path / "one"
+    done = subprocess.run(cli("--backend", "sim", "--profile", MICRO, "--seed", "3", "--rerun", "off", "--out",
+                              str(one)), capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    alone, fleet = (np.load(d / "pools" / "hand_eye.npz")["inputs"] for d in (one, two_fleets["root"] / "whole"))
+    assert len(alone) == len(fleet)
+    # Robot 0 plays the first try of every round: the fleet's samples 0, 2, 4... are robot 0's own
+    # (the same first babble as the lone robot's), the others come from robot 1's world.
+    np.testing.assert_array_equal(fleet[0], alone[0])
+    assert not np.array_equal(fleet, alone)
+    assert "robots" not in json.loads((one / "config.json").read_text())  # one robot: the config as before
+
+
+def test_a_physical_fleet_and_a_fleet_of_none_are_refused(tmp_path):
+    for argv, says in ((["--backend", "serial", "--robots", "2"], "a physical fleet is out of scope"),
+                       (["--robots", "0"], "--robots 0: need at least 1")):
+        done = subprocess.run(cli(*argv, "--out", str(tmp_path / "never")), capture_output=True, text=True,
+                              timeout=60)
+        lines = done.stderr.strip().splitlines()
+        assert done.returncode == 2 and len(lines) == 1 and says in lines[0], done.stderr
+    assert not (tmp_path / "never").exists()
