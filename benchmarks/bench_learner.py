@@ -50,6 +50,7 @@ def figures(report: dict) -> dict:
     return {
         "hand_eye_at_100": hand_eye[min(99, len(hand_eye) - 1)],
         "near_body_error": report["networks"]["R1"]["test_error"],
+        "mobile_error": report["networks"]["R2"]["test_error"],
         "near_body_test_samples": report["networks"]["R1"]["test_samples"],
         "all_saturated": all(s["saturated"] for s in report["stages"]),
         "unsaturated": [s["constraint"] for s in report["stages"] if not s["saturated"]],
@@ -58,6 +59,7 @@ def figures(report: dict) -> dict:
         "mobile_success": report["evaluation"]["mobile"]["success_rate"],
         "mobile_trials": report["evaluation"]["mobile"]["trials"],
         "wall_s": report["wall_s"],
+        **({"cpu_s": report["cpu_s"]} if report.get("cpu_s") else {}),
     }
 
 
@@ -83,8 +85,8 @@ def main() -> int:
     if len(dirs) > 1:
         for k, (seed, d) in enumerate(zip(args.seeds, dirs, strict=True)):
             rows[seed]["near_body_error_512"] = cross_error(d, dirs[(k + 1) % len(dirs)])
-    keys = ("hand_eye_at_100", "near_body_error", "near_body_error_512", "near_body_success", "mobile_success",
-            "wall_s")
+    keys = ("hand_eye_at_100", "near_body_error", "near_body_error_512", "mobile_error", "near_body_success",
+            "mobile_success", "wall_s", "cpu_s")
     keys = tuple(k for k in keys if all(k in r for r in rows.values()))
     summary = {}
     for k in keys:
@@ -104,7 +106,9 @@ def main() -> int:
                          "met" if m <= WALL_TARGET_S[args.profile] else "NOT met"))
     body = "\n\n".join([
         f"`{args.profile}` profile, seeds {', '.join(map(str, args.seeds))}, {args.jobs} runs at a time, "
-        "`--rerun off`. near_body_error_512: each run's R1 on 512 samples of the next seed's near-body pool.",
+        "`--rerun off`. near_body_error_512: each run's R1 on 512 samples of the next seed's near-body pool; "
+        "mobile_error: R2's test error. The runs were made at commit "
+        + ", ".join(sorted({str((r.get("devlearn") or {}).get("commit")) for r in reports})) + ".",
         table(("seed", *keys, "unsaturated"), lines),
         table(("target", "rule", "mean", "verdict"), verdicts)])
     print(body)
