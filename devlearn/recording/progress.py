@@ -36,6 +36,7 @@ class ProgressSink(Sink):
         self._line = ""  # the phase's last state, printed when it ends (piped output)
         self._started = 0.0
         self._mark = time.monotonic()  # when the last phase ended or the last event came
+        self._tries = self._tries_at_mark = 0  # tries begun (every body's, with a fleet), and at the mark
         self._task: TaskID | None = None
         self.progress = Progress(TextColumn("[bold]{task.fields[stage]:<18}"), TextColumn("{task.description}"),
                                  BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(), console=self.console,
@@ -71,7 +72,7 @@ class ProgressSink(Sink):
             self.console.print(f"{self.stage or 'run'}: {self._line} ({time.monotonic() - self._started:.1f} s)",
                                highlight=False, soft_wrap=True)
         self._phase, self._task = None, None
-        self._mark = time.monotonic()
+        self._mark, self._tries_at_mark = time.monotonic(), self._tries
 
     # -- records ---------------------------------------------------------------------------------
     def log_scalar(self, path: str, value: float) -> None:
@@ -86,7 +87,13 @@ class ProgressSink(Sink):
             total = self.totals.get(pool)
             what = "walks that reached a toy" if pool == "mobile" else f"{pool.replace('_', '-')} samples"
             self._enter(f"samples {pool}", total)
-            self._update(f"{what} {int(value)}/{total if total else '?'}", completed=int(value))
+            tries = self._tries - self._tries_at_mark
+            rate = tries / max(time.monotonic() - self._started, 1e-9)
+            self._update(f"{what} {int(value)}/{total if total else '?'}"
+                         + (f", {tries} tries, {rate:.2f} tries/s" if tries else ""), completed=int(value))
+
+    def begin_try(self) -> None:
+        self._tries += 1
 
     def evaluation(self, game: str, k: int, n: int, held: int) -> None:
         """The evaluation's progress callback: trial ``k`` of ``n`` of ``game`` done, ``held`` held so far."""
@@ -98,7 +105,7 @@ class ProgressSink(Sink):
         if text.startswith("constraint "):
             self.stage = text.split()[1]
             self._epochs = 0
-        self._mark = time.monotonic()
+        self._mark, self._tries_at_mark = time.monotonic(), self._tries
         style = {"WARN": "yellow", "ERROR": "red"}.get(level, "cyan")
         self.console.print(f"[{style}]{text}[/]", highlight=False, soft_wrap=True)
 

@@ -45,3 +45,16 @@ def test_on_a_terminal_each_phase_has_its_real_total():
     assert tasks["hand-eye"].total == he.train_samples + he.validation_samples + he.test_samples == 100
     assert tasks["epoch"].completed == 3 and "phi" in tasks["epoch"].description
     assert tasks["near-body"].total == 5 and tasks["near-body"].completed == 5
+
+
+def test_a_collecting_phase_counts_its_tries_and_their_rate():
+    out = io.StringIO()
+    sink = ProgressSink(Console(file=out, width=200), load_profile("quick"))
+    sink.log_event("constraint wheel lifted: learning mobile_grasping (up to 400 epochs)")
+    for n in range(1, 4):  # three walks that reached a toy, each after one that did not
+        sink.begin_try()
+        sink.begin_try()
+        sink.log_scalar("samples/mobile", n)
+    sink.close()
+    line = next(ln for ln in out.getvalue().splitlines() if "walks that reached a toy" in ln)
+    assert "walks that reached a toy 3/" in line and ", 6 tries, " in line and " tries/s (" in line
