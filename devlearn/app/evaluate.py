@@ -14,6 +14,7 @@ from devlearn.app.run import make_recorder
 from devlearn.errors import UsageError
 from devlearn.learning.curriculum import Curriculum, RunSpec
 from devlearn.learning.evaluation import evaluate
+from devlearn.learning.fleet import check_robots, fleet_of
 from devlearn.learning.hand import learn_hand
 from devlearn.learning.skills import learn_toy_appearance
 from devlearn.recording.progress import ProgressSink
@@ -21,7 +22,7 @@ from devlearn.recording.telemetry import NullSink, counts_in_words
 from devlearn.runs.checkpoint import CheckpointError, config_fingerprint, write_json_atomic
 from devlearn.runs.folder import read_run_config, saved_robot_path
 from devlearn.runs.profile import CLOSED_LOOP, apply_settings, closed_loop_settings
-from robot_hal import create_robot
+from robot_hal import configfile, create_robot
 
 MAX_TRIALS = 100_000
 
@@ -41,6 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rerun", choices=("off", "save"), default="off",
                         help="save: record the games (the eyes' detections, the marker's, every correction) "
                              "beside the evaluation file as a Rerun .rrd")
+    parser.add_argument("--robots", type=int, default=1, metavar="N",
+                        help="N simulated robots play the games at once, each in a world of its own (open loop)")
     parser.add_argument("--gui", action="store_true", help="sim only: open the PyBullet window")
     add_set_argument(parser)
     parser.set_defaults(func=run)
@@ -68,6 +71,10 @@ def run(args: argparse.Namespace) -> int:
     out_path = evaluation_path(args.run, seed, args.tracking, args.loop, settings)
     if out_path.exists():  # an evaluation is never overwritten: another seed plays other games
         raise UsageError(f"--run {args.run}: {out_path.name} exists already (choose another --seed)")
+    check_robots(args.robots, saved["backend"])
+    if args.robots > 1 and args.loop == "closed":
+        raise UsageError(f"--robots {args.robots}: the closed loop learns its hand model on one body; "
+                         "evaluate it with --robots 1")
     robot_path = saved_robot_path(saved, args.run, "--run")
     robot = create_robot(saved["backend"], robot_path, seed=seed, **robot_options(args))
     if args.loop == "closed" and robot.description.marker is None:
@@ -84,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
                 raise UsageError(f"--run {args.run}: the curriculum has not finished (resume it first)")
         except CheckpointError as e:
             raise UsageError(str(e)) from None
-        result, hand = _play(args, robot, curriculum, cfg, closed_loop, seed, sink, console)
+        result, hand = _play(args, robot, robot_path, curriculum, cfg, closed_loop, seed, sink, console)
     finally:
         sink.close()
     out = {"seed": seed, "tracking": cfg.tracking.enabled, "set": settings, "loop": args.loop,
@@ -98,9 +105,13 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _play(args, robot, curriculum, cfg, closed_loop, seed, sink, console):
-    """The games on the connected robot: the toy shown first, the hand learned for a closed loop."""
-    with robot:
+def _play(args, robot, robot_path, curriculum, cfg, closed_loop, seed, sink, console):
+    """The games on the connected robot (and the fleet's other bodies): the toy shown first, the hand
+    learned for a closed loop."""
+    spec = curriculum.spec
+    with robot, fleet_of(args.robots, spec.backend, robot_path, seed, configfile.to_plain(cfg), spec.curriculum) \
+            as fleet:
+        curriculum.attach(fleet)
         sink.describe_robot(robot)
         curriculum.learner.rng = np.random.default_rng(seed)
         if cfg.vision.appearance == "learned":

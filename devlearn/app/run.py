@@ -14,7 +14,7 @@ from rich.table import Table
 from devlearn.app.options import add_robot_arguments, add_set_argument, robot_options
 from devlearn.errors import UsageError
 from devlearn.learning.curriculum import Curriculum, RunSpec
-from devlearn.learning.fleet import Fleet, check_robots
+from devlearn.learning.fleet import check_robots, fleet_of
 from devlearn.learning.stages import CURRICULA
 from devlearn.recording.progress import ProgressSink
 from devlearn.recording.telemetry import Sink, TeeSink
@@ -233,18 +233,12 @@ def run(args: argparse.Namespace) -> int:
     if recorder is not None:
         sink.sinks.append(recorder)
     try:
-        with robot:
+        if spec.robots > 1:
+            console.print(f"fleet: starting {spec.robots - 1} more {spec.backend} robots on a local Ray")
+        with robot, fleet_of(spec.robots, spec.backend, robot_path, spec.seed, spec.learner, spec.curriculum) as fleet:
             sink.describe_robot(robot)
-            fleet = None
-            try:
-                if spec.robots > 1:
-                    console.print(f"fleet: starting {spec.robots - 1} more {spec.backend} robots on a local Ray")
-                    fleet = Fleet(spec.robots, spec.backend, robot_path, spec.seed, spec.learner, spec.curriculum)
-                    curriculum.attach(fleet)
-                report = curriculum.run(resume=resume, on_evaluation=progress.evaluation)
-            finally:
-                if fleet is not None:
-                    fleet.close()
+            curriculum.attach(fleet)
+            report = curriculum.run(resume=resume, on_evaluation=progress.evaluation)
     finally:
         sink.close()
     print_summary(report, run_dir, run_dir / recording if recorder is not None else None)

@@ -79,9 +79,10 @@ class Curriculum:
         self._fleet_snapshots: list | None = None  # the other bodies' worlds, for attach()
 
     def attach(self, fleet) -> None:
-        """The other bodies of ``--robots N``, once they are up (restored to the checkpoint's worlds)."""
+        """The other bodies of ``--robots N`` (None: one robot), once they are up, restored to the
+        checkpoint's worlds."""
         self.learner.fleet = fleet
-        if self._fleet_snapshots is not None:
+        if fleet is not None and self._fleet_snapshots is not None:
             fleet.restore(self._fleet_snapshots)
             self._fleet_snapshots = None
 
@@ -138,7 +139,7 @@ class Curriculum:
             for r in ckpt.results:
                 StageHistory.from_dict(r)
             self.earlier_counters = dict(ckpt.extra.get("counters", {}))
-            self._fleet_snapshots = ckpt.extra.get("fleet")
+            self._fleet_snapshots = ckpt.extra.get("fleet") if world else None  # new games: new worlds
             if world and "world" in ckpt.extra:
                 # Checked (and applied) now; a robot not yet connected rebuilds its scene in run().
                 self.robot.restart_world(ckpt.extra["world"])

@@ -5,9 +5,10 @@ touch after the lift; in simulation the oracle also confirms the toy is up (eval
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from functools import partial
 
+from devlearn.learning.fleet import GAME, HERE, tries_in_rounds
 from devlearn.learning.hand import HandModel, closed_reach_and_grasp
 from devlearn.learning.learner import Learner
 from devlearn.learning.skills import approach, park_arm, play_round, release
@@ -36,20 +37,38 @@ def _trial(learner: Learner, game: str, hand: HandModel | None) -> dict:
     return {**asdict(attempt), "placement": placement}
 
 
+@dataclass
+class Game:
+    """One game's trials as a fleet plays them (devlearn.learning.fleet): a trial is a try."""
+
+    learner: Learner
+    game: str
+    hand: HandModel | None = None
+
+    @property
+    def fleet_name(self) -> str:
+        return GAME + self.game
+
+    def attempt(self) -> dict:
+        return _trial(self.learner, self.game, self.hand)
+
+
 def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progress=None,
              hand: HandModel | None = None) -> dict:
     """Success rates over fresh placements: near-body (toys in reach) and mobile (beyond reach), open
-    loop as in the paper, or closed on the hand marker with ``hand``."""
+    loop as in the paper, or closed on the hand marker with ``hand``. With a fleet every body plays
+    trials of its own world, merged in robot order."""
     results = {}
     for name, game, n in (("near_body", "simple", near_body_trials), ("mobile", "complex", mobile_trials)):
         attempts, looked = [], learner.eyes.stats.as_dict()
-        for k in range(n):
+        play = Game(learner, game, hand)
+        for result in tries_in_rounds(play, lambda a=attempts, n=n: len(a) >= n):
             learner.sink.begin_try()
-            attempts.append(_trial(learner, game, hand))
+            attempts.append(play.attempt() if result is HERE else result)
             learner.sink.end_try(f"evaluation_{name}", "none", "success" if attempts[-1]["success"]
                                  else attempts[-1]["reason"], attempts[-1])
             if progress is not None:
-                progress(name, k + 1, n, sum(a["success"] for a in attempts))
+                progress(name, len(attempts), n, sum(a["success"] for a in attempts))
         successes = sum(a["success"] for a in attempts)
         reasons: dict[str, int] = {}
         for a in attempts:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,23 @@ import numpy as np
 from devlearn.errors import LearningError, UsageError
 
 MOBILE = "mobile"
+GAME = "game:"  # the fleet name of an evaluation game: game:simple, game:complex
+HERE = object()  # a try still to be played by this process's own robot
+
+
+def tries_in_rounds(stage, full):
+    """The results of a stage's (or an evaluation game's) tries until ``full()``. One robot: HERE for
+    each try, which the caller then plays itself. A fleet (``--robots N``): a round of tries, one per
+    body in robot order, each result as its body returned it; a round that fills the pool (or plays
+    the last trial) leaves the rest out."""
+    fleet = stage.learner.fleet
+    if fleet is not None:
+        fleet.begin_stage(stage)
+    while not full():
+        for result in (HERE,) if fleet is None else fleet.round(stage):
+            if full():
+                break
+            yield result
 
 
 def body_seed(seed: int, k: int) -> int:
@@ -45,18 +63,26 @@ class BodyWorker:
         self.learner = Learner(self.robot, cfg, NullSink(), seed)
         # Each body's toy has a colour of its own (its world's seed): it learns it as robot 0 did.
         learn_toy_appearance(self.learner)
-        self.stages = {getattr(s, "pool_name", MOBILE): s for s in build_stages(self.learner, curriculum)
-                       if hasattr(s, "attempt")}
+        self.stages = {s.fleet_name: s for s in build_stages(self.learner, curriculum) if hasattr(s, "attempt")}
         self.stage = None
 
-    def begin(self, name: str, state: dict, pools: dict) -> None:
-        """Take the learner's state (not its seed stream nor its toy's colour: the body keeps its own)
-        and pools, and prepare the stage ``name`` on this body, as the driver's robot did."""
+    def begin(self, name: str, state: dict, pools: dict, networks: dict) -> None:
+        """Take the learner's state (not its seed stream nor its toy's colour: the body keeps its own),
+        pools and networks, and prepare the stage (or the game ``game:NAME``) on this body, as the
+        driver's robot did."""
+        from devlearn.learning.evaluation import Game
         from devlearn.learning.learner import SamplePool
+        from devlearn.learning.rbf import RBFNetwork
 
-        self.learner.load_state_dict({k: v for k, v in state.items() if k not in ("rng", "appearance")})
-        self.learner.pools = {n: SamplePool.from_state_dict(pools[n]) if n in pools else SamplePool()
-                              for n in self.learner.pools}
+        learner = self.learner
+        learner.load_state_dict({k: v for k, v in state.items() if k not in ("rng", "appearance")})
+        learner.pools = {n: SamplePool.from_state_dict(pools[n]) if n in pools else SamplePool()
+                         for n in learner.pools}
+        for net, arrays in networks.items():
+            setattr(learner, net, RBFNetwork.from_state_dict(arrays))
+        if name.startswith(GAME):
+            self.stage = Game(learner, name[len(GAME):])
+            return
         self.stage = self.stages[name]
         self.stage.prepare()
         if name != MOBILE:
@@ -64,7 +90,7 @@ class BodyWorker:
 
     def attempt(self, new_inputs: list[np.ndarray], new_outputs: list[np.ndarray]):
         """The samples the driver merged since the last round, then one try of this body."""
-        pool = self.learner.pools[getattr(self.stage, "pool_name", MOBILE)]
+        pool = self.learner.pools.get(self.stage.fleet_name)
         for x, y in zip(new_inputs, new_outputs, strict=True):
             pool.add(x, y)
         return self.stage.attempt()
@@ -126,18 +152,21 @@ class Fleet:
         return out
 
     def begin_stage(self, stage) -> None:
+        """Every body takes the learner's state, pools and (for a game) networks, and prepares."""
         learner = stage.learner
         pools = {n: p.state_dict() for n, p in learner.pools.items() if len(p)}
-        name = getattr(stage, "pool_name", MOBILE)
-        self._get([a.begin.remote(name, learner.state_dict(), pools) for a in self.actors])
-        self.sent = len(learner.pools[name])
+        networks = ({n: getattr(learner, n).state_dict() for n in ("r1", "r2") if getattr(learner, n).initialised}
+                    if stage.fleet_name.startswith(GAME) else {})
+        self._get([a.begin.remote(stage.fleet_name, learner.state_dict(), pools, networks) for a in self.actors])
+        pool = learner.pools.get(stage.fleet_name)
+        self.sent = len(pool) if pool is not None else 0
 
     def round(self, stage) -> list:
         """One try of every body: the driver's robot's (played here while the others play theirs)
         first, then robots 1..N-1 in order."""
-        pool = stage.learner.pools[getattr(stage, "pool_name", MOBILE)]
-        new = (pool.inputs[self.sent:], pool.outputs[self.sent:])
-        self.sent = len(pool)
+        pool = stage.learner.pools.get(stage.fleet_name)
+        new = (pool.inputs[self.sent:], pool.outputs[self.sent:]) if pool is not None else ([], [])
+        self.sent = len(pool) if pool is not None else 0
         refs = [a.attempt.remote(*new) for a in self.actors]
         own = stage.attempt()
         return [own, *self._get(refs)]
@@ -164,6 +193,20 @@ class Fleet:
         finally:
             if self.temp_dir:
                 shutil.rmtree(self.temp_dir, ignore_errors=True)
+
+
+@contextmanager
+def fleet_of(robots: int, backend: str, robot_config: Path | None, seed: int, learner: dict, curriculum: str):
+    """The other bodies of ``--robots N`` while the block runs (None for one robot: no Ray starts);
+    on every way out each body stops (its robot's exit: torque off, wheels stopped) and Ray ends."""
+    if robots == 1:
+        yield None
+        return
+    fleet = Fleet(robots, backend, robot_config, seed, learner, curriculum)
+    try:
+        yield fleet
+    finally:
+        fleet.close()
 
 
 def check_robots(robots: int, backend: str) -> None:

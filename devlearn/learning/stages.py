@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from devlearn.errors import LearningError
+from devlearn.learning.fleet import HERE, tries_in_rounds
 from devlearn.learning.lcas import STAGES, Constraint, Saturation
 from devlearn.learning.learner import Learner, SamplePool, Split
 from devlearn.learning.skills import find_toy, grasp_at, lower_to_floor, random_walk_sample, release
@@ -193,6 +194,10 @@ class _ReachStage:
         return self.learner.pools[self.pool_name]
 
     @property
+    def fleet_name(self) -> str:
+        return self.pool_name
+
+    @property
     def samples(self) -> int:
         return len(self.pool)
 
@@ -240,34 +245,26 @@ class _ReachStage:
         learner, fleet = self.learner, self.learner.fleet
         target = self.cfg.train_samples + self.cfg.validation_samples + self.cfg.test_samples
         self.grip_toy()
-        if fleet is not None:
-            fleet.begin_stage(self)
-        while len(self.pool) < target:
-            # One robot: each try played here. A fleet: a round of tries, one per body, in robot order
-            # (a round that fills the pool leaves the rest of its samples out).
-            for result in (None,) if fleet is None else fleet.round(self):
-                if len(self.pool) >= target:
-                    break
-                self.tries += 1
-                learner.sink.begin_try()
-                if self.tries > 4 * target:
-                    raise LearningError(f"{self.pool_name}: only {len(self.pool)} of {target} samples after "
-                                       f"{self.tries - 1} tries (misses: {counts_in_words(self.outcomes)})")
-                if result is None:
-                    result = self.sample()
-                learner.sink.end_try(self.pool_name, self.constraint.name, *(
-                    (result, None) if isinstance(result, str) else
-                    ("sample", {"P": result[0], "joints": result[1]})))
-                if isinstance(result, str):
-                    self.outcomes[result] = self.outcomes.get(result, 0) + 1
-                    if fleet is None and not learner.body.arm.tactile().contact:
-                        self.grip_toy()
-                    continue
-                P, q = result
-                self.pool.add(learner.visual.normalise(P), learner.joints.normalise(q))
-                learner.sink.log_points(f"visual_space/{self.pool_name}", np.array(self.pool.inputs))
-                learner.sink.log_scalar(f"samples/{self.pool_name}", len(self.pool))
-                learner.mark_time(len(self.pool))
+        for result in tries_in_rounds(self, lambda: len(self.pool) >= target):
+            self.tries += 1
+            learner.sink.begin_try()
+            if self.tries > 4 * target:
+                raise LearningError(f"{self.pool_name}: only {len(self.pool)} of {target} samples after "
+                                   f"{self.tries - 1} tries (misses: {counts_in_words(self.outcomes)})")
+            if result is HERE:
+                result = self.sample()
+            learner.sink.end_try(self.pool_name, self.constraint.name, *(
+                (result, None) if isinstance(result, str) else ("sample", {"P": result[0], "joints": result[1]})))
+            if isinstance(result, str):
+                self.outcomes[result] = self.outcomes.get(result, 0) + 1
+                if fleet is None and not learner.body.arm.tactile().contact:
+                    self.grip_toy()
+                continue
+            P, q = result
+            self.pool.add(learner.visual.normalise(P), learner.joints.normalise(q))
+            learner.sink.log_points(f"visual_space/{self.pool_name}", np.array(self.pool.inputs))
+            learner.sink.log_scalar(f"samples/{self.pool_name}", len(self.pool))
+            learner.mark_time(len(self.pool))
         learner.sink.log_event(f"{self.pool_name}: {len(self.pool)} samples from {self.tries} tries; "
                          f"misses: {counts_in_words(self.outcomes)}")
 
@@ -364,6 +361,7 @@ class NearBodyStage(_ReachStage):
 
 class MobileStage:
     constraint: Constraint = CONSTRAINTS["wheel"]
+    fleet_name = "mobile"
 
     def __init__(self, learner: Learner):
         self.learner = learner
@@ -386,33 +384,28 @@ class MobileStage:
         return random_walk_sample(self.learner)
 
     def collect(self) -> None:
-        learner, cfg, fleet = self.learner, self.learner.cfg.mobile, self.learner.fleet
+        learner, cfg = self.learner, self.learner.cfg.mobile
         pool = learner.pools["mobile"]
         target = cfg.train_walks + cfg.validation_walks + cfg.test_walks
         ends = []
-        if fleet is not None:
-            fleet.begin_stage(self)
-        while len(pool) < target:
-            for sample in (False,) if fleet is None else fleet.round(self):  # as the reach stages' rounds
-                if len(pool) >= target:
-                    break
-                self.tries += 1
-                learner.sink.begin_try()
-                if self.tries > 10 * target:
-                    raise LearningError(f"mobile: only {len(pool)} of {target} walks reached a toy in "
-                                       f"{self.tries - 1} tries")
-                if sample is False:
-                    sample = random_walk_sample(learner)
-                learner.sink.end_try("mobile", self.constraint.name, *(
-                    ("no toy in reach", None) if sample is None else
-                    ("sample", {"PA": sample[0], "MA": sample[1], "P_end": sample[2]})))
-                if sample is None:
-                    continue
-                PA, MA, P_end = sample
-                pool.add(PA, MA)
-                ends.append(P_end)
-                learner.sink.log_scalar("samples/mobile", len(pool))
-                learner.mark_time(len(pool))
+        for sample in tries_in_rounds(self, lambda: len(pool) >= target):
+            self.tries += 1
+            learner.sink.begin_try()
+            if self.tries > 10 * target:
+                raise LearningError(f"mobile: only {len(pool)} of {target} walks reached a toy in "
+                                   f"{self.tries - 1} tries")
+            if sample is HERE:
+                sample = random_walk_sample(learner)
+            learner.sink.end_try("mobile", self.constraint.name, *(
+                ("no toy in reach", None) if sample is None else
+                ("sample", {"PA": sample[0], "MA": sample[1], "P_end": sample[2]})))
+            if sample is None:
+                continue
+            PA, MA, P_end = sample
+            pool.add(PA, MA)
+            ends.append(P_end)
+            learner.sink.log_scalar("samples/mobile", len(pool))
+            learner.mark_time(len(pool))
         learner.reach_goal = np.mean(ends, axis=0)
         learner.sink.log_event(f"mobile: {len(pool)} walks reached a toy out of {self.tries} started")
 

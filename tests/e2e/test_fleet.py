@@ -83,3 +83,19 @@ def test_a_physical_fleet_and_a_fleet_of_none_are_refused(tmp_path):
         lines = done.stderr.strip().splitlines()
         assert done.returncode == 2 and len(lines) == 1 and says in lines[0], done.stderr
     assert not (tmp_path / "never").exists()
+
+
+def test_evaluate_plays_its_games_on_every_body(two_fleets):
+    run_dir = two_fleets["root"] / "whole"
+    done = subprocess.run(cli("evaluate", "--run", str(run_dir), "--robots", "2", "--trials", "2", "--seed", "9"),
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads((run_dir / "evaluation-s9.json").read_text())["evaluation"]
+    for game in ("near_body", "mobile"):
+        attempts = result[game]["attempts"]
+        # One trial on each body, each in a world of its own: two toys in two places.
+        assert result[game]["trials"] == len(attempts) == 2 and attempts[0]["placement"] != attempts[1]["placement"]
+    closed = subprocess.run(cli("evaluate", "--run", str(run_dir), "--robots", "2", "--loop", "closed"),
+                            capture_output=True, text=True, timeout=120)
+    lines = closed.stderr.strip().splitlines()
+    assert closed.returncode == 2 and len(lines) == 1 and "evaluate it with --robots 1" in lines[0]
