@@ -1,13 +1,13 @@
 """One learner, many bodies (``devlearn --robots N``): the run's own robot and N - 1 more, each in a
-Ray actor of its own, play the collecting stages' tries in rounds.
+Ray actor of its own, play the collecting stages' tries and the evaluation's trials in rounds.
 
 The learner stays one: the pools, the networks, LCAS and every decision live in the driver. At a
-stage's start each body gets what its tries need of the learner (the saccade model, the toy's
-appearance, the lifted constraints, the pools); in every round each body plays one try, the driver's
+stage's start each body gets what its tries need of the learner (the saccade model, the lifted
+constraints, the pools; for a game, R1 and R2); in every round each body plays one try, the driver's
 own robot first, and the results are merged in robot order, so the same seed and N give the same
 samples whichever actor finishes first. Each body keeps its own seed stream (its world's and its
-babbling's) and what it adapts while playing (the toy's colour, the drive-shift model), as separate
-bodies would. Stages 1-2 and the evaluation are played by the driver's robot alone.
+babbling's) and what it learns or adapts of its own world (the toy's colour, the drive-shift model),
+as separate bodies would. Stages 1-2 are played by the driver's robot alone.
 """
 
 from __future__ import annotations
