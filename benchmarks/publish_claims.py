@@ -30,6 +30,7 @@ NAME = "paper-claims"
 FIGURES = ("fig4", "fig5", "fig7", "fig9", "fig10")
 STUDIES = ("replay-development", "sample-efficiency", "replay-lcas", "replay-fig9-long")
 ERROR = "near_body_test_error"
+PAPER_EPS = 0.5  # the paper's eps of Sat(i)
 
 
 def replay_study(source: Path, study: str, out: Path, workers: int) -> Path:
@@ -157,8 +158,10 @@ def lcas_section(runs: list, campaign: list) -> list[str]:
         "Sat(i) needs |G(i) - G(i - psi)| < eps and G(i) < phi. "
         + (f"Over every stage of the campaign's {len(changes)} runs, the largest |G(i) - G(i - psi)| at an "
            f"epoch where Sat is checked is **{largest:.4f}** (median of the runs' largest "
-           f"{np.median(changes):.4f}): the paper's eps = 0.5 never binds in our units, so the sweep goes down "
-           f"to where it can." if changes else "No run has the curves to measure G's changes."), "",
+           f"{np.median(changes):.4f}): " + (f"the paper's eps = {PAPER_EPS} never binds in our units, so the "
+                                             "sweep goes down to where it can." if largest < PAPER_EPS else
+                                             f"the paper's eps = {PAPER_EPS} can bind.")
+           if changes else "No run has the curves to measure G's changes."), "",
         "The developmental runs replayed at each point of the grid (`replay-lcas`):", "",
         table(["psi", "eps", "phi", "hand-eye epochs", "near-body epochs", "R1 test error", "R2 test error"], rows), "",
         table(["key", "levels (first - last)", "effect on near-body epochs, 95 % CI", "p (test)"],
