@@ -25,6 +25,7 @@ from benchmarks.results import SECTIONS, publish, table
 from devlearn.experiments import significance
 from devlearn.experiments.aggregate import load_runs, run_metrics
 from devlearn.experiments.report import write_report
+from devlearn.runs.provenance import git_commit
 
 NAME = "paper-claims"
 FIGURES = ("fig4", "fig5", "fig7", "fig9", "fig10")
@@ -223,9 +224,12 @@ def page(campaigns: list[Path], work: Path, workers: int) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("campaigns", nargs="+", type=Path, help="campaign folders (experiment folders of finished runs)")
-    ap.add_argument("--work", type=Path, default=Path("runs/paper-claims"), help="where the replays and reports go")
+    ap.add_argument("--work", type=Path, default=None,
+                    help="where the replays and reports go (default runs/paper-claims-COMMIT: a replay folder "
+                         "is finished on the code that began it)")
     ap.add_argument("--workers", type=int, default=2, help="replays at once")
     args = ap.parse_args(argv)
+    args.work = args.work or Path(f"runs/paper-claims-{git_commit() or 'nogit'}")
     path = publish(NAME, "The paper's claims, tested", page(args.campaigns, args.work, args.workers))
     print(f"wrote {path}")
     return 0
