@@ -5,11 +5,13 @@ import json
 import sys
 from pathlib import Path
 
-from benchmarks.publish_claims import development_section, lcas_section, samples_section
 from devlearn.experiments.aggregate import load_runs
 
 sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[2]))  # benchmarks/ is a folder of the checkout, not installed
 from exp_helpers import fake_run  # noqa: E402
+
+from benchmarks.publish_claims import development_section, lcas_section, samples_section  # noqa: E402
 
 SEEDS = range(5)
 
