@@ -145,10 +145,10 @@ class Fleet:
             try:
                 out.append(self.ray.get(ref))
             except self.ray.exceptions.RayError as e:
-                lines = [ln for ln in str(e).strip().splitlines() if ln.strip()]
-                raise FleetError(f"fleet: robot {k} of {self.size} failed ({type(e).__name__}: "
-                                 f"{lines[-1].strip() if lines else ''}); the run stops at its last "
-                                 "checkpoint") from None
+                lines = [ln.strip() for ln in str(e).strip().splitlines() if ln.strip()]
+                why = lines[-1].split(". ")[0].rstrip(".") if lines else ""  # Ray's first sentence: what
+                raise FleetError(f"fleet: robot {k} of {self.size} failed ({type(e).__name__}: {why}); the run "
+                                 "stops at its last checkpoint") from None
         return out
 
     def begin_stage(self, stage) -> None:

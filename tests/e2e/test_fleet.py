@@ -99,3 +99,27 @@ def test_evaluate_plays_its_games_on_every_body(two_fleets):
                             capture_output=True, text=True, timeout=120)
     lines = closed.stderr.strip().splitlines()
     assert closed.returncode == 2 and len(lines) == 1 and "evaluate it with --robots 1" in lines[0]
+
+
+def test_a_body_that_dies_stops_the_run_in_one_line_and_the_run_resumes(tmp_path):
+    out = tmp_path / "r"
+    run = subprocess.Popen(cli("--backend", "sim", "--profile", MICRO, "--robots", "2", "--rerun", "off", "--out",
+                               str(out)), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    manifest = out / "checkpoint.json"
+    deadline = time.monotonic() + 400
+    while not (manifest.exists() and json.loads(manifest.read_text())["stage"] >= 2):
+        assert run.poll() is None, run.stderr.read()
+        assert time.monotonic() < deadline, "stage 3 did not finish in time"
+        time.sleep(0.2)
+    # Robot 1's actor process (Ray titles it after its class), killed as a crash would.
+    found = subprocess.run(["pgrep", "-f", "ray::BodyWorker"], capture_output=True, text=True).stdout.split()
+    assert found, "no body actor found"
+    for pid in found:
+        subprocess.run(["kill", "-9", pid])
+    _, err = run.communicate(timeout=120)
+    last = err.strip().splitlines()[-1]
+    assert run.returncode == 1 and last.startswith("devlearn: learning stopped: fleet: robot 1 of 2 failed ("), err
+    assert len(last) < 200 and "its worker process has died" in last, last  # Ray's first sentence only
+    assert json.loads(manifest.read_text())["stage"] >= 2  # the checkpoints are kept
+    resumed = subprocess.run(cli("--resume", str(out)), capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0 and (out / "report.json").is_file(), resumed.stderr[-2000:]
