@@ -9,24 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from tests.e2e.test_run_sim import learning_figures
+from tests.e2e.test_run_sim import learning_figures, wait_for_stage_3
 
 MICRO = str(Path(__file__).parents[1] / "recording" / "micro.toml")
 
 
 def cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "devlearn", *args]
-
-
-def wait_for_stage_3(proc: subprocess.Popen, run_dir: Path) -> Path:
-    """The run's checkpoint manifest, once it holds stage 3 (the run still going)."""
-    manifest = run_dir / "checkpoint.json"
-    deadline = time.monotonic() + 400
-    while not (manifest.exists() and json.loads(manifest.read_text())["stage"] >= 2):
-        assert proc.poll() is None, proc.stderr.read()
-        assert time.monotonic() < deadline, "stage 3 did not finish in time"
-        time.sleep(0.2)
-    return manifest
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +28,7 @@ def two_fleets(tmp_path_factory):
                              stderr=subprocess.PIPE, text=True)
     cut = subprocess.Popen(cli(*argv, "--out", str(root / "cut")), stdout=subprocess.DEVNULL,
                            stderr=subprocess.PIPE, text=True)
-    manifest = wait_for_stage_3(cut, root / "cut")
+    manifest = wait_for_stage_3(cut, root / "cut", 400)
     time.sleep(2.0)  # inside stage 4's rounds
     cut.send_signal(signal.SIGTERM)
     _, cut_err = cut.communicate(timeout=90)
@@ -111,7 +100,7 @@ def test_a_body_that_dies_stops_the_run_in_one_line_and_the_run_resumes(tmp_path
     out = tmp_path / "r"
     run = subprocess.Popen(cli("--backend", "sim", "--profile", MICRO, "--robots", "2", "--rerun", "off", "--out",
                                str(out)), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    manifest = wait_for_stage_3(run, out)
+    manifest = wait_for_stage_3(run, out, 400)
     # Robot 1's actor process (Ray titles it after its class), killed as a crash would.
     found = subprocess.run(["pgrep", "-f", "ray::BodyWorker"], capture_output=True, text=True).stdout.split()
     assert found, "no body actor found"

@@ -19,18 +19,24 @@ def cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "devlearn", *args]
 
 
+def wait_for_stage_3(proc: subprocess.Popen, run_dir: Path, timeout_s: float) -> Path:
+    """The run's checkpoint manifest, once it holds stage 3 (the run still going)."""
+    manifest = run_dir / "checkpoint.json"
+    deadline = time.monotonic() + timeout_s
+    while not (manifest.exists() and json.loads(manifest.read_text())["stage"] >= 2):
+        assert proc.poll() is None, proc.stderr.read()
+        assert time.monotonic() < deadline, "stage 3 did not finish in time"
+        time.sleep(0.2)
+    return manifest
+
+
 @pytest.fixture(scope="module")
 def killed_and_resumed(tmp_path_factory):
     """One run, terminated (SIGTERM) during stage 4, then resumed to the end."""
     out = tmp_path_factory.mktemp("run") / "r"
     proc = subprocess.Popen(cli("--backend", "sim", "--profile", TINY, "--out", str(out), "--seed", "4"),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    manifest = out / "checkpoint.json"
-    deadline = time.monotonic() + 300
-    while not (manifest.exists() and json.loads(manifest.read_text())["stage"] >= 2):
-        assert proc.poll() is None, proc.stderr.read()
-        assert time.monotonic() < deadline, "stage 3 did not finish in time"
-        time.sleep(0.2)
+    manifest = wait_for_stage_3(proc, out, 300)
     time.sleep(1.0)  # inside stage 4: its sample collection takes several seconds
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
