@@ -82,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
                          f"[robot.marker] table (docs/hardware.md, 'The hand marker') or use --loop open")
     spec = RunSpec.from_saved(saved)
     console = Console(stderr=True)
-    recorder = make_recorder(args.rerun, None, out_path.with_suffix(".rrd"), cfg.recording.image_every)
+    recorder = make_recorder(args.rerun, None, out_path.with_suffix(".rrd"), cfg.recording.image_every,
+                             robots=args.robots)
     sink = recorder or NullSink()
     curriculum = Curriculum(robot, cfg, spec, args.run, sink, saved["fingerprint"])
     try:

@@ -79,15 +79,16 @@ def rerun_bind(text: str | None, mode: str) -> tuple[str, int] | None:
 
 
 def make_recorder(mode: str, url: str | None, path: Path, image_every: int,
-                  bind: tuple[str, int] | None = None) -> Sink | None:
+                  bind: tuple[str, int] | None = None, robots: int = 1) -> Sink | None:
     """The recording sink; every mode writes ``path``, a live viewer comes on top."""
     if mode == "off":
         return None
     from devlearn.recording.rerun_link import RerunSinkError
-    from devlearn.recording.rerun_sink import RerunSink
+    from devlearn.recording.rerun_sink import RerunSink, default_blueprint
 
     try:
-        return RerunSink(mode, path=path, url=url, bind=bind, image_every=image_every)
+        return RerunSink(mode, path=path, url=url, bind=bind, image_every=image_every,
+                         blueprint=default_blueprint(robots=robots))
     except RerunSinkError as e:
         raise UsageError(str(e)) from None
 
@@ -227,7 +228,7 @@ def run(args: argparse.Namespace) -> int:
                   f"seed {spec.seed}, run folder {run_dir}", soft_wrap=True)
     # A resumed run records beside the first recording instead of overwriting it.
     recording = f"recording-resumed-{time.strftime('%Y%m%d-%H%M%S')}.rrd" if args.resume else "recording.rrd"
-    recorder = make_recorder(mode, url, run_dir / recording, cfg.recording.image_every, bind)
+    recorder = make_recorder(mode, url, run_dir / recording, cfg.recording.image_every, bind, spec.robots)
     if getattr(recorder, "mode", None) == "serve":
         console.print(f"rerun: serving the recording live at {recorder.url} (connect a viewer: rerun {recorder.url})")
     if recorder is not None:

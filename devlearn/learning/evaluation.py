@@ -62,11 +62,10 @@ def evaluate(learner: Learner, near_body_trials: int, mobile_trials: int, progre
     for name, game, n in (("near_body", "simple", near_body_trials), ("mobile", "complex", mobile_trials)):
         attempts, looked = [], learner.eyes.stats.as_dict()
         play = Game(learner, game, hand)
-        for result in tries_in_rounds(play, lambda a=attempts, n=n: len(a) >= n):
-            learner.sink.begin_try()
+        for robot, result in tries_in_rounds(play, lambda a=attempts, n=n: len(a) >= n):
             attempts.append(play.attempt() if result is HERE else result)
             learner.sink.end_try(f"evaluation_{name}", "none", "success" if attempts[-1]["success"]
-                                 else attempts[-1]["reason"], attempts[-1])
+                                 else attempts[-1]["reason"], attempts[-1], robot=robot)
             if progress is not None:
                 progress(name, len(attempts), n, sum(a["success"] for a in attempts))
         successes = sum(a["success"] for a in attempts)

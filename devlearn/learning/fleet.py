@@ -27,18 +27,30 @@ HERE = object()  # a try still to be played by this process's own robot
 
 
 def tries_in_rounds(stage, full):
-    """The results of a stage's (or an evaluation game's) tries until ``full()``. One robot: HERE for
-    each try, which the caller then plays itself. A fleet (``--robots N``): a round of tries, one per
-    body in robot order, each result as its body returned it; a round that fills the pool (or plays
-    the last trial) leaves the rest out."""
-    fleet = stage.learner.fleet
+    """``(robot, result)`` for a stage's (or an evaluation game's) tries until ``full()``, each try
+    begun on the learner's sink (``begin_try``) before it is played, so that what the driver's robot
+    sees during a try is recorded with it. One robot: ``(None, HERE)``, which the caller then plays
+    itself (``stage.attempt()``). A fleet (``--robots N``): rounds of one try per body, the driver's
+    robot's (0) played here while the others play theirs, then robots 1..N-1 in order, each result
+    as its body returned it; a round that fills the pool (or plays the last trial) leaves the rest out."""
+    fleet, sink = stage.learner.fleet, stage.learner.sink
     if fleet is not None:
         fleet.begin_stage(stage)
     while not full():
-        for result in (HERE,) if fleet is None else fleet.round(stage):
+        if fleet is None:
+            sink.begin_try()
+            yield None, HERE
+            continue
+        playing = fleet.start_round(stage)
+        sink.begin_try()
+        own = stage.attempt()
+        others = fleet.finish_round(playing)  # every body's answer before any is used: a failure stops the round whole
+        yield 0, own
+        for k, result in enumerate(others, start=1):
             if full():
                 break
-            yield result
+            sink.begin_try()
+            yield k, result
 
 
 def body_seed(seed: int, k: int) -> int:
@@ -161,15 +173,16 @@ class Fleet:
         pool = learner.pools.get(stage.fleet_name)
         self.sent = len(pool) if pool is not None else 0
 
-    def round(self, stage) -> list:
-        """One try of every body: the driver's robot's (played here while the others play theirs)
-        first, then robots 1..N-1 in order."""
+    def start_round(self, stage) -> list:
+        """Robots 1..N-1 begin one try each, with the samples the driver merged since their last."""
         pool = stage.learner.pools.get(stage.fleet_name)
         new = (pool.inputs[self.sent:], pool.outputs[self.sent:]) if pool is not None else ([], [])
         self.sent = len(pool) if pool is not None else 0
-        refs = [a.attempt.remote(*new) for a in self.actors]
-        own = stage.attempt()
-        return [own, *self._get(refs)]
+        return [a.attempt.remote(*new) for a in self.actors]
+
+    def finish_round(self, playing: list) -> list:
+        """Their results, in robot order."""
+        return self._get(playing)
 
     def snapshots(self) -> list[dict]:
         return self._get([a.snapshot.remote() for a in self.actors])

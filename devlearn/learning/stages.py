@@ -235,30 +235,28 @@ class _ReachStage:
         raise NotImplementedError
 
     def attempt(self) -> tuple[np.ndarray, dict[str, float]] | str:
-        """One try as a fleet's body plays it: :meth:`sample`, then a dropped toy seated again."""
+        """One try (the driver's robot's or a fleet's body's): :meth:`sample`, then a dropped toy seated again."""
         result = self.sample()
         if isinstance(result, str) and not self.learner.body.arm.tactile().contact:
             self.grip_toy()
         return result
 
     def collect(self) -> None:
-        learner, fleet = self.learner, self.learner.fleet
+        learner = self.learner
         target = self.cfg.train_samples + self.cfg.validation_samples + self.cfg.test_samples
         self.grip_toy()
-        for result in tries_in_rounds(self, lambda: len(self.pool) >= target):
+        for robot, result in tries_in_rounds(self, lambda: len(self.pool) >= target):
             self.tries += 1
-            learner.sink.begin_try()
             if self.tries > 4 * target:
                 raise LearningError(f"{self.pool_name}: only {len(self.pool)} of {target} samples after "
                                    f"{self.tries - 1} tries (misses: {counts_in_words(self.outcomes)})")
             if result is HERE:
-                result = self.sample()
+                result = self.attempt()
             learner.sink.end_try(self.pool_name, self.constraint.name, *(
-                (result, None) if isinstance(result, str) else ("sample", {"P": result[0], "joints": result[1]})))
+                (result, None) if isinstance(result, str) else ("sample", {"P": result[0], "joints": result[1]})),
+                robot=robot)
             if isinstance(result, str):
                 self.outcomes[result] = self.outcomes.get(result, 0) + 1
-                if fleet is None and not learner.body.arm.tactile().contact:
-                    self.grip_toy()
                 continue
             P, q = result
             self.pool.add(learner.visual.normalise(P), learner.joints.normalise(q))
@@ -380,7 +378,7 @@ class MobileStage:
         self.learner.sink.log_event("game switched: simple -> complex (toys beyond reach, wheels free)")
 
     def attempt(self):
-        """One random walk (a fleet's body's try)."""
+        """One random walk (the driver's robot's or a fleet's body's try)."""
         return random_walk_sample(self.learner)
 
     def collect(self) -> None:
@@ -388,17 +386,16 @@ class MobileStage:
         pool = learner.pools["mobile"]
         target = cfg.train_walks + cfg.validation_walks + cfg.test_walks
         ends = []
-        for sample in tries_in_rounds(self, lambda: len(pool) >= target):
+        for robot, sample in tries_in_rounds(self, lambda: len(pool) >= target):
             self.tries += 1
-            learner.sink.begin_try()
             if self.tries > 10 * target:
                 raise LearningError(f"mobile: only {len(pool)} of {target} walks reached a toy in "
                                    f"{self.tries - 1} tries")
             if sample is HERE:
-                sample = random_walk_sample(learner)
+                sample = self.attempt()
             learner.sink.end_try("mobile", self.constraint.name, *(
                 ("no toy in reach", None) if sample is None else
-                ("sample", {"PA": sample[0], "MA": sample[1], "P_end": sample[2]})))
+                ("sample", {"PA": sample[0], "MA": sample[1], "P_end": sample[2]})), robot=robot)
             if sample is None:
                 continue
             PA, MA, P_end = sample

@@ -14,6 +14,8 @@ Entity layout (docs/recording.md has the full table; the default blueprint shows
 - ``lcas/<stage>/G``, ``networks/<net>/...``: learning curves, one point per epoch.
 - ``samples/<pool>``, ``visual_space/<pool>``, ``joints/<group>/<joint>``, ``perception/toy_hue_deg``,
   ``events``, ``grasp/*``.
+- ``fleet/robot_<k>/{tries,<game>}`` (``--robots N``): each body's tries as a log and the samples
+  (or toys held) they gave, on the ``try`` timeline.
 
 Timelines: ``epoch`` (global, increasing across stages; every curve and event carries it),
 ``sim_time`` (the robot clock, seconds), ``try`` (one per sample try and evaluation trial).
@@ -76,9 +78,12 @@ FALLING_LEGEND = rrb.PlotLegend(corner=rrb.components.Corner2D.RightTop)
 RISING_LEGEND = rrb.PlotLegend(corner=rrb.components.Corner2D.LeftTop)
 
 
-def default_blueprint(show_truth: bool = False) -> rrb.Blueprint:
+def default_blueprint(show_truth: bool = False, robots: int = 1) -> rrb.Blueprint:
     """Cameras on the left; the 3-D world, learning curves and logs on the right; opens on ``epoch``.
-    The simulator's truth is hidden unless ``show_truth`` (one click shows it in the viewer)."""
+    The simulator's truth is hidden unless ``show_truth`` (one click shows it in the viewer). A fleet
+    (``robots`` > 1) adds each robot's tries and samples."""
+    fleet = [rrb.TimeSeriesView(origin="fleet", name="fleet: samples per robot", plot_legend=RISING_LEGEND),
+             rrb.TextLogView(origin="fleet", name="fleet: tries per robot")] if robots > 1 else []
     world = rrb.Spatial3DView(
         origin="/", name="world",
         contents=["world/**", "robot/**", "- robot/**/collision_geometries/**", "camera/**", "estimate/**",
@@ -105,6 +110,7 @@ def default_blueprint(show_truth: bool = False) -> rrb.Blueprint:
                     rrb.TimeSeriesView(origin="samples", name="samples", plot_legend=RISING_LEGEND),
                     rrb.TimeSeriesView(origin="joints", name="joints"),
                     rrb.Spatial3DView(origin="visual_space", name="visual space"),
+                    *fleet,
                 ),
                 row_shares=[3, 2, 2],
             ),
@@ -161,6 +167,7 @@ class RerunSink(Sink):
         self._sim_s = 0.0
         self._epoch: int | None = None
         self._try = 0
+        self._fleet: dict[tuple[int, str], list[int]] = {}  # (robot, game) -> [tries, samples or successes]
         self._resolution: dict[str, tuple[int, int]] = {}  # each eye's native (width, height)
         self._last: dict[str, float | np.ndarray] = {}
         self._camera = None  # StereoCameraModel, from describe_robot
@@ -205,11 +212,24 @@ class RerunSink(Sink):
         self._try += 1
         self.rec.set_time("try", sequence=self._try)
 
-    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None) -> None:
+    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None,
+                robot: int | None = None) -> None:
         """The try's record on ``tries``, at its last time: what the export reads an episode's fields
-        from. The sample as JSON, exact (floats as Python writes them back)."""
+        from. The sample as JSON, exact (floats as Python writes them back). A fleet's try also names
+        its robot, and goes on that robot's timeline (``fleet/robot_K``: its tries as a log, the
+        samples or successes they gave as a count)."""
         self.rec.log(TRIES, rr.AnyValues(game=game, constraint=constraint, outcome=outcome,
-                                         sample=json.dumps(_plain(sample or {}))))
+                                         sample=json.dumps(_plain(sample or {})),
+                                         **({"robot": robot} if robot is not None else {})))
+        if robot is None:
+            return
+        got = outcome in ("sample", "success")
+        counts = self._fleet.setdefault((robot, game), [0, 0])
+        counts[0] += 1
+        counts[1] += got
+        self.rec.log(f"fleet/robot_{robot}/tries", rr.TextLog(
+            f"robot {robot}, {game} try {counts[0]}: {outcome}", level="INFO" if got else "DEBUG"))
+        self.rec.log(f"fleet/robot_{robot}/{game}", rr.Scalars(float(counts[1])))
 
     # ----- the robot and its world --------------------------------------------------------------
     def describe_robot(self, robot: Any) -> None:

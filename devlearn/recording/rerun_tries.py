@@ -1,5 +1,6 @@
 """A run's tries read back from its Rerun recording, for ``devlearn export``: each try's record
-(``tries``: game, constraint, outcome, sample) and the stereo pairs kept during it, each with the
+(``tries``: game, constraint, outcome, sample) of the recorded robot (a fleet's other bodies' tries
+are left out: only the driver's robot's eyes are recorded) and the stereo pairs kept during it, each with the
 head and arm readings in force when it was taken (the latest at its capture time, as the viewer
 shows them). Read with Rerun's own reader (``rerun.chunk.RrdReader``: 0.41 has no local dataframe
 query any more), one pass over the file; the modules that import rerun are these three."""
@@ -83,7 +84,7 @@ def read_tries(path: str | os.PathLike) -> list[Try]:
             # and when depends on the batcher's timing): merged by row id.
             for i, t in enumerate(tries):
                 row = fields.setdefault(ids[i], {"try": t, "time": times[i]})
-                row.update({k: cols[k][i][0] for k in TRY_FIELDS if k in cols and cols[k][i]})
+                row.update({k: cols[k][i][0] for k in (*TRY_FIELDS, "robot") if k in cols and cols[k][i]})
         elif entity in wanted_images:
             blobs = cols["EncodedImage:blob"]
             for i, blob in enumerate(blobs):
@@ -94,6 +95,8 @@ def read_tries(path: str | os.PathLike) -> list[Try]:
                 if value:
                     readings[wanted_joints[entity]].append((times[i], ids[i], float(value[0])))
     for row in fields.values():
+        if row.get("robot", 0) != 0:  # another body of a fleet: its eyes are not in this recording
+            continue
         missing = [k for k in TRY_FIELDS if k not in row]
         if missing:
             raise RecordingError(f"try {row['try']}: its record has no {', '.join(missing)} (a damaged recording?)")

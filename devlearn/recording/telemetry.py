@@ -28,7 +28,8 @@ class Sink:
     ``begin_try`` starts the next try (of a sample collection or an evaluation trial) and
     ``end_try`` says how it ended: the game it was part of, the constraint lifted for it, its outcome
     (``"sample"``, ``"success"`` or why not) and what it gave (the sample's fields, by name), so that
-    the recording holds every try whole (``devlearn export`` reads them back).
+    the recording holds every try whole (``devlearn export`` reads them back); with a fleet, which
+    robot played it (0 is the driver's; None: the run has one robot).
     ``log_stereo`` takes a frame and, per eye, the detections drawn on it (a ``(left, right)``
     pair of ``Detection | None`` or lists of them). Joint positions are radians by joint name.
     """
@@ -42,7 +43,8 @@ class Sink:
     def begin_try(self) -> None:
         pass
 
-    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None) -> None:
+    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None,
+                robot: int | None = None) -> None:
         pass
 
     def describe_robot(self, robot: Any) -> None:
@@ -135,8 +137,9 @@ class MemorySink(Sink):
         self.tries += 1
         self._try = self.tries
 
-    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None) -> None:
-        self._add("end_try", game, constraint, outcome, dict(sample or {}))
+    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None,
+                robot: int | None = None) -> None:
+        self._add("end_try", game, constraint, outcome, dict(sample or {}), robot)
 
     def log_odometry(self, positions: dict[str, float]) -> None:
         self._add("odometry", dict(positions))
@@ -204,8 +207,9 @@ class TeeSink(Sink):
     def begin_try(self) -> None:
         self._each("begin_try")
 
-    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None) -> None:
-        self._each("end_try", game, constraint, outcome, sample)
+    def end_try(self, game: str, constraint: str, outcome: str, sample: dict[str, Any] | None = None,
+                robot: int | None = None) -> None:
+        self._each("end_try", game, constraint, outcome, sample, robot)
 
     def describe_robot(self, robot: Any) -> None:
         self._each("describe_robot", robot)

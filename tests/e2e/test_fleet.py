@@ -20,13 +20,13 @@ def cli(*args: str) -> list[str]:
 
 @pytest.fixture(scope="module")
 def two_fleets(tmp_path_factory):
-    """Two runs of two robots with one seed, started together: one goes through, the other is
-    terminated (SIGTERM) during stage 4's rounds and resumed."""
+    """Two runs of two robots with one seed, started together: one goes through (recorded), the
+    other is terminated (SIGTERM) during stage 4's rounds and resumed."""
     root = tmp_path_factory.mktemp("fleet")
-    argv = ["--backend", "sim", "--profile", MICRO, "--robots", "2", "--seed", "3", "--rerun", "off"]
+    argv = ["--backend", "sim", "--profile", MICRO, "--robots", "2", "--seed", "3"]
     whole = subprocess.Popen(cli(*argv, "--out", str(root / "whole")), stdout=subprocess.DEVNULL,
                              stderr=subprocess.PIPE, text=True)
-    cut = subprocess.Popen(cli(*argv, "--out", str(root / "cut")), stdout=subprocess.DEVNULL,
+    cut = subprocess.Popen(cli(*argv, "--rerun", "off", "--out", str(root / "cut")), stdout=subprocess.DEVNULL,
                            stderr=subprocess.PIPE, text=True)
     manifest = wait_for_stage_3(cut, root / "cut", 400)
     time.sleep(2.0)  # inside stage 4's rounds
@@ -68,6 +68,25 @@ def test_the_second_body_played_tries(two_fleets, tmp_path):
     np.testing.assert_array_equal(fleet[0], alone[0])
     assert not np.array_equal(fleet, alone)
     assert "robots" not in json.loads((one / "config.json").read_text())  # one robot: the config as before
+
+
+def test_the_recording_has_a_timeline_per_robot_and_the_driver_robot_s_tries_whole(two_fleets):
+    """Each body's tries on its own timeline; the export's tries are robot 0's, each with the eyes'
+    images taken during it (robot 0 plays its try after the try begins on the recording)."""
+    from rerun.chunk import RrdReader
+
+    from devlearn.recording.rerun_tries import read_tries
+
+    rrd = two_fleets["root"] / "whole" / "recording.rrd"
+    entities = {chunk.entity_path for chunk in RrdReader(str(rrd)).stream()}
+    for robot in (0, 1):
+        assert {f"/fleet/robot_{robot}/tries", f"/fleet/robot_{robot}/hand_eye",
+                f"/fleet/robot_{robot}/near_body"} <= entities, sorted(e for e in entities if "fleet" in e)
+    stages = {s["constraint"]: s for s in report(two_fleets["root"] / "whole")["stages"]}
+    babbles = [t for t in read_tries(rrd) if t.game == "hand_eye"]
+    # Robot 0 plays the first try of every round: the odd-numbered of the stage's tries.
+    assert len(babbles) == (stages["shoulder_elbow"]["tries"] + 1) // 2
+    assert sum(any(f.in_try for f in t.frames) for t in babbles) >= 0.9 * len(babbles)
 
 
 def test_a_physical_fleet_and_a_fleet_of_none_are_refused(tmp_path):
