@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 
-from devlearn.app.options import add_set_argument, robot_options
+from devlearn.app.options import add_fleet_arguments, add_set_argument, robot_options
 from devlearn.app.run import make_recorder
 from devlearn.errors import UsageError
 from devlearn.learning.curriculum import Curriculum, RunSpec
 from devlearn.learning.evaluation import evaluate
-from devlearn.learning.fleet import check_robots, fleet_of
+from devlearn.learning.fleet import Bodies, check_robots, fleet_of
 from devlearn.learning.hand import learn_hand
 from devlearn.learning.skills import learn_toy_appearance
 from devlearn.recording.progress import ProgressSink
@@ -42,8 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rerun", choices=("off", "save"), default="off",
                         help="save: record the games (the eyes' detections, the marker's, every correction) "
                              "beside the evaluation file as a Rerun .rrd")
-    parser.add_argument("--robots", type=int, default=1, metavar="N",
-                        help="N simulated robots play the games at once, each in a world of its own (open loop)")
+    add_fleet_arguments(parser, 1, "N simulated robots play the games at once, each in a world of its own (open loop)")
     parser.add_argument("--gui", action="store_true", help="sim only: open the PyBullet window")
     add_set_argument(parser)
     parser.set_defaults(func=run)
@@ -71,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     out_path = evaluation_path(args.run, seed, args.tracking, args.loop, settings)
     if out_path.exists():  # an evaluation is never overwritten: another seed plays other games
         raise UsageError(f"--run {args.run}: {out_path.name} exists already (choose another --seed)")
-    check_robots(args.robots, saved["backend"])
+    check_robots(args.robots, saved["backend"], args.address)
     if args.robots > 1 and args.loop == "closed":
         raise UsageError(f"--robots {args.robots}: the closed loop learns its hand model on one body; "
                          "evaluate it with --robots 1")
@@ -110,8 +109,9 @@ def _play(args, robot, robot_path, curriculum, cfg, closed_loop, seed, sink, con
     """The games on the connected robot (and the fleet's other bodies): the toy shown first, the hand
     learned for a closed loop."""
     spec = curriculum.spec
-    with robot, fleet_of(args.robots, spec.backend, robot_path, seed, configfile.to_plain(cfg), spec.curriculum) \
-            as fleet:
+    bodies = Bodies(args.robots, spec.backend, robot_path, spec.robot, seed, configfile.to_plain(cfg), spec.curriculum,
+                    args.address)
+    with robot, fleet_of(bodies) as fleet:
         curriculum.attach(fleet)
         sink.describe_robot(robot)
         curriculum.learner.rng = np.random.default_rng(seed)

@@ -99,7 +99,7 @@ def _drive(args: argparse.Namespace, spec, out: Path, task=None, inputs=None, me
         print(f"experiment {spec.name}: all {len(spec.runs)} runs finished in {out}; "
               f"devlearn experiment report {out}", file=sys.stderr)
         return 0
-    engine = RayEngine(args.address, args.workers, args.nice, task)
+    engine = RayEngine(args.address, args.workers, args.nice, task, max(job.robots for job in spec.runs))
     try:
         info = engine.info()
         folder.set_engine(info)

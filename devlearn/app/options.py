@@ -22,6 +22,13 @@ def robot_options(args: argparse.Namespace) -> dict:
     return {"gui": True} if getattr(args, "gui", False) else {}
 
 
+def add_fleet_arguments(parser: argparse.ArgumentParser, robots_default: int | None, robots_help: str) -> None:
+    parser.add_argument("--robots", type=int, default=robots_default, metavar="N", help=robots_help)
+    parser.add_argument("--address", default=None, metavar="HOST:PORT",
+                        help="with --robots N: the robots join the Ray cluster there (default: a Ray of this "
+                             "run's own on this machine, loopback only)")
+
+
 def add_set_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="change one profile key, e.g. --set lcas.phi=0.03 (repeatable; the keys of "

@@ -11,10 +11,10 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from devlearn.app.options import add_robot_arguments, add_set_argument, robot_options
+from devlearn.app.options import add_fleet_arguments, add_robot_arguments, add_set_argument, robot_options
 from devlearn.errors import UsageError
 from devlearn.learning.curriculum import Curriculum, RunSpec
-from devlearn.learning.fleet import check_robots, fleet_of
+from devlearn.learning.fleet import Bodies, check_robots, fleet_of
 from devlearn.learning.stages import CURRICULA
 from devlearn.recording.progress import ProgressSink
 from devlearn.recording.telemetry import Sink, TeeSink
@@ -48,9 +48,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--curriculum", choices=CURRICULA, default=None,
                         help="developmental (default): the five LCAS stages; direct: shoulder and elbow are "
                              "freed with wrist and gripper, so R1 learns without the hand-eye stage (Fig. 9)")
-    parser.add_argument("--robots", type=int, default=None, metavar="N",
-                        help="N simulated robots play the tries of stages 3-5 at once, each in a Ray actor of its "
-                             "own, for one learner (default 1; sim and emulated backends)")
+    add_fleet_arguments(parser, None, "N simulated robots play the tries of stages 3-5 at once, each in a Ray actor "
+                                      "of its own, for one learner (default 1; sim and emulated backends)")
     parser.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR",
                         help="continue a run from its last checkpoint, without redoing finished stages")
     add_set_argument(parser)
@@ -163,7 +162,7 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
         run_dir = args.out or Path("runs") / name
         check_new_run_folder(run_dir)
         robots = 1 if args.robots is None else args.robots
-        check_robots(robots, args.backend)
+        check_robots(robots, args.backend, args.address)
         spec = RunSpec(args.backend, seed, configfile.to_plain(cfg), robot_data, args.curriculum or "developmental",
                        robots)
         return spec, run_dir, cfg, robot_path
@@ -189,6 +188,7 @@ def _resolve(args: argparse.Namespace) -> tuple[RunSpec, Path, LearnerConfig, Pa
         raise UsageError(f"--resume {args.resume}: the run is finished ({REPORT_FILE} written); play new games with "
                          f"devlearn evaluate --run {args.resume}")
     spec = RunSpec.from_saved(saved)
+    check_robots(spec.robots, spec.backend, args.address)
     return spec, args.resume, cfg, robot_path
 
 
@@ -235,8 +235,13 @@ def run(args: argparse.Namespace) -> int:
         sink.sinks.append(recorder)
     try:
         if spec.robots > 1:
-            console.print(f"fleet: starting {spec.robots - 1} more {spec.backend} robots on a local Ray")
-        with robot, fleet_of(spec.robots, spec.backend, robot_path, spec.seed, spec.learner, spec.curriculum) as fleet:
+            console.print(f"fleet: starting {spec.robots - 1} more {spec.backend} robots on "
+                          + (f"the Ray cluster at {args.address}" if args.address else "a local Ray"))
+        bodies = Bodies(spec.robots, spec.backend, robot_path, spec.robot, spec.seed, spec.learner, spec.curriculum,
+                        args.address)
+        with robot, fleet_of(bodies) as fleet:
+            if fleet is not None:
+                console.print(f"fleet: {fleet.size} robots, robots 1-{fleet.size - 1} on {fleet.nodes} Ray node(s)")
             sink.describe_robot(robot)
             curriculum.attach(fleet)
             report = curriculum.run(resume=resume, on_evaluation=progress.evaluation)

@@ -77,7 +77,9 @@ class Stopped(BaseException):
 
 class RayEngine:
     def __init__(self, address: str | None = None, workers: int | None = None, nice: int = 0,
-                 task: Callable | None = None):
+                 task: Callable | None = None, robots: int = 1):
+        """``robots``: the bodies of each run (``devlearn --robots N``); a run takes a CPU per body,
+        and its own Ray plays them there."""
         if workers is not None and workers < 1:
             raise UsageError(f"--workers {workers}: need at least 1")
         if not 0 <= nice <= 19:
@@ -92,8 +94,14 @@ class RayEngine:
                 raise UsageError(f"--address {address}: {str(e).splitlines()[0] if str(e) else type(e).__name__}") \
                     from None
         else:
-            self.temp_dir = init_local_ray(self.ray, workers or os.cpu_count() or 1, nice)
-        self.slots = workers or max(1, int(self.ray.cluster_resources().get("CPU", 1)))
+            # A run of more bodies than this machine has CPUs still runs, as it does alone.
+            self.temp_dir = init_local_ray(self.ray, max(workers or os.cpu_count() or 1, robots), nice)
+        cpus = int(self.ray.cluster_resources().get("CPU", 1))
+        if robots > cpus:
+            self.shutdown()
+            raise UsageError(f"robots = {robots}: a run takes a CPU per robot, and the Ray cluster at {address} has "
+                             f"{cpus} CPUs")
+        self.slots = workers or max(1, cpus // robots)
         from devlearn.experiments.task import run_job
 
         # One CPU per run; no automatic retry: a run whose node died is recorded as failed and
@@ -142,7 +150,8 @@ class RayEngine:
                         given = folder.partial(job.id)
                         if given is None:
                             folder.reset(job.id)  # a folder without a checkpoint has nothing to resume
-                    inflight[self._remote.remote(job.as_dict(), given)] = job
+                    remote = self._remote.options(num_cpus=job.robots) if job.robots > 1 else self._remote
+                    inflight[remote.remote(job.as_dict(), given)] = job
                     on_result(job.id, {"kind": "started"})
                 ready, _ = self.ray.wait(list(inflight), num_returns=1, timeout=1.0)
                 for gen in ready:

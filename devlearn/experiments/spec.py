@@ -5,6 +5,7 @@
     seeds = [0, 1]                    # or {start = 0, count = 50}
     curricula = ["developmental", "direct"]
     record = false                    # bring each run's .rrd recording back too
+    robots = 1                        # bodies per run (devlearn --robots N): N CPUs per run
     [overrides]                       # any profile key by its dotted name
     "lcas.phi" = [0.01, 0.02]         # a list sweeps; a list of lists sweeps a key whose value is a list
     "near_body.test_samples" = 512    # one value applies to every run
@@ -32,7 +33,7 @@ from devlearn.runs.checkpoint import config_fingerprint
 from devlearn.runs.profile import load_profile, nest, profile_key_type
 from robot_hal import ConfigError, backend_names, configfile
 
-SPEC_KEYS = ("name", "backend", "profile", "seeds", "curricula", "record", "overrides")
+SPEC_KEYS = ("name", "backend", "profile", "seeds", "curricula", "record", "robots", "overrides")
 # More runs than this is a typo, not an experiment (the paper's grid is 100): refused before the
 # grid is built, which would take minutes and gigabytes.
 MAX_RUNS = 10_000
@@ -52,9 +53,14 @@ class RunJob:
     overrides: dict  # dotted key -> value, only the swept and fixed overrides of the spec
     learner: dict  # the whole resolved profile as plain data
     record: bool
+    robots: int = 1  # bodies playing the run's tries (devlearn --robots N)
 
     def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        # One robot is not written, so an experiment of one-robot runs keeps the fingerprint it had.
+        out = dataclasses.asdict(self)
+        if self.robots == 1:
+            del out["robots"]
+        return out
 
 
 @dataclass(frozen=True)
@@ -189,6 +195,12 @@ def load_spec(given: str | Path) -> Spec:
     record = data.get("record", False)
     if not isinstance(record, bool):
         raise _fail(path, "record", f"expected true or false, got {record!r}")
+    robots = data.get("robots", 1)
+    if isinstance(robots, bool) or not isinstance(robots, int) or not 1 <= robots <= 64:
+        raise _fail(path, "robots", f"expected a whole number of robots per run, 1..64, "
+                                    f"got {configfile.describe(robots)}")
+    if robots > 1 and backend == "serial":
+        raise _fail(path, "robots", "a physical fleet is out of scope (each real body needs its own learned maps)")
     profile = data["profile"]
     if not isinstance(profile, str) or not profile:
         raise _fail(path, "profile", f"expected a profile name or a .toml path, got {profile!r}")
@@ -217,7 +229,7 @@ def load_spec(given: str | Path) -> Spec:
         for curriculum in curricula:
             for seed in seeds:
                 runs.append(RunJob(run_id(curriculum, seed, point), backend, seed, curriculum, overrides, learner,
-                                   record))
+                                   record, robots))
     if len({r.id for r in runs}) != len(runs):
         raise _fail(path, "overrides", "two swept values give the same run folder name")
     return Spec(path, name, backend, profile_name, seeds, curricula, record, fixed, swept, tuple(runs))

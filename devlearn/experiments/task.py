@@ -101,8 +101,9 @@ def devlearn_argv(job: dict, run_dir: Path, profile: Path, resume: bool) -> list
     rerun = ["--rerun", "save" if job["record"] else "off"]
     if resume:
         return ["--resume", str(run_dir), *rerun]
+    robots = ["--robots", str(job["robots"])] if job.get("robots", 1) > 1 else []
     return ["--backend", job["backend"], "--profile", str(profile), "--seed", str(job["seed"]),
-            "--curriculum", job["curriculum"], *rerun, "--out", str(run_dir)]
+            "--curriculum", job["curriculum"], *robots, *rerun, "--out", str(run_dir)]
 
 
 def last_line(stderr: str, otherwise: str) -> str:

@@ -7,14 +7,20 @@ constraints, the pools; for a game, R1 and R2); in every round each body plays o
 own robot first, and the results are merged in robot order, so the same seed and N give the same
 samples whichever actor finishes first. Each body keeps its own seed stream (its world's and its
 babbling's) and what it learns or adapts of its own world (the toy's colour, the drive-shift model),
-as separate bodies would. Stages 1-2 are played by the driver's robot alone.
+as separate bodies would. Stages 1-2 are played by the driver's robot alone (docs/fleet.md says why).
+
+The bodies run on a Ray of the run's own on this machine (loopback), or on a cluster the user names
+with ``--address``; nodes share no filesystem, so a body whose node lacks the robot TOML builds its
+robot from the resolved description the run saved.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import tempfile
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -58,10 +64,39 @@ def body_seed(seed: int, k: int) -> int:
     return int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
 
 
+@dataclass(frozen=True)
+class Bodies:
+    """What a fleet's bodies are made from: the run's backend, robot and profile, and where they run."""
+
+    robots: int
+    backend: str
+    robot_config: Path | None  # the robot TOML on the driver's machine (None: the backend's default)
+    robot: dict  # its content, resolved (a run's config.json "robot")
+    seed: int  # the run's (robot 0's); body k's is body_seed(seed, k)
+    learner: dict  # the profile as plain data
+    curriculum: str
+    address: str | None = None  # a Ray cluster's HOST:PORT (None: a Ray of the run's own, loopback)
+
+
+def robot_config_here(path: str | None, robot: dict) -> Path | None:
+    """The robot TOML to build a body from on this node: the driver's file where this node has it
+    unchanged, else the resolved description written to a file of the body's own."""
+    from robot_hal import configfile
+
+    if path is None or (Path(path).is_file() and configfile.read_robot_toml(path) == robot):
+        return Path(path) if path else None
+    from devlearn.experiments.task import profile_toml
+
+    fd, name = tempfile.mkstemp(prefix="devlearn-body-", suffix=".toml")
+    with os.fdopen(fd, "w") as f:
+        f.write(profile_toml(robot))
+    return Path(name)
+
+
 class BodyWorker:
     """One extra robot of a fleet and the learner's replica that plays its tries (the Ray actor)."""
 
-    def __init__(self, backend: str, robot_config: str | None, seed: int, learner: dict, curriculum: str):
+    def __init__(self, bodies: Bodies, seed: int):
         from devlearn.learning.learner import Learner
         from devlearn.learning.skills import learn_toy_appearance
         from devlearn.learning.stages import build_stages
@@ -69,13 +104,16 @@ class BodyWorker:
         from devlearn.runs.profile import LearnerConfig
         from robot_hal import configfile, create_robot
 
-        cfg = configfile.build(LearnerConfig, learner, source="fleet", key="learner")
-        self.robot = create_robot(backend, Path(robot_config) if robot_config else None, seed=seed)
+        cfg = configfile.build(LearnerConfig, bodies.learner, source="fleet", key="learner")
+        config = robot_config_here(str(bodies.robot_config) if bodies.robot_config else None, bodies.robot)
+        self.own_config = config if config != bodies.robot_config else None  # written here: removed at close
+        self.robot = create_robot(bodies.backend, config, seed=seed)
         self.robot.__enter__()
         self.learner = Learner(self.robot, cfg, NullSink(), seed)
         # Each body's toy has a colour of its own (its world's seed): it learns it as robot 0 did.
         learn_toy_appearance(self.learner)
-        self.stages = {s.fleet_name: s for s in build_stages(self.learner, curriculum) if hasattr(s, "attempt")}
+        self.stages = {s.fleet_name: s for s in build_stages(self.learner, bodies.curriculum)
+                       if hasattr(s, "attempt")}
         self.stage = None
 
     def begin(self, name: str, state: dict, pools: dict, networks: dict) -> None:
@@ -122,8 +160,18 @@ class BodyWorker:
     def counters(self) -> dict:
         return self.robot.counters.as_dict()
 
+    def node(self) -> str:
+        """The Ray node this body runs on."""
+        import ray
+
+        return ray.get_runtime_context().get_node_id()
+
     def close(self) -> None:
-        self.robot.__exit__(None, None, None)
+        try:
+            self.robot.__exit__(None, None, None)
+        finally:
+            if self.own_config is not None:
+                self.own_config.unlink(missing_ok=True)
 
 
 class FleetError(LearningError):
@@ -131,20 +179,28 @@ class FleetError(LearningError):
 
 
 class Fleet:
-    """The driver's side: the bodies 1..N-1 as Ray actors on a Ray of the run's own (loopback)."""
+    """The driver's side: the bodies 1..N-1 as Ray actors, on a Ray of the run's own (loopback) or
+    on the cluster at ``bodies.address``."""
 
-    def __init__(self, robots: int, backend: str, robot_config: Path | None, seed: int, learner: dict,
-                 curriculum: str):
-        from devlearn.experiments.engine import import_ray, init_local_ray
+    def __init__(self, bodies: Bodies):
+        from devlearn.experiments.engine import RAY_OPTIONS, check_address, import_ray, init_local_ray
 
         self.ray = import_ray()
-        self.temp_dir = init_local_ray(self.ray, robots, nice=0)
+        self.temp_dir = None
+        if bodies.address:
+            check_address(bodies.address)
+            try:
+                self.ray.init(address=bodies.address, **RAY_OPTIONS)
+            except (ConnectionError, RuntimeError, ValueError) as e:
+                why = str(e).splitlines()[0] if str(e) else type(e).__name__
+                raise UsageError(f"--address {bodies.address}: {why}") from None
+        else:
+            self.temp_dir = init_local_ray(self.ray, bodies.robots, nice=0)
         actor = self.ray.remote(num_cpus=1, max_restarts=0)(BodyWorker)
-        self.seeds = [body_seed(seed, k) for k in range(1, robots)]
-        self.actors = [actor.remote(backend, str(robot_config) if robot_config else None, s, learner, curriculum)
-                       for s in self.seeds]
+        self.seeds = [body_seed(bodies.seed, k) for k in range(1, bodies.robots)]
+        self.actors = [actor.remote(bodies, s) for s in self.seeds]
         self.sent = 0
-        self._get([a.counters.remote() for a in self.actors])  # every body is up
+        self.nodes = len(set(self._get([a.node.remote() for a in self.actors])))  # every body is up
 
     @property
     def size(self) -> int:
@@ -209,25 +265,28 @@ class Fleet:
 
 
 @contextmanager
-def fleet_of(robots: int, backend: str, robot_config: Path | None, seed: int, learner: dict, curriculum: str):
+def fleet_of(bodies: Bodies):
     """The other bodies of ``--robots N`` while the block runs (None for one robot: no Ray starts);
-    on every way out each body stops (its robot's exit: torque off, wheels stopped) and Ray ends."""
-    if robots == 1:
+    on every way out each body stops (its robot's exit: torque off, wheels stopped) and Ray ends
+    (or, on a cluster, the run leaves it)."""
+    if bodies.robots == 1:
         yield None
         return
-    fleet = Fleet(robots, backend, robot_config, seed, learner, curriculum)
+    fleet = Fleet(bodies)
     try:
         yield fleet
     finally:
         fleet.close()
 
 
-def check_robots(robots: int, backend: str) -> None:
+def check_robots(robots: int, backend: str, address: str | None = None) -> None:
+    if address is not None and robots == 1:
+        raise UsageError(f"--address {address}: only with --robots N > 1 (one robot needs no Ray)")
     if robots < 1:
         raise UsageError(f"--robots {robots}: need at least 1")
     if robots > 1 and backend == "serial":
         raise UsageError(f"--robots {robots}: a physical fleet is out of scope (each real body needs its own "
                          "learned maps); --robots N > 1 runs on --backend sim or emulated")
-    if robots > (os.cpu_count() or 1) * 8:
+    if address is None and robots > (os.cpu_count() or 1) * 8:
         raise UsageError(f"--robots {robots}: more than 8 robots per CPU of this machine")
 

@@ -32,6 +32,9 @@ BAD = [
     ('profile = "quick"\nseeds = [0]\ncurricula = []\n', "curricula", "non-empty list"),
     (GOOD + 'backend = "warp"\n', "backend", "expected one of"),
     (GOOD + 'record = "yes"\n', "record", "true or false"),
+    (GOOD + "robots = 0\n", "robots", "1..64"),
+    (GOOD + "robots = true\n", "robots", "1..64"),
+    (GOOD + 'backend = "serial"\nrobots = 2\n', "robots", "a physical fleet is out of scope"),
     (GOOD + '[overrides]\n"lcas.phy" = 0.1\n', "overrides.lcas.phy", "unknown profile key 'lcas.phy'"),
     (GOOD + '[overrides]\n"lcaz.phi" = 0.1\n', "overrides.lcaz.phi", "unknown profile key 'lcaz'"),
     (GOOD + '[overrides]\n"lcas" = 0.1\n', "overrides.lcas", "names a whole table"),
@@ -99,6 +102,18 @@ def test_the_grid_is_seeds_times_curricula_times_every_swept_value(tmp_path):
         assert r.learner["near_body"]["test_samples"] == 30 and r.overrides["near_body.test_samples"] == 30
         assert r.learner["profile"] == "quick" and r.learner["lcas"]["psi"] == 10
     assert spec.runs[0].id == "developmental-s3-lcas.phi=0.01-r1.optimizer=gd"
+
+
+def test_robots_run_each_run_on_a_fleet_and_one_robot_keeps_the_fingerprint(tmp_path):
+    from devlearn.experiments.task import devlearn_argv
+
+    one, fleet = (load_spec(write(tmp_path, GOOD + extra)) for extra in ("", "robots = 2\n"))
+    assert "robots" not in one.runs[0].as_dict() and load_spec(write(tmp_path, GOOD + "robots = 1\n")).fingerprint \
+        == one.fingerprint
+    assert all(r.robots == 2 for r in fleet.runs) and fleet.fingerprint != one.fingerprint
+    argv = devlearn_argv(fleet.runs[0].as_dict(), tmp_path / "run", tmp_path / "p.toml", resume=False)
+    assert argv[argv.index("--robots") + 1] == "2"
+    assert "--robots" not in devlearn_argv(one.runs[0].as_dict(), tmp_path / "run", tmp_path / "p.toml", resume=False)
 
 
 def test_a_list_valued_key_takes_a_list_as_one_value_and_a_list_of_lists_as_a_sweep(tmp_path):
