@@ -1,35 +1,52 @@
-"""One learner, many bodies (issue 26): the same run with --robots 1 and with more, one after the
-other on this machine, published to docs/results/fleet.md.
+"""One learner, many bodies (issue 26): the same run with --robots 1 and with more, published to
+docs/results/fleet.md.
 
-    python -m benchmarks.bench_fleet [--profiles quick default] [--seed 0] [--robots 1 2 4] [--out DIR]
+    python -m benchmarks.bench_fleet [--time quick default] [--seeds 10] [--robots 2 4] [--jobs 2] [--out DIR]
 
-For each profile and N: the run's wall time and its ratio to N = 1's (measured minutes apart on the
-same machine: a ratio, not a speed), the collecting stages' tries per second (tries over the
-stage's wall time, all bodies together), whether every stage saturated, R1's and R2's test errors
-and the evaluation. The target: N = 2 in at most 0.6x the wall time of N = 1.
+Three parts, in this order:
+1. **Wall time.** Seed 0 of each ``--time`` profile with N = 1 and every N of ``--robots``, one after
+   the other, each alone on this machine: the ratio to N = 1 (a ratio measured minutes apart, not a
+   speed), and the collecting stages' tries per second (every body's tries over the stage's wall
+   time). The target: N = 2 in at most 0.6x the wall time of N = 1.
+2. **Scaling on a cluster.** Quick seed 0 with N = 2 on a 2-node Ray cluster of one CPU each, started
+   here on loopback (``ray.cluster_utils.Cluster``); the driver joins it by ``--address``.
+3. **The learned skills.** Quick seeds 0..K-1 for N = 1 and every N (``--jobs`` runs at once): every
+   stage saturated, evaluation >= 95 % in both games, and R1/R2 test errors within one standard
+   deviation (over the seeds, N = 1) of N = 1's mean.
+
+Run folders are kept under ``--out``: a run whose report exists is not run again (so the skills
+table's runs, which need no idle machine, can be made first with ``--time`` alone and no profile).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+import numpy as np
 
 from benchmarks.results import publish, table
 
 COLLECTING = {"shoulder_elbow": "hand-eye", "wrist_gripper": "near-body", "wheel": "walks"}
-TARGET = 0.6
+WALL_TARGET = 0.6
+EVAL_TARGET = 0.95
 
 
-def run(profile: str, seed: int, robots: int, out: Path) -> tuple[dict, float]:
-    run_dir = out / f"{Path(profile).stem}-s{seed}-n{robots}"
+def run(out: Path, profile: str, seed: int, robots: int, address: str | None = None,
+        tag: str = "") -> tuple[dict, float]:
+    """The run's report and wall time (the whole process's), run now unless its folder has a report."""
+    run_dir = out / f"{profile}-s{seed}-n{robots}{tag}"
     if not (run_dir / "report.json").is_file():
         t0 = time.monotonic()
         cmd = [sys.executable, "-m", "devlearn", "--backend", "sim", "--profile", profile, "--seed", str(seed),
-               "--robots", str(robots), "--rerun", "off", "--out", str(run_dir)]
+               "--robots", str(robots), "--rerun", "off", "--out", str(run_dir),
+               *(["--address", address] if address else [])]
         with open(out / f"{run_dir.name}.log", "w") as log:
             if subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT).returncode:
                 raise SystemExit(f"{run_dir.name}: devlearn failed; see {out / (run_dir.name + '.log')}")
@@ -38,42 +55,143 @@ def run(profile: str, seed: int, robots: int, out: Path) -> tuple[dict, float]:
     return report, json.loads((run_dir / "bench-wall.json").read_text())["wall_s"]
 
 
-def row(profile: str, robots: int, report: dict, wall: float, base: float) -> list:
+def rates(report: dict) -> list[float | None]:
+    """Tries per second of each collecting stage (every body's tries over the stage's wall time)."""
     stages = {s["constraint"]: s for s in report["stages"]}
-    rates = [f"{stages[c]['tries'] / stages[c]['wall_s']:.2f}" if stages[c].get("tries") else "-"
-             for c in COLLECTING]
-    ev = report["evaluation"] or {}
-    return [profile, robots, f"{wall:.0f}", f"{wall / base:.2f}", *rates,
-            "yes" if all(s["saturated"] for s in report["stages"]) else "no",
-            f"{report['networks']['R1']['test_error']:.4f}", f"{report['networks']['R2']['test_error']:.4f}",
-            " / ".join(f"{g['successes']}/{g['trials']}" for g in ev.values())]
+    return [stages[c]["tries"] / stages[c]["wall_s"] if stages.get(c, {}).get("tries") else None for c in COLLECTING]
+
+
+def fmt(x: float | None, spec: str = ".2f") -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def saturated(report: dict) -> bool:
+    return all(s["saturated"] for s in report["stages"] if s["G_final"] is not None)
+
+
+def held(report: dict) -> tuple[int, int, int, int]:
+    ev = report["evaluation"]
+    return (ev["near_body"]["successes"], ev["near_body"]["trials"], ev["mobile"]["successes"],
+            ev["mobile"]["trials"])
+
+
+def wall_part(out: Path, profiles: list[str], robots: list[int]) -> tuple[str, list[list], dict]:
+    rows, verdicts, base_rates = [], [], {}
+    for profile in profiles:
+        base = None
+        for n in [1, *robots]:
+            report, wall = run(out, profile, 0, n, tag="-timed")
+            base = base or wall
+            r = rates(report)
+            if n == 1:
+                base_rates[profile] = r
+            gain = [fmt(x / b) if x and b else "-" for x, b in zip(r, base_rates[profile], strict=True)]
+            rows.append([profile, n, f"{wall:.0f}", f"{wall / base:.2f}",
+                         *(f"{fmt(x)} ({g}x)" for x, g in zip(r, gain, strict=True)),
+                         "yes" if saturated(report) else "no"])
+            if n == 2:
+                ratio = wall / base
+                verdicts.append([f"{profile} seed 0: N = 2 wall / N = 1 <= {WALL_TARGET}", f"{ratio:.2f}",
+                                 "met" if ratio <= WALL_TARGET else f"NOT met (by {ratio - WALL_TARGET:.2f})"])
+    text = table(["profile", "robots", "wall s", "x N = 1", *(f"{v} tries/s (x N = 1)" for v in COLLECTING.values()),
+                  "all saturated"], rows) if rows else ""
+    return text, verdicts, base_rates
+
+
+def cluster_part(out: Path, base_rates: dict) -> str:
+    """Quick seed 0, N = 2, on a 2-node loopback cluster of one CPU per node."""
+    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+    from ray.cluster_utils import Cluster
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+    try:
+        cluster.add_node(num_cpus=1)
+        cluster.wait_for_nodes()
+        report, wall = run(out, "quick", 0, 2, cluster.address, tag="-cluster")
+    finally:
+        cluster.shutdown()
+    local, _ = run(out, "quick", 0, 2, tag="-timed")
+    same = "yes" if report["networks"] == local["networks"] else "NO"
+    r = rates(report)
+    return table(["run", "wall s", *(f"{v} tries/s (x N = 1)" for v in COLLECTING.values()),
+                  "the same networks as N = 2 on one local Ray"],
+                 [["quick seed 0, N = 2, 2-node cluster", f"{wall:.0f}",
+                   *(f"{fmt(x)} ({fmt(x / b) if x and b else '-'}x)" for x, b in zip(r, base_rates["quick"],
+                                                                                   strict=True)), same]])
+
+
+def skills_part(out: Path, seeds: int, robots: list[int], jobs: int) -> tuple[str, list[list]]:
+    cells = [(s, n) for n in [1, *robots] for s in range(seeds)]
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        reports = dict(zip(cells, pool.map(lambda c: run(out, "quick", c[0], c[1])[0], cells), strict=True))
+    rows, verdicts, one = [], [], None
+    for n in [1, *robots]:
+        got = [reports[(s, n)] for s in range(seeds)]
+        r1 = np.array([g["networks"]["R1"]["test_error"] for g in got])
+        r2 = np.array([g["networks"]["R2"]["test_error"] for g in got])
+        h = np.sum([held(g) for g in got], axis=0)
+        sat = sum(saturated(g) for g in got)
+        one = one or (r1.mean(), r1.std(ddof=1), r2.mean(), r2.std(ddof=1))
+        rows.append([n, f"{sat}/{seeds}", f"{h[0]}/{h[1]} ({h[0] / h[1]:.0%})", f"{h[2]}/{h[3]} ({h[2] / h[3]:.0%})",
+                     f"{r1.mean():.4f} ± {r1.std(ddof=1):.4f}", f"{r2.mean():.4f} ± {r2.std(ddof=1):.4f}"])
+        if n == 1:
+            continue
+        checks = [("every stage saturated", sat == seeds, f"{sat}/{seeds}"),
+                  ("evaluation near-body >= 95 %", h[0] >= EVAL_TARGET * h[1], f"{h[0] / h[1]:.1%}"),
+                  ("evaluation mobile >= 95 %", h[2] >= EVAL_TARGET * h[3], f"{h[2] / h[3]:.1%}"),
+                  ("R1 mean within 1 std of N = 1's", abs(r1.mean() - one[0]) <= one[1],
+                   f"{r1.mean() - one[0]:+.4f} (std {one[1]:.4f})"),
+                  ("R2 mean within 1 std of N = 1's", abs(r2.mean() - one[2]) <= one[3],
+                   f"{r2.mean() - one[2]:+.4f} (std {one[3]:.4f})")]
+        verdicts += [[f"quick seeds 0-{seeds - 1}, N = {n}: {what}", measured, "met" if ok else "NOT met"]
+                     for what, ok, measured in checks]
+    text = table(["robots", "all saturated", "evaluation near-body", "evaluation mobile", "R1 test (mean ± std)",
+                  "R2 test (mean ± std)"], rows)
+    return text, verdicts
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--profiles", nargs="+", default=["quick"])
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--robots", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--time", nargs="*", default=["quick", "default"],
+                    help="profiles timed on seed 0 (none: the skills table alone)")
+    ap.add_argument("--seeds", type=int, default=10, help="quick seeds for the skills table")
+    ap.add_argument("--robots", type=int, nargs="+", default=[2, 4])
+    ap.add_argument("--jobs", type=int, default=2, help="runs at once for the skills table")
+    ap.add_argument("--no-cluster", action="store_true")
     ap.add_argument("--out", type=Path, default=Path("runs/bench-fleet"))
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    rows, verdicts = [], []
-    for profile in args.profiles:
-        base = None
-        for n in sorted(set(args.robots) | {1}):
-            report, wall = run(profile, args.seed, n, args.out)
-            base = base or wall
-            rows.append(row(profile, n, report, wall, base))
-            if n == 2:
-                ratio = wall / base
-                verdicts.append([profile, f"<= {TARGET}", f"{ratio:.2f}",
-                                 "met" if ratio <= TARGET else f"NOT met (by {ratio - TARGET:.2f})"])
-    body = "\n\n".join([
-        f"Seed {args.seed}, `--rerun off`; the runs one after the other on this machine, each alone. Tries per "
-        "second: a collecting stage's tries (every body's) over its wall time.",
-        table(["profile", "robots", "wall s", "x N = 1", *(f"{v} tries/s" for v in COLLECTING.values()),
-               "all saturated", "R1 test", "R2 test", "evaluation"], rows),
-        table(["profile", "target: N = 2 wall / N = 1", "measured", "verdict"], verdicts) if verdicts else ""])
+    robots = sorted(set(args.robots) - {1})
+    walls, verdicts, base_rates = wall_part(args.out, args.time, robots)
+    cluster = None if args.no_cluster or "quick" not in args.time else cluster_part(args.out, base_rates)
+    skills, skill_verdicts = skills_part(args.out, args.seeds, robots, args.jobs)
+    cpus = os.cpu_count() or 1
+    commits = sorted({json.loads(p.read_text())["devlearn"]["commit"] for p in args.out.glob("*/config.json")})
+    body = "\n\n".join(part for part in [
+        f"The runs were made at commit {', '.join(commits)}.",
+        "### Wall time and tries per second" if walls else "",
+        f"Seed 0, `--rerun off`; each run alone on this {cpus}-core machine, one after the other. Tries per "
+        "second: a collecting stage's tries (every body's) over its wall time; in brackets, against N = 1."
+        if walls else "",
+        walls,
+        "### On a 2-node Ray cluster" if cluster else "",
+        "Two Ray nodes of one CPU each on this machine (loopback), the driver joined by `--address`: the "
+        "bodies' actors go where Ray places them, the samples are merged in robot order as on one machine."
+        if cluster else "",
+        cluster or "",
+        "### The learned skills",
+        f"Quick seeds 0-{args.seeds - 1}, {args.jobs} runs at once.",
+        skills,
+        "### Targets",
+        table(["target", "measured", "verdict"], verdicts + skill_verdicts),
+        "### Projection (not measured)",
+        f"A body needs a CPU of its own; on this {cpus}-core machine N > {cpus} only shares the cores. On a "
+        "machine of C free cores the collecting stages' tries per second would grow at most C-fold over "
+        "N = 1 (the measured gain at N = 2 above, per added body, is the efficiency to expect), and a run's "
+        "wall time would fall towards what is left: stages 1-2, the learning epochs and the driver's merging, "
+        "which the fleet does not share out. This is a projection from the figures above, not a measurement "
+        "on a 16-core machine.",
+    ] if part)
     print(body)
     print(publish("fleet", "One learner, many bodies: --robots N", body))
     return 0
