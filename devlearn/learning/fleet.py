@@ -78,6 +78,21 @@ class Bodies:
     address: str | None = None  # a Ray cluster's HOST:PORT (None: a Ray of the run's own, loopback)
 
 
+def body_robot(robot: dict, config: Path | None, k: int) -> dict:
+    """Robot ``k``'s description: the run's, with an emulator's files (its final state, its servos'
+    EEPROM) of its own, ``NAME-robotK.json`` beside the run's: one emulator per robot."""
+    emulator = robot.get("emulator")
+    if not isinstance(emulator, dict) or not any(emulator.get(key) for key in ("final_state", "eeprom")):
+        return robot
+    folder = config.parent if config else Path.cwd()
+    own = dict(emulator)
+    for key in ("final_state", "eeprom"):
+        if emulator.get(key):
+            path = Path(emulator[key]) if Path(emulator[key]).is_absolute() else folder / emulator[key]
+            own[key] = str(path.with_name(f"{path.stem}-robot{k}{path.suffix}"))
+    return {**robot, "emulator": own}
+
+
 def robot_config_here(path: str | None, robot: dict) -> Path | None:
     """The robot TOML to build a body from on this node: the driver's file where this node has it
     unchanged, else the resolved description written to a file of the body's own."""
@@ -96,7 +111,7 @@ def robot_config_here(path: str | None, robot: dict) -> Path | None:
 class BodyWorker:
     """One extra robot of a fleet and the learner's replica that plays its tries (the Ray actor)."""
 
-    def __init__(self, bodies: Bodies, seed: int):
+    def __init__(self, bodies: Bodies, k: int):
         from devlearn.learning.learner import Learner
         from devlearn.learning.skills import learn_toy_appearance
         from devlearn.learning.stages import build_stages
@@ -105,7 +120,9 @@ class BodyWorker:
         from robot_hal import configfile, create_robot
 
         cfg = configfile.build(LearnerConfig, bodies.learner, source="fleet", key="learner")
-        config = robot_config_here(str(bodies.robot_config) if bodies.robot_config else None, bodies.robot)
+        seed = body_seed(bodies.seed, k)
+        robot = body_robot(bodies.robot, bodies.robot_config, k)
+        config = robot_config_here(str(bodies.robot_config) if bodies.robot_config else None, robot)
         self.own_config = config if config != bodies.robot_config else None  # written here: removed at close
         self.robot = create_robot(bodies.backend, config, seed=seed)
         self.robot.__enter__()
@@ -197,8 +214,7 @@ class Fleet:
         else:
             self.temp_dir = init_local_ray(self.ray, bodies.robots, nice=0)
         actor = self.ray.remote(num_cpus=1, max_restarts=0)(BodyWorker)
-        self.seeds = [body_seed(bodies.seed, k) for k in range(1, bodies.robots)]
-        self.actors = [actor.remote(bodies, s) for s in self.seeds]
+        self.actors = [actor.remote(bodies, k) for k in range(1, bodies.robots)]
         self.sent = 0
         self.nodes = len(set(self._get([a.node.remote() for a in self.actors])))  # every body is up
 
