@@ -3,14 +3,16 @@ docs/results/fleet.md.
 
     python -m benchmarks.bench_fleet [--time quick default] [--seeds 10] [--robots 2 4] [--jobs 2] [--out DIR]
 
-Three parts, in this order:
+Four parts, in this order:
 1. **Wall time.** Seed 0 of each ``--time`` profile with N = 1 and every N of ``--robots``, one after
    the other, each alone on this machine: the ratio to N = 1 (a ratio measured minutes apart, not a
    speed), and the collecting stages' tries per second (every body's tries over the stage's wall
    time). The target: N = 2 in at most 0.6x the wall time of N = 1.
 2. **Scaling on a cluster.** Quick seed 0 with N = 2 on a 2-node Ray cluster of one CPU each, started
    here on loopback (``ray.cluster_utils.Cluster``); the driver joins it by ``--address``.
-3. **The learned skills.** Quick seeds 0..K-1 for N = 1 and every N (``--jobs`` runs at once): every
+3. **Killed and resumed.** Quick seed 0 with N = 2, terminated in stage 4's rounds, resumed: every
+   stage saturated, and the same networks and games as the uninterrupted run.
+4. **The learned skills.** Quick seeds 0..K-1 for N = 1 and every N (``--jobs`` runs at once): every
    stage saturated, evaluation >= 95 % in both games, and R1/R2 test errors within one standard
    deviation (over the seeds, N = 1) of N = 1's mean.
 
@@ -23,6 +25,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -120,6 +124,44 @@ def cluster_part(out: Path, base_rates: dict) -> str:
                                                                                    strict=True)), same]])
 
 
+def resume_part(out: Path) -> tuple[str, list[list]]:
+    """Quick seed 0 with N = 2, terminated (SIGTERM) in stage 4's rounds and resumed, against the
+    same run uninterrupted."""
+    run_dir = out / "quick-s0-n2-killed"
+    if not (run_dir / "report.json").is_file():
+        shutil.rmtree(run_dir, ignore_errors=True)
+        argv = [sys.executable, "-m", "devlearn", "--backend", "sim", "--profile", "quick", "--seed", "0",
+                "--robots", "2", "--rerun", "off", "--out", str(run_dir)]
+        with open(out / "quick-s0-n2-killed.log", "w") as log:
+            proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
+            manifest = run_dir / "checkpoint.json"
+            while not (manifest.is_file() and json.loads(manifest.read_text())["stage"] >= 2):
+                if proc.poll() is not None:
+                    raise SystemExit(f"{run_dir.name}: ended before stage 3's checkpoint; see {log.name}")
+                time.sleep(0.5)
+            time.sleep(10.0)  # into stage 4's rounds
+            proc.send_signal(signal.SIGTERM)
+            proc.wait(timeout=120)
+            stopped = json.loads(manifest.read_text())["stage"]
+            resumed = subprocess.run([sys.executable, "-m", "devlearn", "--resume", str(run_dir), "--rerun", "off"],
+                                     stdout=log, stderr=subprocess.STDOUT)
+        if resumed.returncode:
+            raise SystemExit(f"{run_dir.name}: the resumed run failed; see {out / 'quick-s0-n2-killed.log'}")
+        (run_dir / "bench-killed.json").write_text(json.dumps({"stopped_after_stage": stopped + 1}))
+    report = json.loads((run_dir / "report.json").read_text())
+    stopped = json.loads((run_dir / "bench-killed.json").read_text())["stopped_after_stage"]
+    whole, _ = run(out, "quick", 0, 2, tag="-timed")
+    same = report["networks"] == whole["networks"] and report["evaluation"] == whole["evaluation"]
+    text = table(["run", "killed after stage", "resumed at stage", "all saturated", "R1 test", "R2 test",
+                  "the same networks and games as uninterrupted"],
+                 [["quick seed 0, N = 2, SIGTERM in stage 4, --resume", stopped, report["resumed_at_stage"],
+                   "yes" if saturated(report) else "no", f"{report['networks']['R1']['test_error']:.4f}",
+                   f"{report['networks']['R2']['test_error']:.4f}", "yes" if same else "NO"]])
+    return text, [["kill in a round, then --resume: every stage saturated, as uninterrupted",
+                   f"saturated: {'yes' if saturated(report) else 'no'}, same: {'yes' if same else 'no'}",
+                   "met" if saturated(report) and same else "NOT met"]]
+
+
 def skills_part(out: Path, seeds: int, robots: list[int], jobs: int) -> tuple[str, list[list]]:
     cells = [(s, n) for n in [1, *robots] for s in range(seeds)]
     with ThreadPoolExecutor(max_workers=jobs) as pool:
@@ -164,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     robots = sorted(set(args.robots) - {1})
     walls, verdicts, base_rates = wall_part(args.out, args.time, robots)
     cluster = None if args.no_cluster or "quick" not in args.time else cluster_part(args.out, base_rates)
+    resume, resume_verdicts = resume_part(args.out) if "quick" in args.time else ("", [])
     skills, skill_verdicts = skills_part(args.out, args.seeds, robots, args.jobs)
     cpus = os.cpu_count() or 1
     commits = sorted({json.loads(p.read_text())["devlearn"]["commit"] for p in args.out.glob("*/config.json")})
@@ -179,11 +222,13 @@ def main(argv: list[str] | None = None) -> int:
         "bodies' actors go where Ray places them, the samples are merged in robot order as on one machine."
         if cluster else "",
         cluster or "",
+        "### Killed in a round and resumed" if resume else "",
+        resume,
         "### The learned skills",
         f"Quick seeds 0-{args.seeds - 1}, {args.jobs} runs at once.",
         skills,
         "### Targets",
-        table(["target", "measured", "verdict"], verdicts + skill_verdicts),
+        table(["target", "measured", "verdict"], verdicts + resume_verdicts + skill_verdicts),
         "### Projection (not measured)",
         f"A body needs a CPU of its own; on this {cpus}-core machine N > {cpus} only shares the cores. On a "
         "machine of C free cores the collecting stages' tries per second would grow at most C-fold over "
