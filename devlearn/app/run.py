@@ -241,7 +241,7 @@ def run(args: argparse.Namespace) -> int:
                         args.address)
         with robot, fleet_of(bodies) as fleet:
             if fleet is not None:
-                console.print(f"fleet: {fleet.size} robots, robots 1-{fleet.size - 1} on {fleet.nodes} Ray node(s)")
+                console.print(f"fleet: {fleet.size - 1} more robots up, on {fleet.nodes} Ray node(s)")
             sink.describe_robot(robot)
             curriculum.attach(fleet)
             report = curriculum.run(resume=resume, on_evaluation=progress.evaluation)

@@ -7,7 +7,7 @@ constraints, the pools; for a game, R1 and R2); in every round each body plays o
 own robot first, and the results are merged in robot order, so the same seed and N give the same
 samples whichever actor finishes first. Each body keeps its own seed stream (its world's and its
 babbling's) and what it learns or adapts of its own world (the toy's colour, the drive-shift model),
-as separate bodies would. Stages 1-2 are played by the driver's robot alone (docs/fleet.md says why).
+as separate bodies would. Stages 1-2 are played by the driver's robot alone (docs/learner.md says why).
 
 The bodies run on a Ray of the run's own on this machine (loopback), or on a cluster the user names
 with ``--address``; nodes share no filesystem, so a body whose node lacks the robot TOML builds its
