@@ -115,14 +115,28 @@ def test_evaluate_plays_its_games_on_every_body(two_fleets):
     assert closed.returncode == 2 and len(lines) == 1 and "evaluate it with --robots 1" in lines[0]
 
 
+def descends_from(pid: int, ancestor: int) -> bool:
+    while pid > 1:
+        if pid == ancestor:
+            return True
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            return False
+        pid = int(stat.rsplit(")", 1)[1].split()[1])  # the parent's pid, after the (command) field
+    return False
+
+
 def test_a_body_that_dies_stops_the_run_in_one_line_and_the_run_resumes(tmp_path):
     out = tmp_path / "r"
     run = subprocess.Popen(cli("--backend", "sim", "--profile", MICRO, "--robots", "2", "--rerun", "off", "--out",
                                str(out)), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     manifest = wait_for_stage_3(run, out, 400)
-    # Robot 1's actor process (Ray titles it after its class), killed as a crash would.
-    found = subprocess.run(["pgrep", "-f", "ray::BodyWorker"], capture_output=True, text=True).stdout.split()
-    assert found, "no body actor found"
+    # Robot 1's actor process (Ray titles it after its class), killed as a crash would: this run's
+    # only (its Ray's processes descend from it), never another run's on the same machine.
+    found = [pid for pid in subprocess.run(["pgrep", "-f", "ray::BodyWorker"], capture_output=True,
+                                           text=True).stdout.split() if descends_from(int(pid), run.pid)]
+    assert found, "no body actor of this run found"
     for pid in found:
         subprocess.run(["kill", "-9", pid])
     _, err = run.communicate(timeout=120)
