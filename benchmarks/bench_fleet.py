@@ -209,9 +209,11 @@ def main(argv: list[str] | None = None) -> int:
     resume, resume_verdicts = resume_part(args.out) if "quick" in args.time else ("", [])
     skills, skill_verdicts = skills_part(args.out, args.seeds, robots, args.jobs)
     cpus = os.cpu_count() or 1
-    commits = sorted({json.loads(p.read_text())["devlearn"]["commit"] for p in args.out.glob("*/config.json")})
+    made: dict[str, list[str]] = {}  # commit -> the runs made there
+    for config in sorted(args.out.glob("*/config.json")):
+        made.setdefault(json.loads(config.read_text())["devlearn"]["commit"], []).append(config.parent.name)
     body = "\n\n".join(part for part in [
-        f"The runs were made at commit {', '.join(commits)}.",
+        "The runs' commits: " + "; ".join(f"{c}: {', '.join(runs)}" for c, runs in sorted(made.items())) + ".",
         "### Wall time and tries per second" if walls else "",
         f"Seed 0, `--rerun off`; each run alone on this {cpus}-core machine, one after the other. Tries per "
         "second: a collecting stage's tries (every body's) over its wall time; in brackets, against N = 1."
