@@ -71,6 +71,15 @@ def init_local_ray(ray, cpus: int, nice: int) -> str:
     return temp_dir
 
 
+def join_cluster(ray, address: str) -> None:
+    """Join the Ray cluster the user named with ``--address``; one line when it cannot be joined."""
+    check_address(address)
+    try:
+        ray.init(address=address, **RAY_OPTIONS)
+    except (ConnectionError, RuntimeError, ValueError) as e:
+        raise UsageError(f"--address {address}: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
+
+
 class Stopped(BaseException):
     """``stop()`` became true while the runs went on: they were cancelled, their checkpoints kept."""
 
@@ -87,12 +96,7 @@ class RayEngine:
         self.ray = import_ray()
         self.temp_dir = None
         if address:
-            check_address(address)
-            try:
-                self.ray.init(address=address, **RAY_OPTIONS)
-            except (ConnectionError, RuntimeError, ValueError) as e:
-                raise UsageError(f"--address {address}: {str(e).splitlines()[0] if str(e) else type(e).__name__}") \
-                    from None
+            join_cluster(self.ray, address)
         else:
             # A run of more bodies than this machine has CPUs still runs, as it does alone.
             self.temp_dir = init_local_ray(self.ray, max(workers or os.cpu_count() or 1, robots), nice)

@@ -200,17 +200,12 @@ class Fleet:
     on the cluster at ``bodies.address``."""
 
     def __init__(self, bodies: Bodies):
-        from devlearn.experiments.engine import RAY_OPTIONS, check_address, import_ray, init_local_ray
+        from devlearn.experiments.engine import import_ray, init_local_ray, join_cluster
 
         self.ray = import_ray()
         self.temp_dir = None
         if bodies.address:
-            check_address(bodies.address)
-            try:
-                self.ray.init(address=bodies.address, **RAY_OPTIONS)
-            except (ConnectionError, RuntimeError, ValueError) as e:
-                why = str(e).splitlines()[0] if str(e) else type(e).__name__
-                raise UsageError(f"--address {bodies.address}: {why}") from None
+            join_cluster(self.ray, bodies.address)
         else:
             self.temp_dir = init_local_ray(self.ray, bodies.robots, nice=0)
         actor = self.ray.remote(num_cpus=1, max_restarts=0)(BodyWorker)
