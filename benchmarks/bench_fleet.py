@@ -42,15 +42,19 @@ WALL_TARGET = 0.6
 EVAL_TARGET = 0.95
 
 
+def devlearn_cmd(profile: str, seed: int, robots: int, run_dir: Path, address: str | None = None) -> list[str]:
+    return [sys.executable, "-m", "devlearn", "--backend", "sim", "--profile", profile, "--seed", str(seed),
+            "--robots", str(robots), "--rerun", "off", "--out", str(run_dir),
+            *(["--address", address] if address else [])]
+
+
 def run(out: Path, profile: str, seed: int, robots: int, address: str | None = None,
         tag: str = "") -> tuple[dict, float]:
     """The run's report and wall time (the whole process's), run now unless its folder has a report."""
     run_dir = out / f"{profile}-s{seed}-n{robots}{tag}"
     if not (run_dir / "report.json").is_file():
         t0 = time.monotonic()
-        cmd = [sys.executable, "-m", "devlearn", "--backend", "sim", "--profile", profile, "--seed", str(seed),
-               "--robots", str(robots), "--rerun", "off", "--out", str(run_dir),
-               *(["--address", address] if address else [])]
+        cmd = devlearn_cmd(profile, seed, robots, run_dir, address)
         with open(out / f"{run_dir.name}.log", "w") as log:
             if subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT).returncode:
                 raise SystemExit(f"{run_dir.name}: devlearn failed; see {out / (run_dir.name + '.log')}")
@@ -130,10 +134,8 @@ def resume_part(out: Path) -> tuple[str, list[list]]:
     run_dir = out / "quick-s0-n2-killed"
     if not (run_dir / "report.json").is_file():
         shutil.rmtree(run_dir, ignore_errors=True)
-        argv = [sys.executable, "-m", "devlearn", "--backend", "sim", "--profile", "quick", "--seed", "0",
-                "--robots", "2", "--rerun", "off", "--out", str(run_dir)]
         with open(out / "quick-s0-n2-killed.log", "w") as log:
-            proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
+            proc = subprocess.Popen(devlearn_cmd("quick", 0, 2, run_dir), stdout=log, stderr=subprocess.STDOUT)
             manifest = run_dir / "checkpoint.json"
             while not (manifest.is_file() and json.loads(manifest.read_text())["stage"] >= 2):
                 if proc.poll() is not None:
