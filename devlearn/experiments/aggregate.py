@@ -215,17 +215,23 @@ def groups(runs: list[Run]) -> list[dict]:
 
 
 # -- the paper's claims ------------------------------------------------------------------------------
-# metric -> (paper's value, claim, test): a test on our mean, None for "every run reaches it", or
-# "value only" where the paper gives a number but no claim to test. The numbers are from section 4.
-# metric -> (the paper's value, its claim, how ours is tested: (threshold, -1 below | +1 above), None
-# for "reached at all by every run", or "value only").
+# metric -> (the paper's value, its claim, how ours is tested): ("below", level) is a one-sample
+# t-test of the runs' values against the level, ("about", margin) two one-sided tests that they lie
+# within ±margin of the paper's value, None the value alone (shown beside ours, not a claim).
+# The numbers are from section 4.
+TRAIN_ABOUT = 0.01  # "about 0.06": within ±0.01, the paper's neighbouring figures 0.05 and 0.07
 PAPER_VALUES = {
-    "near_body_test_error": (0.07, "near-body test error below 0.1 (a success; paper: about 0.07 on 512 samples)",
-                             (SUCCESS_ERROR, -1)),
-    f"hand_eye_epochs_below_{HAND_EYE_LEARNED}": (500, "hand-eye error falls below 0.05 (paper: after ~500 epochs)",
-                                                  None),
-    "near_body_final_train_error": (0.06, "near-body training error converges (paper: to about 0.06)", "value only"),
+    "near_body_test_error": (0.07, "Fig. 5: R1's near-body test error is below 0.1, the paper's line of a "
+                                   "successful grasp", ("below", SUCCESS_ERROR)),
+    "hand_eye_final_error": (HAND_EYE_LEARNED, "Fig. 4: hand-eye R1 is learned (its error ends below 0.05)",
+                             ("below", HAND_EYE_LEARNED)),
+    f"hand_eye_epochs_below_{HAND_EYE_LEARNED}": (500, "", None),
+    "near_body_final_train_error": (0.06, "Fig. 4: R1's near-body training error converges to about 0.06",
+                                    ("about", TRAIN_ABOUT)),
 }
+PAPER_SAYS = {"near_body_test_error": "about 0.07 on 512 test samples, below the 0.1 of a success",
+              "hand_eye_final_error": "below 0.05 after about 500 epochs",
+              "near_body_final_train_error": "training error converges to about 0.06"}
 FIG9_EPOCHS = 2000  # the paper: "in the first 2,000 epochs" developmental is lower, "after" the two are close
 # "Close" is an equivalence claim: the final gap within this margin (a tenth of the 0.05 the paper
 # calls learned), shown by two one-sided tests.
@@ -302,6 +308,7 @@ def claims(group_list: list[dict]) -> list[dict]:
         where = (g["profile"] if g["profile"] is not None else "(no profile)") + "".join(
             f", {k} = {v}" for k, v in g["overrides"].items()) + f", {g['curriculum']}"
         ms = [run_metrics(r) for r in g["_runs"]]
+        out += _paper_value_claims(ms, where)
         f10 = [fig10_metrics(r) for r in g["_runs"]]
         for claim, paper, values in (
                 ("Fig. 7: R2's error starts above R1's (first epoch of each network)",
@@ -319,7 +326,23 @@ def claims(group_list: list[dict]) -> list[dict]:
     return out
 
 
+def _paper_value_claims(ms: list[dict], where: str) -> list[dict]:
+    """The claims of PAPER_VALUES that have a test, over one group's runs (none where the metric does
+    not apply: hand-eye in a direct run)."""
+    out = []
+    for metric, (value, claim, test) in PAPER_VALUES.items():
+        values = significance.clean([m.get(metric) for m in ms])
+        if test is None or not values:
+            continue
+        kind, level = test
+        result = (significance.against_value(values, level, paper_sign=-1) if kind == "below"
+                  else significance.equivalence(values, level, centre=value))
+        out.append({"claim": claim, "setting": where, "paper": PAPER_SAYS[metric],
+                    "ours": _fmt(result["groups"]["runs"]), "n": len(values), **result})
+    return out
+
+
 def _fmt(s: dict, digits: int = 4) -> str:
     if s["mean"] is None:
         return "-"
-    return f"{s['mean']:.{digits}f} ± {s['std']:.{digits}f} [{s['n']}]"
+    return f"{s['mean']:.{digits}f} ± {s['std'] or 0:.{digits}f} [{s['n']}]"

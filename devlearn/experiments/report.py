@@ -8,7 +8,6 @@ import json
 from pathlib import Path
 
 from devlearn.errors import UsageError
-from devlearn.experiments import significance
 from devlearn.experiments.aggregate import HAND_EYE_LEARNED, PAPER_VALUES, claims, groups, load_runs
 from devlearn.experiments.plots import write_figures
 from devlearn.runs.checkpoint import write_bytes_atomic, write_json_atomic
@@ -43,21 +42,6 @@ def _cell(s: dict, metric: str) -> str:
     return f"{s['mean']:.{digits}f} ± {s['std']:.{digits}f} [{s['n']}]"
 
 
-def _paper_holds(metric: str, s: dict, n_group: int) -> tuple[str, str]:
-    if metric not in PAPER_VALUES:
-        return "", ""
-    value, _, test = PAPER_VALUES[metric]
-    if s["mean"] is None:  # does not apply (hand-eye of a direct run) or no data
-        return str(value), ""
-    if test == "value only":
-        return str(value), ""
-    if test is None:  # reached at all, by every run?
-        return str(value), "yes" if s["n"] == n_group else f"no ({n_group - s['n']} of {n_group} runs never)"
-    threshold, sign = test
-    t = significance.against_threshold(s["mean"], s["std"], s["n"], threshold, sign)
-    return str(value), t["holds"] + (f" (p {t['p_value']:.2g})" if t["p_value"] is not None else "")
-
-
 def results_markdown(result: dict, figures: list[Path]) -> str:
     e, r, st = result["engine"] or {}, result["runs"], result["stamp"]
     lines = [f"# Experiment {result['name']}", "",
@@ -69,16 +53,13 @@ def results_markdown(result: dict, figures: list[Path]) -> str:
     if gs:
         heads = [f"{g['curriculum']}{''.join(f', {k} = {v}' for k, v in g['overrides'].items())} ({g['profile']})"
                  for g in gs]
-        lines += ["| metric | " + " | ".join(heads) + " | paper | paper's claim holds |",
-                  "|---|" + "---|" * len(gs) + "---|---|"]
+        lines += ["| metric | " + " | ".join(heads) + " | paper |", "|---|" + "---|" * len(gs) + "---|"]
         for metric in TABLE:
             cells = [g["metrics"].get(metric, {"mean": None}) for g in gs]
             if all(c["mean"] is None for c in cells):
                 continue
-            verdicts = [_paper_holds(metric, c, g["n"]) for c, g in zip(cells, gs, strict=True)]
-            paper = next((v[0] for v in verdicts if v[0]), "")
-            holds = ", ".join(f"{g['curriculum'][:3]}: {v[1]}" for g, v in zip(gs, verdicts, strict=True) if v[1])
-            lines.append(f"| {metric} | " + " | ".join(_cell(c, metric) for c in cells) + f" | {paper} | {holds} |")
+            paper = PAPER_VALUES.get(metric, ("",))[0]
+            lines.append(f"| {metric} | " + " | ".join(_cell(c, metric) for c in cells) + f" | {paper} |")
         lines.append("")
     if result["claims"]:
         lines += ["## The paper's claims", "",

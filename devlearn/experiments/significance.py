@@ -53,20 +53,12 @@ def against_zero(values: list, paper_sign: int = -1) -> dict:
     return out
 
 
-def against_threshold(mean: float | None, std: float | None, n: int, threshold: float, paper_sign: int) -> dict:
-    """A group (as mean, std, n) against a threshold the paper names, ``paper_sign`` -1 for "below":
-    a one-sample t-test (two-sided) of the runs' values minus the threshold."""
-    out = {"test": f"one-sample t-test against {threshold:g} (two-sided)", "effect": None, "ci95": None,
-           "p_value": None}
-    if mean is None:
-        return {**out, "holds": "undecided"}
-    out["effect"] = mean - threshold
-    if n >= 2 and std:
-        se = std / math.sqrt(n)
-        half = st.t.ppf(0.975, n - 1) * se
-        out.update(p_value=float(2 * st.t.sf(abs(out["effect"]) / se, n - 1)),
-                   ci95=[out["effect"] - half, out["effect"] + half])
-    return {**out, "holds": verdict(out["effect"], out["p_value"], paper_sign)}
+def against_value(values: list, value: float, paper_sign: int) -> dict:
+    """One group's values against a value the paper names (``paper_sign`` -1 for "below"): a
+    one-sample t-test (two-sided) of the values minus it."""
+    v = clean(values)
+    out = against_zero([x - value for x in v], paper_sign)
+    return {**out, "groups": {"runs": summary(v)}, "test": f"one-sample t-test against {value:g} (two-sided)"}
 
 
 def difference(a: list, b: list, names: tuple[str, str], paper_sign: int = -1) -> dict:
@@ -82,12 +74,13 @@ def difference(a: list, b: list, names: tuple[str, str], paper_sign: int = -1) -
     return out
 
 
-def equivalence(values: list, margin: float) -> dict:
-    """Whether one group's values lie within ``±margin`` of zero: two one-sided t-tests (TOST); p is
-    the larger of the two. "yes" when significant (within the margin), "no" when the 95 % interval
-    lies wholly outside it, "undecided" otherwise."""
-    v = clean(values)
-    out = {"groups": {"runs": summary(v)}, "test": f"two one-sided t-tests, margin ±{margin:g}",
+def equivalence(values: list, margin: float, centre: float = 0.0) -> dict:
+    """Whether one group's values lie within ``centre ± margin``: two one-sided t-tests (TOST) on the
+    values minus ``centre`` (the effect); p is the larger of the two. "yes" when significant (within
+    the margin), "no" when the 95 % interval lies wholly outside it, "undecided" otherwise."""
+    groups = {"runs": summary(values)}
+    v = [x - centre for x in clean(values)]
+    out = {"groups": groups, "test": f"two one-sided t-tests, {f'{centre:g} ' if centre else ''}margin ±{margin:g}",
            "effect": float(np.mean(v)) if v else None, "ci95": None, "p_value": None, "holds": "undecided"}
     if not spread(v):
         return out

@@ -38,9 +38,10 @@ def check_run_folder(folder: Path, curriculum: str) -> None:
 STAGES = ["visual_resolution", "eye_joint", "shoulder_elbow", "wrist_gripper", "wheel"]
 
 
-def fake_run(root: Path, run_id: str, curriculum: str, seed: int, near_error: float, gap: float, tries: int) -> None:
+def fake_run(root: Path, run_id: str, curriculum: str, seed: int, near_error: float, gap: float, tries: int,
+             train_error: float | None = None) -> None:
     """A run folder with the report.json fields aggregation reads (values chosen by the test)."""
-    hand_eye = [0.2, 0.04, 0.03] if curriculum == "developmental" else []
+    hand_eye = [0.2, 0.04, 0.03 + seed * 0.001] if curriculum == "developmental" else []
     stages = []
     for name in STAGES:
         g = hand_eye if name == "shoulder_elbow" else [0.1, near_error] if name == "wrist_gripper" else [0.5, 0.01]
@@ -48,6 +49,8 @@ def fake_run(root: Path, run_id: str, curriculum: str, seed: int, near_error: fl
               "G_final": g[-1] if g else None, "wall_s": 1.0, "G": g}
         if name in ("shoulder_elbow", "wrist_gripper", "wheel") and g:
             st["tries"] = tries
+        if name == "wrist_gripper" and train_error is not None:
+            st["train_error"] = [0.1, train_error]
         stages.append(st)
     comparison = ({"developmental": hand_eye + [0.1, near_error], "direct": [0.2, 0.1, 0.05, 0.04, near_error - gap],
                    "lifted_at_epoch": 3} if curriculum == "developmental" else

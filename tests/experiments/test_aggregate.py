@@ -56,6 +56,30 @@ def test_claims_are_decided_by_a_test_in_the_papers_direction(tmp_path, dev_erro
     assert set(release["groups"]) == {"developmental", "direct"} and release["groups"]["direct"]["n"] == 6
 
 
+@pytest.mark.parametrize("train, holds", [
+    (0.06, "yes"),         # within 0.06 ± 0.01, significantly
+    (0.013, "no"),         # its interval wholly below 0.05: our training error converges elsewhere
+    (0.051, "undecided"),  # near the margin: the interval straddles it
+])
+def test_the_papers_numbers_are_claims_with_a_test(tmp_path, train, holds):
+    for seed in SEEDS:
+        fake_run(tmp_path, f"developmental-s{seed}", "developmental", seed, 0.02 + seed * 0.001, gap=0.005,
+                 tries=10, train_error=train + (seed - 2.5) * 0.001)
+        fake_run(tmp_path, f"direct-s{seed}", "direct", seed, 0.12 + seed * 0.001, gap=0, tries=10)
+    by = {(c["claim"].split(" (")[0], c["setting"]): c for c in claims(groups(load_runs(tmp_path)[0]))}
+    converges = by["Fig. 4: R1's near-body training error converges to about 0.06", "p, developmental"]
+    assert converges["holds"] == holds and converges["test"] == "two one-sided t-tests, 0.06 margin ±0.01"
+    assert converges["effect"] == pytest.approx(train - 0.06) and converges["n"] == len(SEEDS)
+    assert ("Fig. 4: R1's near-body training error converges to about 0.06", "p, direct") not in by  # none saved
+    success = "Fig. 5: R1's near-body test error is below 0.1, the paper's line of a successful grasp"
+    assert by[success, "p, developmental"]["holds"] == "yes"  # 0.020-0.025
+    assert by[success, "p, direct"]["holds"] == "no"  # 0.120-0.125: significantly above the line
+    assert by[success, "p, direct"]["test"] == "one-sample t-test against 0.1 (two-sided)"
+    hand_eye = by["Fig. 4: hand-eye R1 is learned", "p, developmental"]
+    assert hand_eye["holds"] == "yes" and hand_eye["ours"] == "0.0325 ± 0.0019 [6]"
+    assert ("Fig. 4: hand-eye R1 is learned", "p, direct") not in by  # a direct run has no hand-eye stage
+
+
 def test_one_run_per_group_is_undecided_whatever_its_difference():
     from devlearn.experiments.significance import against_zero, difference
 
@@ -96,8 +120,9 @@ def test_report_of_a_numeric_sweep_writes_a_figure_per_swept_key(tmp_path):
         ("developmental", {"lcas.phi": 0.01}), ("direct", {"lcas.phi": 0.01}),
         ("developmental", {"lcas.phi": 0.02}), ("direct", {"lcas.phi": 0.02})]
     # Per swept value: four claims comparing the curricula (no "then close": no run has 2,000 epochs),
-    # and three (Figs. 7 and 10) per curriculum.
-    assert len(result["claims"]) == (4 + 2 * 3) * 2
+    # three (Figs. 7 and 10) per curriculum, and the paper's numbers: the test error's (both) and
+    # hand-eye's (developmental; these runs saved no training error).
+    assert len(result["claims"]) == (4 + 2 * 3 + 3) * 2
     assert all(c["holds"] == "undecided" for c in result["claims"])  # one run per group decides nothing
     for name in ("fig4", "fig5", "fig7", "fig9", "fig10", "sample_efficiency", "sweep_lcas.phi"):
         assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 5_000, name

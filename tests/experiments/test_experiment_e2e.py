@@ -135,7 +135,8 @@ def test_report_writes_the_six_figures_and_results_json(experiment):
     assert dev["near_body_test_error"]["mean"] == report["networks"]["R1"]["test_error"]
     assert dev["hand_eye_epochs_below_0.05"]["n"] in (0, 1)
     text = (out / "results.md").read_text()
-    assert "| near_body_test_error |" in text and "paper's claim holds" in text and "## Failed runs" in text
+    assert "| near_body_test_error |" in text and "## Failed runs" in text
+    assert "| Fig. 5: R1's near-body test error is below 0.1" in text
 
 
 def _without_wall_times(obj):
