@@ -138,7 +138,7 @@ def fig10_metrics(run: Run) -> dict[str, float | None]:
     return {"fig10_high_error_rate_two_near": rate_near, "fig10_high_error_rate_else": rate_else,
             "fig10_rate_gap": rate_near - rate_else if rate_near is not None and rate_else is not None else None,
             "fig10_high_error_with_two_near": float(near[high].mean()) if high.any() else None,
-            "fig10_high_error_samples": int(high.sum())}
+            "fig10_high_error_samples": int(high.sum()), "fig10_test_samples": len(err)}
 
 
 def stats(values: list) -> dict:
@@ -310,19 +310,20 @@ def claims(group_list: list[dict]) -> list[dict]:
         ms = [run_metrics(r) for r in g["_runs"]]
         out += _paper_value_claims(ms, where)
         f10 = [fig10_metrics(r) for r in g["_runs"]]
-        for claim, paper, values in (
+        # Fig. 10 is undecidable where there are (almost) no large errors: say how many there are.
+        high, tested = (sum(f.get(k, 0) for f in f10) for k in ("fig10_high_error_samples", "fig10_test_samples"))
+        for claim, paper, values, note in (
                 ("Fig. 7: R2's error starts above R1's (first epoch of each network)",
-                 "R2 starts higher than R1", [m.get("fig7_start_gap") for m in ms]),
+                 "R2 starts higher than R1", [m.get("fig7_start_gap") for m in ms], ""),
                 (f"Fig. 7: R2's error falls faster than R1's (relative fall over the first {FIG7_EPOCHS} epochs)",
-                 "R2 falls faster than R1", [m.get("fig7_fall_gap") for m in ms]),
+                 "R2 falls faster than R1", [m.get("fig7_fall_gap") for m in ms], ""),
                 ("Fig. 10: near-body test samples with at least two of j1-j3 near an end of their range have "
                  "errors above 0.1 more often than the others", "large errors where at least two joints are near "
-                 "the extremum", [f.get("fig10_rate_gap") for f in f10])):
+                 "the extremum", [f.get("fig10_rate_gap") for f in f10],
+                 f" (rate gap; {high} of {tested} test samples above 0.1 over the runs)")):
             result = significance.against_zero(values, paper_sign=+1)
-            s = result["groups"]["runs"]
             out.append({"claim": claim, "setting": where, "paper": paper,
-                        "ours": "-" if s["mean"] is None else f"{s['mean']:.4f} ± {s['std'] or 0:.4f} [{s['n']}]",
-                        "n": s["n"], **result})
+                        "ours": _fmt(result["groups"]["runs"]) + note, "n": result["groups"]["runs"]["n"], **result})
     return out
 
 

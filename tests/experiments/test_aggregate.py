@@ -149,6 +149,7 @@ def test_fig10_counts_large_errors_where_two_joints_are_near_an_end_of_their_ran
     m = fig10_metrics(Run("r", folder, report, config))
     assert two_near.any() and m["fig10_high_error_rate_two_near"] == 1.0 and m["fig10_high_error_rate_else"] == 0.0
     assert m["fig10_rate_gap"] == 1.0 and m["fig10_high_error_with_two_near"] == 1.0
+    assert (m["fig10_high_error_samples"], m["fig10_test_samples"]) == (int(two_near.sum()), 30)
     assert fig10_metrics(Run("r", tmp_path / "no-pools", report, config)) == {}
 
 
