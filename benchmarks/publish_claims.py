@@ -24,6 +24,7 @@ import numpy as np
 from benchmarks.results import SECTIONS, publish, table
 from devlearn.experiments import significance
 from devlearn.experiments.aggregate import load_runs, run_metrics
+from devlearn.experiments.folder import ExperimentFolder, read_meta
 from devlearn.experiments.report import write_report
 from devlearn.runs.provenance import git_commit
 
@@ -34,8 +35,21 @@ ERROR = "near_body_test_error"
 PAPER_EPS = 0.5  # the paper's eps of Sat(i)
 
 
+def finished_replay(source: Path, study: str, out: Path) -> bool:
+    """Whether OUT holds STUDY replayed from SOURCE with every run finished. Its replays are used as
+    they are, on whatever code made them (the page names it): resuming would refuse other code, yet
+    the page's own code, which reads them, may be newer."""
+    meta = read_meta(out) if out.is_dir() else None
+    folder = ExperimentFolder(out)
+    return (meta is not None and meta.get("name") == study and meta.get("replay_of") is not None
+            and Path(meta["replay_of"]).resolve() == source.resolve()
+            and all(folder.finished(r["id"]) for r in meta["runs"]))
+
+
 def replay_study(source: Path, study: str, out: Path, workers: int) -> Path:
-    """``devlearn experiment replay SOURCE STUDY --out OUT`` (a finished one returns at once)."""
+    """``devlearn experiment replay SOURCE STUDY --out OUT``, unless OUT already holds it finished."""
+    if finished_replay(source, study, out):
+        return out
     argv = [sys.executable, "-m", "devlearn", "experiment", "replay", str(source), study, "--out", str(out),
             "--workers", str(workers)]
     done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -192,6 +206,8 @@ def profile_section(campaign: Path, work: Path, workers: int) -> tuple[list[list
              f"{', '.join(commits)}; folder `{campaign}`.", "",
              " ".join(f"![{fig}]({NAME}/{profile}/{fig}.png)" for fig in FIGURES), ""]
     studies = {s: replay_study(campaign, s, out / s, workers) for s in STUDIES}
+    made = sorted({str((read_meta(f) or {}).get("code", {}).get("commit")) for f in studies.values()})
+    lines += [f"Its studies replayed at commit {', '.join(made)}.", ""]
     write_report(studies["replay-fig9-long"])
     long = json.loads((studies["replay-fig9-long"] / "results.json").read_text())
     late = [c for c in long["claims"] if c["claim"].startswith(("Fig. 9 over", "Fig. 9 after"))]

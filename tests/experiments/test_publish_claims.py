@@ -11,7 +11,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).parents[2]))  # benchmarks/ is a folder of the checkout, not installed
 from exp_helpers import fake_run  # noqa: E402
 
-from benchmarks.publish_claims import development_section, lcas_section, samples_section  # noqa: E402
+from benchmarks.publish_claims import (  # noqa: E402
+    development_section, finished_replay, lcas_section, samples_section)
 
 SEEDS = range(5)
 
@@ -67,3 +68,22 @@ def test_the_lcas_study_says_whether_eps_can_bind(tmp_path):
     # fake_run's curves have two epochs: no epoch where Sat is checked at psi = 10.
     assert "No run has the curves to measure G's changes." in text
     assert "| 10 | 0.5 | 0.02 |" in text and "| 10 | 0.005 | 0.02 |" in text
+
+
+def test_a_finished_replay_is_read_as_it_is_and_any_other_is_replayed(tmp_path):
+    source, out = tmp_path / "campaign", tmp_path / "replay-lcas"
+    source.mkdir()
+    ids = ["developmental-s0-lcas.psi=5", "developmental-s1-lcas.psi=5"]
+    (out / "runs").mkdir(parents=True)
+    (out / "experiment.json").write_text(json.dumps({
+        "name": "replay-lcas", "replay_of": str(source), "code": {"commit": "abc"},
+        "runs": [{"id": i, "overrides": {"lcas.psi": 5}} for i in ids]}))
+    (out / "runs" / ids[0]).mkdir()
+    (out / "runs" / ids[0] / "report.json").write_text("{}")
+    assert not finished_replay(source, "replay-lcas", out)  # one run still to replay
+    (out / "runs" / ids[1]).mkdir()
+    (out / "runs" / ids[1] / "report.json").write_text("{}")
+    assert finished_replay(source, "replay-lcas", out)
+    assert not finished_replay(tmp_path / "other", "replay-lcas", out)  # replayed from another campaign
+    assert not finished_replay(source, "sample-efficiency", out)  # another study
+    assert not finished_replay(source, "replay-lcas", tmp_path / "nothing-yet")
