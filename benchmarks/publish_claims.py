@@ -205,6 +205,9 @@ def profile_section(campaign: Path, work: Path, workers: int) -> tuple[list[list
              f"({counts['developmental']} developmental, {counts['direct']} direct), made at commit "
              f"{', '.join(commits)}; folder `{campaign}`.", "",
              " ".join(f"![{fig}]({NAME}/{profile}/{fig}.png)" for fig in FIGURES), ""]
+    if meta and len(runs) < len(meta["runs"]):  # its replays would be redone when the rest finish
+        return rows, lines + [f"Its studies are replayed once all {len(meta['runs'])} runs are finished "
+                              f"(`docs/results/campaign/README.md` says how to run the rest).", ""]
     studies = {s: replay_study(campaign, s, out / s, workers) for s in STUDIES}
     made = sorted({str((read_meta(f) or {}).get("code", {}).get("commit")) for f in studies.values()})
     lines += [f"Its studies replayed at commit {', '.join(made)}.", ""]

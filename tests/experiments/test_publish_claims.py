@@ -87,3 +87,25 @@ def test_a_finished_replay_is_read_as_it_is_and_any_other_is_replayed(tmp_path):
     assert not finished_replay(tmp_path / "other", "replay-lcas", out)  # replayed from another campaign
     assert not finished_replay(source, "sample-efficiency", out)  # another study
     assert not finished_replay(source, "replay-lcas", tmp_path / "nothing-yet")
+
+
+def test_a_campaign_still_running_gets_its_claims_but_no_studies(tmp_path, monkeypatch):
+    import benchmarks.publish_claims as publish_claims
+
+    campaign = tmp_path / "campaign"
+    grid(campaign, [{}], lambda p, cur, s: 0.02 + 0.001 * s)
+    meta = json.loads((campaign / "experiment.json").read_text())
+    meta["runs"].append({"id": "direct-s9", "overrides": {}})  # not finished yet
+    (campaign / "experiment.json").write_text(json.dumps(meta))
+
+    def no_replay(*args):
+        raise AssertionError("a study was replayed over an unfinished campaign")
+
+    monkeypatch.setattr(publish_claims, "replay_study", no_replay)
+    monkeypatch.setattr(publish_claims, "SECTIONS", tmp_path / "results")
+    rows, lines = publish_claims.profile_section(campaign, tmp_path / "work", 1)
+    text = "\n".join(lines)
+    assert "10 of 11 runs finished (5 developmental, 5 direct)" in text
+    assert "Its studies are replayed once all 11 runs are finished" in text
+    assert any(r[0].startswith("Fig. 4 after the release") and r[2] for r in rows)
+    assert (tmp_path / "results" / "paper-claims" / "p" / "fig9.png").stat().st_size > 5_000
