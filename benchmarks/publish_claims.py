@@ -213,8 +213,13 @@ def profile_section(campaign: Path, work: Path, workers: int) -> tuple[list[list
     lines += [f"Its studies replayed at commit {', '.join(made)}.", ""]
     write_report(studies["replay-fig9-long"])
     long = json.loads((studies["replay-fig9-long"] / "results.json").read_text())
-    late = [c for c in long["claims"] if c["claim"].startswith(("Fig. 9 over", "Fig. 9 after"))]
+    # Its first 2,000 epochs are the campaign's own: only "after 2,000 epochs" is new.
+    late = [c for c in long["claims"] if c["claim"].startswith("Fig. 9 after")]
     rows += claim_rows({"claims": late}, f"{profile}, developmental, replayed with lcas.max_epochs = 5000")
+    if not late:
+        epochs = cell(per_run(load_runs(studies["replay-fig9-long"])[0], "epochs_near_body"), 0)
+        lines += [f"Fig. 9's \"after 2,000 epochs the two end close\" does not apply: replayed with up to 5,000 "
+                  f"epochs, LCAS ends the near-body stage after {epochs} epochs.", ""]
     dev_runs = load_runs(studies["replay-development"])[0]
     sample_runs = load_runs(studies["sample-efficiency"])[0]
     write_report(studies["sample-efficiency"])
