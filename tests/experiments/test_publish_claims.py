@@ -11,8 +11,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).parents[2]))  # benchmarks/ is a folder of the checkout, not installed
 from exp_helpers import fake_run  # noqa: E402
 
-from benchmarks.publish_claims import (  # noqa: E402
-    development_section, finished_replay, lcas_section, samples_section)
+from benchmarks.publish_claims import development_section, finished_replay, lcas_section, samples_section  # noqa: E402
 
 SEEDS = range(5)
 
