@@ -1,23 +1,27 @@
-"""Keep a campaign's finished runs in the repository (issue 24): from an experiment folder, the
-files that replay and the report read (config.json, report.json, pools/, networks/ of every finished
-run; experiment.json, attempts.json, spec.toml), into docs/results/campaign/<profile>/, and that
-folder's README with what is there and how to go on.
+"""Keep a campaign's runs in the repository (issue 24): from an experiment folder, the files that
+replay and the report read (config.json, report.json, pools/, networks/ of every finished run;
+experiment.json, attempts.json, spec.toml), the last checkpoint of every half-finished run, into
+docs/results/campaign/<profile>/, and that folder's README with what is there and how to go on.
 
     python -m benchmarks.keep_campaign /work/campaign/default
 
-Checkpoints, figures and recordings are left out (regenerated, or too large). A copy of a kept
-folder is still an experiment folder: `devlearn experiment run SPEC --out COPY`, at the commit it
-names, runs only the runs not kept yet, and keeping COPY adds them.
+A finished run's checkpoint, figures and recordings are left out (regenerated, or too large). A
+copy of a kept folder is still an experiment folder: `devlearn experiment run SPEC --out COPY`, at
+the commit it names, runs only the runs not kept yet, resuming the half-finished ones from their
+checkpoints, and keeping COPY adds them. Keep while the campaign is paused (SIGSTOP its runs) or
+between stages: a checkpoint is copied as its manifest names it.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import shutil
 from pathlib import Path
 
 from benchmarks.results import SECTIONS
+from devlearn.runs.checkpoint import MANIFEST
 from devlearn.runs.provenance import stamp
 
 KEEP_TOP = ("experiment.json", "attempts.json", "spec.toml")
@@ -42,8 +46,35 @@ def keep(source: Path) -> Path:
         for sub in KEEP_DIRS:
             if (run / sub).is_dir():
                 shutil.copytree(run / sub, out / sub, dirs_exist_ok=True)
+        drop_checkpoint(out)  # kept while it was half-finished
+    for run in sorted(p.parent for p in (source / "runs").glob(f"*/{MANIFEST}")):
+        if run not in finished:
+            keep_checkpoint(run, dest / "runs" / run.name)
     write_readme(meta, [r.name for r in finished])
     return dest
+
+
+def keep_checkpoint(run: Path, out: Path) -> None:
+    """A half-finished run's folder as its last checkpoint names it (manifest, the files it lists,
+    config.json), replacing the one kept before."""
+    files = json.loads((run / MANIFEST).read_text())["files"].values()
+    torn = [f["path"] for f in files if not (run / f["path"]).is_file()
+            or hashlib.sha256((run / f["path"]).read_bytes()).hexdigest() != f["sha256"]]
+    if torn:
+        raise SystemExit(f"{run}: {torn[0]} is not the file its checkpoint names (being written? pause the run "
+                         "and keep again)")
+    names = [MANIFEST, "config.json", *(f["path"] for f in files)]
+    shutil.rmtree(out, ignore_errors=True)
+    for name in names:
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(run / name, out / name)
+
+
+def drop_checkpoint(out: Path) -> None:
+    if (out / MANIFEST).is_file():
+        for f in json.loads((out / MANIFEST).read_text())["files"].values():
+            (out / f["path"]).unlink(missing_ok=True)
+        (out / MANIFEST).unlink()
 
 
 def write_readme(meta: dict, added: list[str]) -> None:
@@ -57,13 +88,15 @@ def write_readme(meta: dict, added: list[str]) -> None:
     DEST.joinpath("README.md").write_text("\n".join([
         "# The campaign's runs (issue 24)", "",
         f"_Written by `python -m benchmarks.keep_campaign`; {stamp()}._", "",
-        "Each folder is an experiment folder of finished runs: config.json, report.json, the sample pools and "
-        "the networks of each (checkpoints, figures and recordings are not kept). `devlearn replay` and "
+        "Each folder is an experiment folder: config.json, report.json, the sample pools and the networks of "
+        "each finished run (its checkpoints, figures and recordings are not kept), and the last checkpoint of "
+        "each half-finished one, from which the next `experiment run` resumes it. `devlearn replay` and "
         "`devlearn experiment replay` read them; `python -m benchmarks.publish_claims` turns them into "
         "[paper-claims.md](../paper-claims.md).", "",
         "| folder | spec | commit | finished | still to run |", "|---|---|---|---|---|", *rows, "",
         "To run the rest on a fresh machine: install the folder's commit beside main (an experiment folder "
-        "refuses other code), run its spec into a copy of the folder (the kept runs are skipped), and keep "
+        "refuses other code), run its spec into a copy of the folder (the kept runs are skipped, the half-finished "
+        "resumed), and keep "
         "the copy from main:", "",
         "```",
         "git worktree add ../campaign COMMIT && python -m venv ../venv-campaign",
