@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from benchmarks.results import publish, table
+from devlearn.app.run import first_difference
 from devlearn.experiments.task import devlearn_argv, profile_toml
 
 NAME = "campaign-rerun"
@@ -34,21 +35,6 @@ def computed(x):
     if isinstance(x, list):
         return [computed(v) for v in x]
     return x
-
-
-def first_difference(a, b, where: str = "") -> str | None:
-    """The path of the first value that differs between two JSON documents, with both values."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        for k in sorted(set(a) | set(b)):
-            if (d := first_difference(a.get(k), b.get(k), f"{where}.{k}")) is not None:
-                return d
-        return None
-    if isinstance(a, list) and isinstance(b, list):
-        if len(a) != len(b):
-            return f"{where}: {len(a)} items against {len(b)}"
-        return next((d for i, (x, y) in enumerate(zip(a, b, strict=True))
-                     if (d := first_difference(x, y, f"{where}[{i}]")) is not None), None)
-    return None if a == b else f"{where}: {a!r} against {b!r}"
 
 
 def rerun(run: Path, work: Path) -> tuple[dict, float]:

@@ -134,13 +134,17 @@ def make_run_folder(run_dir: Path) -> None:
 
 
 def first_difference(then, now, key: str = "") -> str | None:
-    """The first key whose value differs, as ``key: then -> now`` (None when equal)."""
+    """The first key (or item of lists as long as each other) whose value differs, as
+    ``key: then then, now now`` (None when equal)."""
     if isinstance(then, dict) and isinstance(now, dict):
         for k in sorted(set(then) | set(now)):
             found = first_difference(then.get(k), now.get(k), f"{key}.{k}" if key else k)
             if found:
                 return found
         return None
+    if isinstance(then, list) and isinstance(now, list) and len(then) == len(now):
+        return next((found for i, (a, b) in enumerate(zip(then, now, strict=True))
+                     if (found := first_difference(a, b, f"{key}[{i}]"))), None)
     if then != now:
         return f"{key or '(top level)'}: {configfile.describe(then)} then, {configfile.describe(now)} now"
     return None

@@ -8,7 +8,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parents[2]))  # benchmarks/ is a folder of the checkout, not installed
 from benchmarks import rerun_campaign, results  # noqa: E402
-from benchmarks.rerun_campaign import computed, first_difference  # noqa: E402
+from benchmarks.rerun_campaign import computed, first_difference  # noqa: E402  (devlearn.app.run's)
 
 MICRO = Path(__file__).parent / "micro.toml"
 
@@ -20,10 +20,10 @@ def test_the_first_difference_is_named_with_both_values_and_times_are_not_compar
             "networks": {"R1": {"test_error": 0.01}}}
     assert first_difference(computed(kept), computed(same)) is None
     same["stages"][0]["G"][1] = 0.25
-    assert first_difference(computed(kept), computed(same)) == ".stages[0].G[1]: 0.2 against 0.25"
+    assert first_difference(computed(kept), computed(same)) == "stages[0].G[1]: 0.2 then, 0.25 now"
     same["stages"][0]["G"].append(0.1)
-    assert first_difference(computed(kept), computed(same)) == ".stages[0].G: 2 items against 3"
-    assert first_difference({"a": 1}, {"b": 1}) == ".a: 1 against None"
+    assert first_difference(computed(kept), computed(same)) == "stages[0].G: [0.3, 0.2] then, [0.3, 0.25, 0.1] now"
+    assert first_difference({"a": 1}, {"b": 1}) == "a: 1 then, None now"
 
 
 def test_a_run_made_again_reports_the_same(tmp_path, monkeypatch):
