@@ -180,20 +180,32 @@ class RBFNetwork:
         return float(np.mean(np.abs(self.predict(X) - _as_2d(Y, "Y"))))
 
     # ----- training -----------------------------------------------------------------------------
-    def _step(self, X: np.ndarray, Y: np.ndarray) -> None:
-        d2 = self._sq_dist(X)
-        phi = np.exp(-d2 / (2.0 * self.width**2))
+    def _step(self, X: np.ndarray, Y: np.ndarray, phi: np.ndarray | None = None) -> None:
+        """One descent step on the samples ``X``; ``phi`` is their kernel activations when the
+        centres are fixed (the epoch computes them once), else they are computed here."""
+        if phi is None:
+            d2 = self._sq_dist(X)
+            phi = np.exp(-d2 / (2.0 * self.width**2))
         err = phi @ self.weights + self.bias - Y  # (B, m)
         n = len(X)
         # Gradient of 0.5 * mean over samples of ||err||^2 (summed over outputs).
-        grads = {"weights": phi.T @ err / n, "bias": err.mean(0)}
+        grad_w, grad_b = phi.T @ err / n, err.sum(0) / n
+        lr = self.learning_rate / self.step_scale
+        if self.optimizer == "gd" and not self.train_centres:
+            # The paper's case, tens of thousands of small steps a stage: the loop below's
+            # bookkeeping would cost more than the arithmetic.
+            opt, mom = self._opt, self.momentum
+            vel_w = opt["vel_weights"] = mom * opt.get("vel_weights", 0.0) + grad_w
+            vel_b = opt["vel_bias"] = mom * opt.get("vel_bias", 0.0) + grad_b
+            self.weights, self.bias = self.weights - lr * vel_w, self.bias - lr * vel_b
+            return
+        grads = {"weights": grad_w, "bias": grad_b}
         if self.train_centres:
             back = (err @ self.weights.T) * phi  # (B, K): dL/dphi * phi
             w2 = self.width**2
             diff = X[:, None, :] - self.centres[None, :, :]  # (B, K, d)
             grads["centres"] = (back[:, :, None] * diff).sum(0) / (n * w2)
             grads["width"] = np.array((back * d2).sum() / (n * w2 * self.width))
-        lr = self.learning_rate / self.step_scale
         if self.optimizer == "adam":
             self._adam_t += 1
             b1, b2 = 0.9, 0.999
@@ -207,13 +219,14 @@ class RBFNetwork:
                 vel = self._opt[f"vel_{k}"] = self.momentum * self._opt.get(f"vel_{k}", 0.0) + g
                 self._apply(k, lr * vel)
 
-    def _cg_step(self, X: np.ndarray, Y: np.ndarray) -> None:
-        """One conjugate-gradient step on the output layer. The loss is quadratic in ``[w; b]``, so
-        the line search along the direction is exact; the direction restarts as steepest descent
-        whenever Polak-Ribiere's beta turns negative (and after :meth:`init` / :meth:`refit_centres`)."""
-        a = np.hstack([self.features(X), np.ones((len(X), 1))])
+    def _cg_step(self, phi: np.ndarray, Y: np.ndarray) -> None:
+        """One conjugate-gradient step on the output layer, from the kernel activations ``phi`` of
+        all samples. The loss is quadratic in ``[w; b]``, so the line search along the direction is
+        exact; the direction restarts as steepest descent whenever Polak-Ribiere's beta turns
+        negative (and after :meth:`init` / :meth:`refit_centres`)."""
+        a = np.hstack([phi, np.ones((len(phi), 1))])
         theta = np.vstack([self.weights, self.bias[None, :]])
-        n = len(X)
+        n = len(phi)
         grad = a.T @ (a @ theta - Y) / n
         previous = self._opt.get("cg_grad")
         direction = -grad
@@ -249,17 +262,24 @@ class RBFNetwork:
         if self.optimizer == "cg" and batch_size is not None and batch_size < len(X):
             raise ValueError(f"RBF train: optimizer 'cg' takes full batches, got batch_size={batch_size}")
         with np.errstate(over="ignore", invalid="ignore"):
+            # With the centres fixed, the activations of all samples are computed once per epoch,
+            # for every step and the error after it.
+            phi = None if self.train_centres else self.features(X)
             if self.optimizer == "cg":
-                self._cg_step(X, Y)
+                self._cg_step(phi, Y)
             elif batch_size is None or batch_size >= len(X):
-                self._step(X, Y)
+                self._step(X, Y, phi)
             else:
                 order = self.rng.permutation(len(X))
                 for s in range(0, len(X), batch_size):
                     idx = order[s:s + batch_size]
-                    self._step(X[idx], Y[idx])
+                    # A one-row product takes another BLAS routine with other last bits (_step's
+                    # own activations are what a batch of one always learned from).
+                    self._step(X[idx], Y[idx], None if phi is None or len(idx) == 1 else phi[idx])
             self.epochs_trained += 1
-            err = float(np.mean(np.abs(self.features(X) @ self.weights + self.bias - Y)))
+            if phi is None:
+                phi = self.features(X)
+            err = float(np.mean(np.abs(phi @ self.weights + self.bias - Y)))
         # Targets live in [0, 1], so an error this large can only mean the steps blew up.
         if not err < 1e6 or not np.all(np.isfinite(self.weights)):
             raise FloatingPointError(

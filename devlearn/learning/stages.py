@@ -276,8 +276,8 @@ class _ReachStage:
             self.data = self.learner.reach_split(self.pool_name)
             self.init_network(self.data.X)
         r1, d = self.learner.r1, self.data
-        r1.train_epoch(d.X, d.Y, batch_size=self.learner.cfg.r1.batch_size or None)
-        return record_epoch(self, "R1", f"{self.pool_name}_", r1, d)
+        train_error = r1.train_epoch(d.X, d.Y, batch_size=self.learner.cfg.r1.batch_size or None)
+        return record_epoch(self, "R1", f"{self.pool_name}_", r1, d, train_error)
 
     def init_network(self, X: np.ndarray) -> None:
         raise NotImplementedError
@@ -414,15 +414,17 @@ class MobileStage:
             self.data = learner.encoded_walks()
             learner.r2.init(self.data.X, n_out=2)
         d = self.data
-        learner.r2.train_epoch(d.X, d.Y, batch_size=learner.cfg.r2.batch_size or None)
-        return record_epoch(self, "R2", "", learner.r2, d)
+        train_error = learner.r2.train_epoch(d.X, d.Y, batch_size=learner.cfg.r2.batch_size or None)
+        return record_epoch(self, "R2", "", learner.r2, d, train_error)
 
 
-def record_epoch(stage: _ReachStage | MobileStage, net_name: str, prefix: str, net, d: Split) -> float:
-    """After one epoch of training: G on the validation set (returned: what LCAS decides on), and the
-    training and test errors kept and logged for the figures only."""
+def record_epoch(stage: _ReachStage | MobileStage, net_name: str, prefix: str, net, d: Split,
+                 train_error: float) -> float:
+    """After one epoch of training (``train_error``: the epoch's own): G on the validation set
+    (returned: what LCAS decides on), and the training and test errors kept and logged for the
+    figures only."""
     g = net.mae(d.X_val, d.Y_val)
-    stage.train_error.append(net.mae(d.X, d.Y))
+    stage.train_error.append(train_error)
     stage.test_error.append(net.mae(d.X_test, d.Y_test))
     sink = stage.learner.sink
     sink.log_scalar(f"networks/{net_name}/{prefix}train_error", stage.train_error[-1])

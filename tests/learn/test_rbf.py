@@ -94,6 +94,23 @@ def test_deterministic_for_a_seed(data):
     assert not np.array_equal(a.predict(Xt), c.predict(Xt))
 
 
+@pytest.mark.parametrize(("batch", "momentum"), [(32, 0.0), (32, 0.9), (1, 0.9)])
+def test_an_epoch_learns_the_bits_of_one_batch_at_a_time(data, batch, momentum):
+    """The epoch computes every sample's activations once; each step must get the bits it would
+    compute from its own mini-batch, one-sample batches included (577 = 18 x 32 + 1)."""
+    X, Y = data[0][:577], data[1][:577]
+    fast = RBFNetwork(6, 2.2, 0.5, seed=5, momentum=momentum, lr_scale="lipschitz").init(X, Y)
+    by_batch = RBFNetwork.from_state_dict(fast.state_dict())
+    for _ in range(3):
+        fast.train_epoch(X, Y, batch_size=batch)
+        order = by_batch.rng.permutation(len(X))
+        for s in range(0, len(X), batch):
+            idx = order[s:s + batch]
+            by_batch._step(X[idx], Y[idx])  # activations from the batch itself
+        np.testing.assert_array_equal(fast.weights, by_batch.weights)
+        np.testing.assert_array_equal(fast.bias, by_batch.bias)
+
+
 def test_save_load_round_trip_and_resume(tmp_path, data):
     X, Y, Xt, _ = data
     net = RBFNetwork(16, 0.3, 0.01, seed=1, optimizer="adam")
