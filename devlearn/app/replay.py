@@ -1,7 +1,7 @@
 """``devlearn replay RUN [--set KEY=VALUE ...] [--out DIR]``: a finished run's learning again, from
 its saved sample pools, with its own profile or other learner keys (devlearn/learning/replay.py).
-Writes config.json, report.json, the figures and a copy of the pools into a new folder; the run is
-only read."""
+Writes config.json, report.json, the figures (unless ``--no-figures``) and a copy of the pools into
+a new folder; the run is only read."""
 
 from __future__ import annotations
 
@@ -25,6 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a learner key to change (r1.*, r2.*, lcas.*, fewer training samples); repeatable")
     parser.add_argument("--out", type=Path, default=None,
                         help="the folder to write (new, or empty; default RUN/replays/<the settings>)")
+    parser.add_argument("--no-figures", dest="figures", action="store_false",
+                        help="write no figures (an experiment's replays: its report draws its own)")
     parser.set_defaults(func=run)
 
 
@@ -56,7 +58,6 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"replay {report_path}: not a report devlearn wrote (no five stages)")
     # Imported only now: the learner is what this command alone needs.
     from devlearn.learning.replay import check_settings, replay
-    from devlearn.recording.figures import write_figures
 
     try:
         new_cfg, dotted = apply_settings(cfg, args.set)
@@ -73,7 +74,10 @@ def run(args: argparse.Namespace) -> int:
     config["fingerprint"] = config_fingerprint(RunSpec.from_saved(config).as_dict())
     try:
         out.mkdir(parents=True, exist_ok=True)
-        write_figures(report, out / "figures")
+        if args.figures:
+            from devlearn.recording.figures import write_figures  # matplotlib: only when drawing
+
+            write_figures(report, out / "figures")
         for pool in sorted((run_dir / "pools").glob("*.npz")):  # what it learned from, beside it
             (out / "pools").mkdir(exist_ok=True)
             shutil.copyfile(pool, out / "pools" / pool.name)

@@ -122,7 +122,7 @@ def replay_job(job: dict, source: dict[str, bytes]) -> Iterator[dict]:
             (scratch / "source" / rel).parent.mkdir(parents=True, exist_ok=True)
             (scratch / "source" / rel).write_bytes(data)
         out = scratch / "out"
-        argv = [sys.executable, "-m", "devlearn", "replay", str(scratch / "source"), "--out", str(out)]
+        argv = [sys.executable, "-m", "devlearn", "replay", str(scratch / "source"), "--out", str(out), "--no-figures"]
         for key, value in job["overrides"].items():
             argv += ["--set", f"{key}={_toml_value(value)}"]
         done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,

@@ -71,6 +71,7 @@ def test_experiment_replay_replays_every_run_of_a_folder_under_a_grid_on_ray(mic
     # The micro profile's own optimiser is cg, which lr_scale does not touch: that replay is the run.
     assert read(out / "runs" / "m0-r1.optimizer=cg")["networks"] == micro_run["report"]["networks"]
     gd = read(out / "runs" / "m0-r1.optimizer=gd")
+    assert not (out / "runs" / "m0-r1.optimizer=gd" / "figures").exists()  # the report draws the study's
     assert gd["networks"]["R1"]["test_error"] != micro_run["report"]["networks"]["R1"]["test_error"]
     again = subprocess.run(argv, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0 and "all 2 runs finished" in again.stderr
