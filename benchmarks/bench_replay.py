@@ -5,9 +5,9 @@ learn the kept run's bits.
 
 Each kept run is replayed with its own profile by both checkouts in turn (old, new, new without its
 figures, as an experiment's replays run; then again), so the machine's load drifts onto all alike;
-the CPU seconds are the finished child's own accounting, and the ratios are taken turn by turn. Every replay's stages, networks and Fig. 9
-comparison must equal the kept run's: a faster replay that learns other bits would make every
-study of a campaign describe other code. Writes docs/results/replay-cost.md.
+the CPU seconds are the finished child's own accounting, and the ratios are taken turn by turn.
+Every replay's stages, networks and Fig. 9 comparison must equal the kept run's: a faster replay
+that learns other bits would make every study of a campaign describe other code. Writes docs/results/replay-cost.md.
 """
 
 from __future__ import annotations
@@ -48,6 +48,12 @@ def replay_cpu(code: Path, run: Path, out: Path, *flags: str) -> tuple[float, di
     return cpu, json.loads((out / "report.json").read_text())
 
 
+def ratio(new: list[float], old: list[float]) -> str:
+    """Median (min-max) of the turns' ratios."""
+    r = [a / b for a, b in zip(new, old, strict=True)]
+    return f"{statistics.median(r):.2f} ({min(r):.2f}-{max(r):.2f})"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path, help="kept, finished run folders")
@@ -71,12 +77,8 @@ def main(argv: list[str] | None = None) -> int:
                         same[side] &= first_difference(kept, learned(report)) is None
                 all_same &= all(same.values())
 
-                def ratio(side: str) -> str:
-                    r = [a / b for a, b in zip(cpu[side], cpu["old"], strict=True)]
-                    return f"{statistics.median(r):.2f} ({min(r):.2f}-{max(r):.2f})"
-
                 rows.append([f"`{run}`", *(f"{statistics.median(cpu[side]):.1f}" for side in sides),
-                             ratio("new"), ratio("bare"),
+                             ratio(cpu["new"], cpu["old"]), ratio(cpu["bare"], cpu["old"]),
                              *("yes" if same[side] else "**no**" for side in sides)])
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], capture_output=True)
