@@ -65,14 +65,14 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="devlearn-bench-replay-") as tmp:
         base = old_checkout(args.base, Path(tmp))
         try:
-            for run in args.runs:
+            for k, run in enumerate(args.runs):
                 kept = learned(json.loads((run / "report.json").read_text()))
                 sides = {"old": (base,), "new": (ROOT,), "bare": (ROOT, "--no-figures")}
                 cpu: dict[str, list[float]] = {side: [] for side in sides}
                 same = dict.fromkeys(sides, True)
                 for i in range(args.n):
                     for side, (code, *flags) in sides.items():
-                        seconds, report = replay_cpu(code, run, Path(tmp) / f"{run.name}-{side}-{i}", *flags)
+                        seconds, report = replay_cpu(code, run, Path(tmp) / f"{k}-{run.name}-{side}-{i}", *flags)
                         cpu[side].append(seconds)
                         same[side] &= first_difference(kept, learned(report)) is None
                 all_same &= all(same.values())
