@@ -144,6 +144,23 @@ def development_section(runs: list) -> list[str]:
                    "p (test)", "holds"], rows), "", effects_table(effects), "", decides(effects, "R1's error"), ""]
 
 
+def fig10_section(claims: list[dict]) -> list[str]:
+    """Fig. 10's claim at each point of ``replay-development`` (its report's ``claims``), where fewer
+    centres or plain descent make the large errors that the campaign's own networks may not; Holm
+    over the points tested."""
+    found = [c for c in claims if c["claim"].startswith("Fig. 10")]
+    adjusted = significance.holm([c["p_value"] for c in found])
+    verdicts = [significance.verdict(c["effect"], p, +1) for c, p in zip(found, adjusted, strict=True)]
+    rows = [[c["setting"], c["ours"], *verdict_cells(c), f"{p:.2g}" if p is not None else "-", f"**{v}**"]
+            for c, p, v in zip(found, adjusted, verdicts, strict=True)]
+    tested = sum(p is not None for p in adjusted)
+    return [f"Fig. 10 (\"{found[0]['paper']}\") at each point of `replay-development`. Holm's adjustment is over "
+            f"the {tested} points where a test could be made; with it the claim holds at "
+            f"**{verdicts.count('yes')} of {len(found)}** points (against it at {verdicts.count('no')}).", "",
+            table(["setting", "ours: rate gap (mean ± std [n])", "effect, 95 % CI", "p (test)", "holds alone",
+                   "p, Holm", "holds, Holm"], rows), ""] if found else []
+
+
 def samples_section(runs: list, figure: str | None) -> list[str]:
     rows = []
     for n, rs in split_by(runs, lambda r: r.config["learner"]["near_body"]["train_samples"]).items():
@@ -221,10 +238,13 @@ def profile_section(campaign: Path, work: Path, workers: int) -> tuple[list[list
         lines += [f"Fig. 9's \"after 2,000 epochs the two end close\" does not apply: replayed with up to 5,000 "
                   f"epochs, LCAS ends the near-body stage after {epochs} epochs.", ""]
     dev_runs = load_runs(studies["replay-development"])[0]
+    write_report(studies["replay-development"])
+    dev_claims = json.loads((studies["replay-development"] / "results.json").read_text())["claims"]
     sample_runs = load_runs(studies["sample-efficiency"])[0]
     write_report(studies["sample-efficiency"])
     shutil.copy2(studies["sample-efficiency"] / "figures" / "sample_efficiency.png", pics / "sample_efficiency.png")
     lines += ["#### When does development help?", "", *development_section(dev_runs),
+              "#### Fig. 10 where the networks make large errors", "", *fig10_section(dev_claims),
               *samples_section(sample_runs, f"{NAME}/{profile}/sample_efficiency.png"),
               "#### The LCAS parameters", "", *lcas_section(load_runs(studies["replay-lcas"])[0], runs)]
     return rows, lines

@@ -74,6 +74,19 @@ def difference(a: list, b: list, names: tuple[str, str], paper_sign: int = -1) -
     return out
 
 
+def holm(p_values: list) -> list:
+    """Holm's step-down adjustment of a family of p-values (None: a test that could not be made,
+    kept as None and not counted in the family): each adjusted p may be read against ALPHA with the
+    family's chance of any false "yes" held at ALPHA."""
+    tested = sorted((p, i) for i, p in enumerate(p_values) if p is not None)
+    out: list = [None] * len(p_values)
+    running = 0.0
+    for rank, (p, i) in enumerate(tested):
+        running = max(running, min(1.0, (len(tested) - rank) * p))
+        out[i] = running
+    return out
+
+
 def equivalence(values: list, margin: float, centre: float = 0.0) -> dict:
     """Whether one group's values lie within ``centre ± margin``: two one-sided t-tests (TOST) on the
     values minus ``centre`` (the effect); p is the larger of the two. "yes" when significant (within

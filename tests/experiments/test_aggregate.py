@@ -88,6 +88,15 @@ def test_one_run_per_group_is_undecided_whatever_its_difference():
     assert one["holds"] == "undecided" and one["p_value"] is None and one["effect"] == -3.0
 
 
+def test_holm_adjusts_a_family_and_skips_tests_not_made():
+    from devlearn.experiments.significance import holm
+
+    # Sorted 0.01, 0.02, 0.04 of three tests: 3 x 0.01, max(0.03, 2 x 0.02), max(0.04, 1 x 0.04).
+    adjusted = holm([0.04, None, 0.01, 0.02])
+    assert adjusted[1] is None and [adjusted[i] for i in (0, 2, 3)] == pytest.approx([0.04, 0.03, 0.04])
+    assert holm([0.5, 0.9]) == [1.0, 1.0] and holm([]) == []
+
+
 def test_a_run_whose_report_names_no_profile_still_gets_its_claims(tmp_path):
     """load_runs accepts ``"profile": null``; the claims name that setting instead of failing (a
     TypeError Hypothesis found in test_properties)."""

@@ -11,7 +11,13 @@ sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).parents[2]))  # benchmarks/ is a folder of the checkout, not installed
 from exp_helpers import fake_run  # noqa: E402
 
-from benchmarks.publish_claims import development_section, finished_replay, lcas_section, samples_section  # noqa: E402
+from benchmarks.publish_claims import (  # noqa: E402
+    development_section,
+    fig10_section,
+    finished_replay,
+    lcas_section,
+    samples_section,
+)
 
 SEEDS = range(5)
 
@@ -46,6 +52,24 @@ def test_no_factor_is_named_when_none_is_significant(tmp_path):
     points = [{"r1.optimizer": o, "r1.centres": 40} for o in ("cg", "gd")]
     runs = grid(tmp_path, points, lambda p, cur, s: 0.02 + 0.002 * (s % 3))
     assert "No factor changes R1's error significantly at 0.05" in "\n".join(development_section(runs))
+
+
+def test_fig10_at_the_study_points_is_decided_after_holm_over_the_points_tested():
+    def claim(setting, effect, p):
+        return {"claim": "Fig. 10: large errors near the ends", "paper": "near the extremum", "setting": setting,
+                "ours": f"{effect:.4f}", "effect": effect, "ci95": [effect - 0.01, effect + 0.01] if p else None,
+                "p_value": p, "test": "one-sample t-test (two-sided)", "holds": "yes" if p else "undecided"}
+
+    # Tested: 0.01, 0.02, 0.04 -> Holm 0.03, 0.04, 0.04 (yes, yes, yes); the fourth could not be tested.
+    text = "\n".join(fig10_section([claim("a", 0.09, 0.01), claim("b", 0.05, 0.04), claim("c", 0.07, 0.02),
+                                    claim("d", 0.0, None), {"claim": "Fig. 5: other"}]))
+    assert "over the 3 points where a test could be made" in text and "holds at **3 of 4** points" in text
+    row_b = "| b | 0.0500 | +0.05 [+0.04, +0.06] | 0.04 (one-sample t-test (two-sided)) | **yes** | 0.04 | **yes** |"
+    assert row_b in text
+    # Alone each is below 0.05; over the family of two, 0.04 and 0.03 become 0.06: undecided.
+    text = "\n".join(fig10_section([claim("a", 0.09, 0.04), claim("b", 0.05, 0.03)]))
+    assert "holds at **0 of 2** points" in text and text.count("| **yes** | 0.06 | **undecided** |") == 2
+    assert fig10_section([claim("x", 0.0, None)])[0].endswith("(against it at 0).") and not fig10_section([])
 
 
 def test_the_sample_study_tabulates_error_and_tries_per_training_size(tmp_path):
