@@ -26,6 +26,7 @@ from benchmarks.bench_speed import old_checkout
 from benchmarks.rerun_campaign import computed
 from benchmarks.results import ROOT, publish, table
 from devlearn.app.run import first_difference
+from devlearn.runs.provenance import git_commit
 
 NAME = "replay-cost"
 
@@ -65,9 +66,9 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="devlearn-bench-replay-") as tmp:
         base = old_checkout(args.base, Path(tmp))
         try:
+            sides = {"old": (base,), "new": (ROOT,), "bare": (ROOT, "--no-figures")}
             for k, run in enumerate(args.runs):
                 kept = learned(json.loads((run / "report.json").read_text()))
-                sides = {"old": (base,), "new": (ROOT,), "bare": (ROOT, "--no-figures")}
                 cpu: dict[str, list[float]] = {side: [] for side in sides}
                 same = dict.fromkeys(sides, True)
                 for i in range(args.n):
@@ -82,8 +83,7 @@ def main(argv: list[str] | None = None) -> int:
                              *("yes" if same[side] else "**no**" for side in sides)])
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)], capture_output=True)
-    here = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                          text=True).stdout.strip()
+    here = git_commit(ROOT) or "this checkout"
     body = "\n".join([
         f"Each run replayed with its own profile {args.n} times by `{args.base}`, by `{here}` and by `{here}` with "
         "`--no-figures` (as `devlearn experiment replay` runs it), in turn. CPU seconds are the whole process's "

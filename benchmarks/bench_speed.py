@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.results import publish, table
+from devlearn.runs.provenance import git_commit
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -99,8 +100,7 @@ def side_by_side(base: Path, commit: str, profile: str, seed: int, work: Path) -
     for proc in procs:
         proc.wait()
     old, new = (result(outs[k]) for k in ("old", "new"))
-    here = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True,
-                          text=True).stdout.strip()
+    here = git_commit(ROOT) or "this checkout"
 
     def pct(a, b):
         return f"{a}/{b} ({100 * a / b:.0f} %)"

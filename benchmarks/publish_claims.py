@@ -23,7 +23,7 @@ import numpy as np
 
 from benchmarks.results import SECTIONS, publish, table
 from devlearn.experiments import significance
-from devlearn.experiments.aggregate import load_runs, run_metrics
+from devlearn.experiments.aggregate import claims, groups, load_runs, run_metrics
 from devlearn.experiments.folder import ExperimentFolder, read_meta
 from devlearn.experiments.report import write_report
 from devlearn.runs.provenance import git_commit
@@ -144,11 +144,11 @@ def development_section(runs: list) -> list[str]:
                    "p (test)", "holds"], rows), "", effects_table(effects), "", decides(effects, "R1's error"), ""]
 
 
-def fig10_section(claims: list[dict]) -> list[str]:
-    """Fig. 10's claim at each point of ``replay-development`` (its report's ``claims``), where fewer
+def fig10_section(study_claims: list[dict]) -> list[str]:
+    """Fig. 10's claim at each point of ``replay-development`` (its runs' claims), where fewer
     centres or plain descent make the large errors that the campaign's own networks may not; Holm
     over the points tested."""
-    found = [c for c in claims if c["claim"].startswith("Fig. 10")]
+    found = [c for c in study_claims if c["claim"].startswith("Fig. 10")]
     adjusted = significance.holm([c["p_value"] for c in found])
     verdicts = [significance.verdict(c["effect"], p, +1) for c, p in zip(found, adjusted, strict=True)]
     rows = [[c["setting"], c["ours"], *verdict_cells(c), f"{p:.2g}" if p is not None else "-", f"**{v}**"]
@@ -238,13 +238,11 @@ def profile_section(campaign: Path, work: Path, workers: int) -> tuple[list[list
         lines += [f"Fig. 9's \"after 2,000 epochs the two end close\" does not apply: replayed with up to 5,000 "
                   f"epochs, LCAS ends the near-body stage after {epochs} epochs.", ""]
     dev_runs = load_runs(studies["replay-development"])[0]
-    write_report(studies["replay-development"])
-    dev_claims = json.loads((studies["replay-development"] / "results.json").read_text())["claims"]
     sample_runs = load_runs(studies["sample-efficiency"])[0]
     write_report(studies["sample-efficiency"])
     shutil.copy2(studies["sample-efficiency"] / "figures" / "sample_efficiency.png", pics / "sample_efficiency.png")
     lines += ["#### When does development help?", "", *development_section(dev_runs),
-              "#### Fig. 10 where the networks make large errors", "", *fig10_section(dev_claims),
+              "#### Fig. 10 where the networks make large errors", "", *fig10_section(claims(groups(dev_runs))),
               *samples_section(sample_runs, f"{NAME}/{profile}/sample_efficiency.png"),
               "#### The LCAS parameters", "", *lcas_section(load_runs(studies["replay-lcas"])[0], runs)]
     return rows, lines
