@@ -21,7 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.bench_replay import learned
 from benchmarks.results import SECTIONS, publish, table
+from devlearn.app.run import first_difference
 from devlearn.experiments import significance
 from devlearn.experiments.aggregate import claims, groups, load_runs, run_metrics
 from devlearn.experiments.folder import ExperimentFolder, read_meta
@@ -201,6 +203,26 @@ def lcas_section(runs: list, campaign: list) -> list[str]:
         effects_table(errors), "", decides(errors, "R1's error"), ""]
 
 
+def today(runs: list, out: Path) -> str:
+    """Whether this checkout, replaying each curriculum's first run with its own profile, learns the kept
+    run's bits: the runs were made on an older commit, and only then do they describe this learner."""
+    diffs = {}
+    for run in {r.curriculum: r for r in reversed(runs)}.values():  # each curriculum's first run
+        shutil.rmtree(out / run.id, ignore_errors=True)  # a replay writes a new folder
+        argv = [sys.executable, "-m", "devlearn", "replay", str(run.folder), "--out", str(out / run.id),
+                "--no-figures"]
+        done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if done.returncode:
+            raise SystemExit(f"{' '.join(argv[2:])}: {done.stderr.strip().splitlines()[-1]}")
+        now = json.loads((out / run.id / "report.json").read_text())
+        diffs[run.id] = first_difference(learned(run.report), learned(now))
+    found = "; ".join(f"`{k}` {'learns the kept bits' if d is None else f'differs ({d})'}" for k, d in diffs.items())
+    verdict = ("the runs describe this commit's learner" if not any(diffs.values())
+               else "the runs describe the learner of the commit that made them, not this one")
+    return (f"Replayed at commit {git_commit()} with its own profile (stages 3-5, networks, Fig. 9): {found}; "
+            f"so {verdict}.")
+
+
 def profile_section(campaign: Path, work: Path, workers: int) -> tuple[list[list[str]], list[str]]:
     """The claim rows and the page's section of one campaign folder."""
     runs, meta, _ = load_runs(campaign)
@@ -221,6 +243,7 @@ def profile_section(campaign: Path, work: Path, workers: int) -> tuple[list[list
              f"{len(runs)} of {len(meta['runs']) if meta else len(runs)} runs finished "
              f"({counts['developmental']} developmental, {counts['direct']} direct), made at commit "
              f"{', '.join(commits)}; folder `{campaign}`.", "",
+             today(runs, out / "today"), "",
              " ".join(f"![{fig}]({NAME}/{profile}/{fig}.png)" for fig in FIGURES), ""]
     if meta and len(runs) < len(meta["runs"]):  # its replays would be redone when the rest finish
         return rows, lines + [f"Its studies are replayed once all {len(meta['runs'])} runs are finished "

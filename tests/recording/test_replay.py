@@ -3,12 +3,18 @@
 import json
 import shutil
 import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
 from devlearn.app.cli import main
+from devlearn.experiments.aggregate import Run
 
 from .helpers import cli
+
+sys.path.insert(0, str(Path(__file__).parents[2]))  # benchmarks/ is a folder of the checkout, not installed
+from benchmarks.publish_claims import today  # noqa: E402
 
 
 def read(folder):
@@ -128,3 +134,13 @@ def test_the_shipped_replay_studies_load_against_a_finished_run(micro_run):
     # A grid point the run cannot learn under is refused before anything runs, naming the key.
     with pytest.raises(ConfigError, match="r1.centres: 40 centres need at least as many hand_eye training"):
         load_replay_spec("replay-development", sources)
+
+
+def test_the_claims_page_says_whether_this_commit_learns_the_kept_runs_bits(micro_run, tmp_path):
+    kept = Run("developmental-s0", micro_run["dir"], micro_run["report"], {})
+    assert "`developmental-s0` learns the kept bits; so the runs describe this commit's learner." in today(
+        [kept], tmp_path)
+    other = json.loads(json.dumps(micro_run["report"]))
+    other["stages"][3]["epochs"] += 1  # as if an older learner had stopped the stage an epoch later
+    text = today([Run("developmental-s0", micro_run["dir"], other, {})], tmp_path)
+    assert "`developmental-s0` differs (stages[1].epochs:" in text and "not this one" in text
