@@ -132,3 +132,17 @@ def test_a_campaign_still_running_gets_its_claims_but_no_studies(tmp_path, monke
     assert "Its studies are replayed once all 11 runs are finished" in text
     assert any(r[0].startswith("Fig. 4 after the release") and r[2] for r in rows)
     assert (tmp_path / "results" / "paper-claims" / "p" / "fig9.png").stat().st_size > 5_000
+
+
+def test_every_study_loads_against_both_kept_campaigns():
+    """The studies publish_claims replays are valid at every grid point for both profiles' runs (the
+    paper profile's mini-batch gd refused cg until the development study fixed full batches)."""
+    from benchmarks.publish_claims import STUDIES
+    from devlearn.experiments.spec import load_replay_spec
+
+    for profile in ("default", "paper"):
+        sources = load_runs(Path(__file__).parents[2] / "docs" / "results" / "campaign" / profile)[0]
+        assert len(sources) == 20
+        for study in STUDIES:
+            spec, _ = load_replay_spec(study, sources)
+            assert spec.runs
