@@ -126,6 +126,8 @@ def test_a_campaign_still_running_gets_its_claims_but_no_studies(tmp_path, monke
 
     monkeypatch.setattr(publish_claims, "replay_study", no_replay)
     monkeypatch.setattr(publish_claims, "SECTIONS", tmp_path / "results")
+    # Fake runs have no pools to replay; tests/recording/test_replay.py checks today() on a real one.
+    monkeypatch.setattr(publish_claims, "today", lambda runs, out: "replayed today")
     rows, lines = publish_claims.profile_section(campaign, tmp_path / "work", 1)
     text = "\n".join(lines)
     assert "10 of 11 runs finished (5 developmental, 5 direct)" in text
