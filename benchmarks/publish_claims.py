@@ -207,7 +207,7 @@ def today(runs: list, out: Path) -> str:
     """Whether this checkout, replaying each curriculum's first run with its own profile, learns the kept
     run's bits: the runs were made on an older commit, and only then do they describe this learner."""
     diffs = {}
-    for run in {r.curriculum: r for r in reversed(runs)}.values():  # each curriculum's first run
+    for _, run in sorted({r.curriculum: r for r in reversed(runs)}.items()):  # each curriculum's first run
         shutil.rmtree(out / run.id, ignore_errors=True)  # a replay writes a new folder
         argv = [sys.executable, "-m", "devlearn", "replay", str(run.folder), "--out", str(out / run.id),
                 "--no-figures"]
