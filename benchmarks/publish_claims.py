@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.bench_replay import learned
-from benchmarks.results import SECTIONS, publish, table
+from benchmarks.bench_replay import learned, replay_cpu
+from benchmarks.results import ROOT, SECTIONS, publish, table
 from devlearn.app.run import first_difference
 from devlearn.experiments import significance
 from devlearn.experiments.aggregate import claims, groups, load_runs, run_metrics
@@ -209,12 +209,7 @@ def today(runs: list, out: Path) -> str:
     diffs = {}
     for _, run in sorted({r.curriculum: r for r in reversed(runs)}.items()):  # each curriculum's first run
         shutil.rmtree(out / run.id, ignore_errors=True)  # a replay writes a new folder
-        argv = [sys.executable, "-m", "devlearn", "replay", str(run.folder), "--out", str(out / run.id),
-                "--no-figures"]
-        done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        if done.returncode:
-            raise SystemExit(f"{' '.join(argv[2:])}: {done.stderr.strip().splitlines()[-1]}")
-        now = json.loads((out / run.id / "report.json").read_text())
+        _, now = replay_cpu(ROOT, run.folder, out / run.id, "--no-figures")
         diffs[run.id] = first_difference(learned(run.report), learned(now))
     found = "; ".join(f"`{k}` {'learns the kept bits' if d is None else f'differs ({d})'}" for k, d in diffs.items())
     verdict = ("the runs describe this commit's learner" if not any(diffs.values())
